@@ -1,0 +1,82 @@
+"""The previous method: ZMP-phase-driven stepping (eqs. 11-17) with PD foot tracking
+(eq. 21). Sugihara's stepping on the COM-ZMP oscillator, as in pedi2 for mighty.
+
+Everything is written for a *left* pivot, as the paper does; a right pivot is mirrored
+(y -> -y), which maps p_Z to -p_Z and the pivot's inner edge to its mirror image.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+
+def zmp_phase(zmp_y, com_vel_y, dy, zeta0, q_y):
+    """eq. (11): p_Z = (y_Z - d_y) - i (q_y + 1) yd / (zeta sqrt(q_y)), as (re, im).
+
+    The real part uses the saturated desired ZMP (pedi2).
+    """
+    return zmp_y - dy, -(q_y + 1.0) * com_vel_y / (zeta0 * jnp.sqrt(q_y))
+
+
+def inner_edge(pivot_y, side, dy, sole_half_y):
+    """y_Lin: the pivot sole's inner edge measured from d_y, mirrored to a left pivot.
+
+    ``side`` = +1 when the pivot is the left foot of the pair (swing on its right), -1 else.
+    """
+    return side * (pivot_y - dy) - sole_half_y
+
+
+def lift_phase(p_re, p_im, y_lin):
+    """eqs. (12)-(15): theta_L in [0, 1], the phase of p_Z through the liftable arc.
+
+    The estimates of eqs. (12)-(13) are read on the circle |p_Z| (NOTES.md):
+      p_Lin = y_Lin - i sqrt(|p_Z|^2 - y_Lin^2),  p_Lout = conj(p_Lin),
+    and eq. (15) as theta_L = arg(p_Z / p_Lin) / arg(p_Lout / p_Lin), where
+    arg(p_Lout / p_Lin) = 2 acos(y_Lin / |p_Z|); clamped to [0, 1] and 0 while
+    |p_Z| <= |y_Lin| (pedi2). Arguments are already mirrored to a left pivot.
+    """
+    mag2 = p_re**2 + p_im**2
+    defined = mag2 > y_lin**2
+    mag = jnp.sqrt(jnp.maximum(mag2, 1e-30))
+    w = jnp.sqrt(jnp.maximum(mag2 - y_lin**2, 0.0))  # |Im p_Lin|
+    # p_Z * conj(p_Lin), with p_Lin = y_Lin - i w
+    re = p_re * y_lin - p_im * w
+    im = p_re * w + p_im * y_lin
+    arc = 2.0 * jnp.arccos(jnp.clip(y_lin / mag, -1.0, 1.0))
+    theta = jnp.arctan2(im, re) / jnp.maximum(arc, 1e-12)
+    return jnp.where(defined, jnp.clip(theta, 0.0, 1.0), 0.0)
+
+
+def sigma(rho):
+    """eq. (17): sigma(rho), the lift scale that fades out as the oscillator turns regulator."""
+    e1 = jnp.exp(-1.0)
+    return jnp.clip((rho - e1) / (1.0 - e1), 0.0, 1.0)
+
+
+def lift_height(p_abs, theta, h, r, rho):
+    """eq. (16): d_z_F = 1/2 h |p_Z| / r sigma(rho) (1 - cos 2 pi theta_L)
+    (= h |p_Z| / r sigma(rho) sin^2(pi theta_L), as pedi2 writes it)."""
+    return 0.5 * h * p_abs / r * sigma(rho) * (1.0 - jnp.cos(2.0 * jnp.pi * theta))
+
+
+def pd_track(foot_pos, foot_vel, target, kp, kd, dt):
+    """eq. (21): xdd_F = -K_p (x_F - d_x_F) - K_d xd_F, by backward Euler over ``dt`` (pedi2).
+
+    ``kp`` may be per-axis (3,). Backward Euler of the linear lag is solved exactly:
+      v' = (v - dt K_p (x - x_d)) / (1 + dt K_d + dt^2 K_p),  x' = x + dt v'.
+    """
+    vel = (foot_vel - dt * kp * (foot_pos - target)) / (1.0 + dt * kd + dt**2 * kp)
+    return foot_pos + dt * vel, vel
+
+
+def foot_reference(foot_pos, landing_xy, theta, lift):
+    """The swing foot's PD target and per-axis stiffness scale.
+
+    Vertically the target is d_z_F of eq. (16). Horizontally the landing position of
+    eq. (18) is blended in as p + theta_L^2 (p_d - p) (pedi2), so the foot starts gently;
+    with p the current foot position this is the full target with the stiffness scaled by
+    theta_L^2. Returns (target (3,), kp_scale (3,)).
+    """
+    target = jnp.concatenate([landing_xy, lift[None]])
+    scale = jnp.stack([theta**2, theta**2, jnp.ones_like(theta)])
+    return target, scale
