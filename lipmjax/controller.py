@@ -140,7 +140,8 @@ def control(params: Params, method: Method, com_pos, com_vel, feet: Feet) -> tup
 
     # potential (eq. 30) with the ZMP held; landing position (eq. 18)
     phi = dynamics.potential(com_pos, com_vel, zmp, zeta0, robot.z0)
-    land_xy = landing.landing_position(cap, pivot_pos[:2], side, params.reach)
+    nominal_y = osc.com_ref[1] + side * robot.foot_y
+    land_xy = landing.landing_position(cap, pivot_pos[:2], side, nominal_y, params.reach)
 
     # foot references and tracking of the swing foot; the floor
     new_pos, new_vel, theta = _swing_tracking(method, params, zeta0, zmp, com_vel, phi, pivot_pos,

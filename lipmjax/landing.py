@@ -5,22 +5,29 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 
-def reachable_box(pivot_xy, side, reach):
-    """F_R (eq. 18) as an axis-aligned box relative to the pivot foot.
+def reachable_box(pivot_xy, side, nominal_y, reach):
+    """F_R (eq. 18) as an axis-aligned box, relative to the pivot foot.
 
-    ``side`` is +1 if the swing foot is on the pivot's left (+y), -1 on its right. Laterally
-    the swing foot centre stays between ``width_min`` and ``width_max`` from the pivot on
-    its own side (no excess step-out, no self-collision); fore-aft within +-``length``.
+    ``side`` is +1 if the swing foot is on the pivot's left (+y), -1 on its right;
+    ``nominal_y`` is the swing foot's nominal lateral position (d_y +- foot_y). Measured
+    outward (u = side * y), the swing foot centre stays between
+      inner = max(pivot + width_min, nominal)   (no self-collision; F_R's inner edge at the
+                                                 nominal foot position, NOTES.md)
+      outer = max(pivot + width_max, inner)     (no excess step-out)
+    and fore-aft within +-``length`` of the pivot. In place both inner terms coincide; after
+    a step-out the nominal term brings the feet back about d_y, so that the oscillator's ZMP
+    (amplitude r about d_y) can still reach each sole (docs/model.md, step 6).
     Returns (lo, hi), each (2,) [m] world.
     """
-    near = pivot_xy[1] + side * reach.width_min
-    far = pivot_xy[1] + side * reach.width_max
-    lo = jnp.stack([pivot_xy[0] - reach.length, jnp.minimum(near, far)])
-    hi = jnp.stack([pivot_xy[0] + reach.length, jnp.maximum(near, far)])
+    u_pivot = side * pivot_xy[1]
+    inner = jnp.maximum(u_pivot + reach.width_min, side * nominal_y)
+    outer = jnp.maximum(u_pivot + reach.width_max, inner)
+    lo = jnp.stack([pivot_xy[0] - reach.length, jnp.minimum(side * inner, side * outer)])
+    hi = jnp.stack([pivot_xy[0] + reach.length, jnp.maximum(side * inner, side * outer)])
     return lo, hi
 
 
-def landing_position(icp_xy, pivot_xy, side, reach):
+def landing_position(icp_xy, pivot_xy, side, nominal_y, reach):
     """eq. (18): [d_x_F, d_y_F] = sat(ICP, F_R), the nearest point of F_R to the ICP."""
-    lo, hi = reachable_box(pivot_xy, side, reach)
+    lo, hi = reachable_box(pivot_xy, side, nominal_y, reach)
     return jnp.clip(icp_xy, lo, hi)

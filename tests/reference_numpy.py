@@ -1,0 +1,338 @@
+"""Independent float64 reference of the point-mass rollout, written from docs/model.md.
+
+Plain scalar Python (``math``) with an explicit loop over ticks; NumPy only to hand back
+arrays. Nothing is imported from lipmjax: ``params`` is any object shaped like
+:class:`lipmjax.params.Params` with float / NumPy leaves (no batch axis). The structure
+deliberately differs from the JAX code so that a physics bug in either shows up as a
+disagreement:
+
+* the support region S (eq. 4, model.md step 3) is the convex hull of the grounded soles'
+  corners built by a monotone-chain hull, with a generic point-in-convex-polygon test and the
+  nearest point over the hull's edges (the JAX code uses the hexagon's analytic form);
+* eq. (31) is evaluated in its printed logistic form, alpha(beta(.)), not as tanh(min(.));
+* the LIPM step is written in its mode form (stable / unstable exponentials).
+
+Step numbers in the comments are the numbered list "One control tick, in order" of
+docs/model.md.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+LEFT, RIGHT = 0, 1
+SATURATION_EPS = 1e-6  # [m] model.md step 12: |zmp_des - zmp| above this counts as saturated
+
+
+# ----------------------------------------------------------------------------- helpers
+
+
+def _f(x) -> float:
+    return float(np.asarray(x, dtype=np.float64))
+
+
+def _v2(x) -> tuple[float, float]:
+    a = np.asarray(x, dtype=np.float64).reshape(2)
+    return float(a[0]), float(a[1])
+
+
+def _logistic(x: float) -> float:
+    """alpha of eq. (34), written to avoid overflow for large |x|."""
+    if x >= 0.0:
+        return 1.0 / (1.0 + math.exp(-x))
+    e = math.exp(x)
+    return e / (1.0 + e)
+
+
+def _clamp(x: float, lo: float, hi: float) -> float:
+    return lo if x < lo else hi if x > hi else x
+
+
+def _in_rect(p, centre, half) -> bool:
+    """Closed rectangle test of a sole (model.md steps 4 and 9)."""
+    return abs(p[0] - centre[0]) <= half[0] and abs(p[1] - centre[1]) <= half[1]
+
+
+def _corners(centre, half):
+    cx, cy = centre
+    hx, hy = half
+    return [(cx - hx, cy - hy), (cx + hx, cy - hy), (cx + hx, cy + hy), (cx - hx, cy + hy)]
+
+
+def _cross(o, a, b) -> float:
+    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+
+def _hull(points):
+    """Convex hull, counter-clockwise, of a list of 2-D points (Andrew's monotone chain)."""
+    pts = sorted(set(points))
+    if len(pts) <= 2:
+        return pts
+    lower, upper = [], []
+    for p in pts:
+        while len(lower) >= 2 and _cross(lower[-2], lower[-1], p) <= 0.0:
+            lower.pop()
+        lower.append(p)
+    for p in reversed(pts):
+        while len(upper) >= 2 and _cross(upper[-2], upper[-1], p) <= 0.0:
+            upper.pop()
+        upper.append(p)
+    return lower[:-1] + upper[:-1]
+
+
+def _nearest_on_segment(p, a, b):
+    ex, ey = b[0] - a[0], b[1] - a[1]
+    den = ex * ex + ey * ey
+    t = 0.0 if den == 0.0 else _clamp(((p[0] - a[0]) * ex + (p[1] - a[1]) * ey) / den, 0.0, 1.0)
+    return (a[0] + t * ex, a[1] + t * ey)
+
+
+def _project(p, hull):
+    """Nearest point of the convex polygon ``hull`` (CCW) to ``p``, and its distance."""
+    n = len(hull)
+    inside = all(_cross(hull[i], hull[(i + 1) % n], p) >= 0.0 for i in range(n))
+    if inside:
+        return (p[0], p[1]), 0.0
+    best, best_d = None, math.inf
+    for i in range(n):
+        q = _nearest_on_segment(p, hull[i], hull[(i + 1) % n])
+        d = math.hypot(p[0] - q[0], p[1] - q[1])
+        if d < best_d:
+            best, best_d = q, d
+    return best, best_d
+
+
+def _overlap(a0: float, a1: float, b0: float, b1: float) -> float:
+    return max(min(a1, b1) - max(a0, b0), 0.0)
+
+
+def lipm_step_modes(x, v, u, zeta, dt):
+    """Exact LIPM step (eqs. 1-2 with the pivot point u held) in mode form:
+    x - u = A e^{zeta t} + B e^{-zeta t}, A, B the unstable / stable mode amplitudes."""
+    a = 0.5 * ((x - u) + v / zeta)
+    b = 0.5 * ((x - u) - v / zeta)
+    ep, em = math.exp(zeta * dt), math.exp(-zeta * dt)
+    return u + a * ep + b * em, zeta * (a * ep - b * em)
+
+
+# ----------------------------------------------------------------------------- rollout
+
+
+def reference_rollout(params, method: str, n_steps: int) -> dict:
+    """Run ``n_steps`` ticks of ``method`` ("previous" or "proposed") from the initial state.
+
+    Returns per-tick float64 arrays "com_pos" (n+1, 2), "com_vel" (n+1, 2), "foot_pos"
+    (n+1, 2, 3) (index k: the state at the start of tick k; index n: the final state),
+    "zmp" (n, 2) the applied ZMP of each tick, "zmp_des" (n, 2), "pivot" (n,) the pivot during
+    each tick (after switching), "force" (n, 2), and the outcome "steps", "fell",
+    "fall_time" (-1 if none), "criterion" (0 none, 1 COM_REACH, 2 FOOT_OVERLAP),
+    "zmp_sat_time", "peak_icp_out", "regained".
+
+    After a fall the state is frozen; the controller still runs on the frozen state, so
+    "zmp" and "pivot" of those ticks are what it commands there.
+    """
+    if method not in ("previous", "proposed"):
+        raise ValueError(f"method must be 'previous' or 'proposed', got {method!r}")
+    rb, osc, reach, pv, pp, ps = (params.robot, params.oscillator, params.reach,
+                                  params.previous, params.proposed, params.push)
+    dt = _f(params.dt)
+    mass, z0, g = _f(rb.mass), _f(rb.z0), _f(rb.g)
+    half = _v2(rb.sole_half)
+    foot_y, com_reach = _f(rb.foot_y), _f(rb.com_reach)
+    q, rho = _v2(osc.q), _v2(osc.rho)
+    k_osc, r = _f(osc.k), _f(osc.r)
+    com_ref = _v2(osc.com_ref)
+    zeta = math.sqrt(g / z0)  # eq. (3)
+
+    # state (model.md "State")
+    com = list(_v2(params.initial.com_pos))
+    vel = list(_v2(params.initial.com_vel))
+    feet = [[0.0, foot_y, 0.0], [0.0, -foot_y, 0.0]]
+    fvel = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+    pivot = LEFT if com[1] - com_ref[1] >= 0.0 else RIGHT
+    d0 = math.radians(_f(ps.direction))
+    push_dir = (math.cos(d0), math.sin(d0))
+    toward_swing = bool(np.asarray(ps.toward_swing))
+    magnitude, duration, onset = _f(ps.magnitude), _f(ps.duration), _f(ps.onset)
+    fell, fall_time, criterion = False, -1.0, 0
+    steps, last_touchdown = 0, -1.0
+    sat_time, peak_icp_out = 0.0, 0.0
+
+    rec_com, rec_vel, rec_feet = [tuple(com)], [tuple(vel)], [[list(f) for f in feet]]
+    rec_zmp, rec_zdes, rec_pivot, rec_force = [], [], [], []
+
+    for tick in range(n_steps):
+        t0 = tick * dt
+
+        # 1. observe
+        grounded = [feet[0][2] <= 0.0, feet[1][2] <= 0.0]
+        icp = (com[0] + vel[0] / zeta, com[1] + vel[1] / zeta)  # eqs. (19)-(20)
+        other = 1 - pivot
+        soles = [feet[pivot]] + ([feet[other]] if grounded[other] else [])
+        corners = []
+        for s in soles:
+            corners += _corners((s[0], s[1]), half)
+        region = _hull(corners)  # eq. (4)
+
+        # 2. desired ZMP, eqs. (6)-(8), per axis
+        zdes = []
+        for j in range(2):
+            dev = com[j] - com_ref[j]
+            gam = math.sqrt(dev * dev + vel[j] * vel[j] / (zeta * zeta * q[j]))
+            fg = 1.0 - rho[j] * math.exp(k_osc * (1.0 - (q[j] + 1.0) ** 2 * gam * gam / (r * r)))
+            zdes.append(com_ref[j] + (q[j] + 1.0) * (dev + fg * vel[j] / zeta))
+
+        # 3. saturate onto S (eq. 5 in 2-D)
+        zmp, _ = _project(zdes, region)
+
+        # 4. pivot switching
+        new_pivot = pivot
+        if grounded[0] and grounded[1] and _in_rect(zmp, feet[other], half):
+            new_pivot = other
+        sw = 1 - new_pivot
+        pfoot, sfoot, sv = feet[new_pivot], feet[sw], fvel[sw]
+        side = 1.0 if sfoot[1] >= pfoot[1] else -1.0
+
+        # 5. LIPM potential, eq. (30), with the ZMP held
+        phi = -((com[0] - zmp[0]) * vel[0] + (com[1] - zmp[1]) * vel[1]) / (zeta * z0 * z0)
+
+        # 6. landing position, eq. (18): nearest point of the box F_R to the ICP
+        y_a = pfoot[1] + side * _f(reach.width_min)
+        y_b = pfoot[1] + side * _f(reach.width_max)
+        land = (_clamp(icp[0], pfoot[0] - _f(reach.length), pfoot[0] + _f(reach.length)),
+                _clamp(icp[1], min(y_a, y_b), max(y_a, y_b)))
+
+        if method == "previous":
+            # 7. ZMP phase, eqs. (11)-(17); PD tracking, eq. (21), by backward Euler
+            pz = complex(zmp[1] - com_ref[1], -(q[1] + 1.0) * vel[1] / (zeta * math.sqrt(q[1])))
+            s = -side
+            p = s * pz
+            y_lin = s * (pfoot[1] - com_ref[1]) - half[1]
+            mag = abs(p)
+            if mag * mag <= y_lin * y_lin:
+                theta = 0.0
+            else:
+                w = math.sqrt(mag * mag - y_lin * y_lin)
+                p_lin = complex(y_lin, -w)  # eq. (12)
+                num = math.atan2((p * p_lin.conjugate()).imag, (p * p_lin.conjugate()).real)
+                theta = _clamp(num / (2.0 * math.acos(y_lin / mag)), 0.0, 1.0)
+            rho_y = rho[1]
+            em1 = math.exp(-1.0)
+            sigma = _clamp((rho_y - em1) / (1.0 - em1), 0.0, 1.0)  # eq. (17)
+            dz = 0.5 * _f(pv.h) * abs(pz) / r * sigma * (1.0 - math.cos(2.0 * math.pi * theta))
+            kp, kd = _f(pv.kp), _f(pv.kd)
+            stiff = (kp * theta * theta, kp * theta * theta, kp)
+            target = (land[0], land[1], dz)
+            nv = [(sv[i] - dt * stiff[i] * (sfoot[i] - target[i]))
+                  / (1.0 + dt * kd + dt * dt * stiff[i]) for i in range(3)]
+        else:
+            # 8. proposed method, eqs. (31)-(36)
+            a_h = _f(pp.a) * (sfoot[2] - _f(pp.h))
+            beta = -(a_h - phi) - abs(a_h + phi)  # eq. (35)
+            vz = _f(pp.v_max) * (2.0 * _logistic(beta) - 1.0)  # eq. (31)
+            # eqs. (32)-(33) with the sign of b flipped (model.md step 8)
+            gain0 = _f(pp.k_p) * (_logistic(-_f(pp.b) * phi) * (1.0 - _f(pp.c)) + _f(pp.c))
+            vref = []
+            for i in range(2):
+                err = land[i] - sfoot[i]
+                gi = gain0 * (_f(pp.beyond_gain) if sv[i] * err < 0.0 else 1.0)  # property 6
+                vref.append(gi * err)
+            speed = math.hypot(vref[0], vref[1])
+            vmax_xy = _f(pp.v_xy_max)
+            if speed > vmax_xy:  # property 7
+                vref = [vref[0] * vmax_xy / speed, vref[1] * vmax_xy / speed]
+            vref.append(vz)
+            kdd = _f(pp.k_d)
+            nv = [(sv[i] + dt * kdd * vref[i]) / (1.0 + dt * kdd) for i in range(3)]  # eq. (36)
+        nx = [sfoot[i] + dt * nv[i] for i in range(3)]
+
+        # 9. the floor
+        was_grounded = sfoot[2] <= 0.0
+        may_lift = _in_rect(zmp, pfoot, half)
+        touchdown = False
+        if was_grounded and (nx[2] <= 0.0 or not may_lift):
+            nx, nv = list(sfoot), [0.0, 0.0, 0.0]
+        elif not was_grounded and nx[2] <= 0.0:
+            nx, nv = [nx[0], nx[1], 0.0], [0.0, 0.0, 0.0]
+            touchdown = True
+        new_feet = [None, None]
+        new_fvel = [None, None]
+        new_feet[new_pivot], new_fvel[new_pivot] = list(pfoot), list(fvel[new_pivot])
+        new_feet[sw], new_fvel[sw] = nx, nv
+
+        # 10. push: the tick's average force
+        new_dir = push_dir
+        if t0 <= onset < t0 + dt:
+            if toward_swing:
+                new_dir = (0.0, 1.0 if sfoot[1] >= pfoot[1] else -1.0)
+            else:
+                new_dir = (math.cos(d0), math.sin(d0))
+        frac = _overlap(t0, t0 + dt, onset, onset + duration) / dt
+        force = (magnitude * frac * new_dir[0], magnitude * frac * new_dir[1])
+
+        # 11. exact integration of eqs. (1)-(2) with the ZMP and force held
+        ncom, nvel = [0.0, 0.0], [0.0, 0.0]
+        for j in range(2):
+            u = zmp[j] - force[j] / (mass * zeta * zeta)
+            ncom[j], nvel[j] = lipm_step_modes(com[j], vel[j], u, zeta, dt)
+
+        rec_zmp.append(tuple(zmp))
+        rec_zdes.append(tuple(zdes))
+        rec_pivot.append(new_pivot)
+        rec_force.append(force)
+
+        # 12. outcome, and freezing after a fall
+        if not fell:
+            t1 = (tick + 1) * dt
+            steps += int(touchdown)
+            if touchdown:
+                last_touchdown = t1
+            if math.hypot(zdes[0] - zmp[0], zdes[1] - zmp[1]) > SATURATION_EPS:
+                sat_time += dt
+            _, icp_out = _project(icp, region)
+            peak_icp_out = max(peak_icp_out, icp_out)
+            # fall criteria (lipmjax/outcome.py docstrings; docs/falls.md is not written)
+            reach_ok = any(
+                f[2] <= 0.0 and math.hypot(f[0] - ncom[0], f[1] - ncom[1]) <= com_reach
+                for f in new_feet)
+            overlap = (abs(new_feet[0][0] - new_feet[1][0]) < 2.0 * half[0]
+                       and abs(new_feet[0][1] - new_feet[1][1]) < 2.0 * half[1])
+            code = 1 if not reach_ok else 2 if overlap else 0
+            com, vel, feet, fvel = ncom, nvel, new_feet, new_fvel
+            pivot, push_dir = new_pivot, new_dir
+            if code:
+                fell, fall_time, criterion = True, t1, code
+        else:
+            # frozen: the tick counts, nothing moves and no metric accrues
+            pass
+
+        rec_com.append(tuple(com))
+        rec_vel.append(tuple(vel))
+        rec_feet.append([list(f) for f in feet])
+
+    # regained (model.md, end of "One control tick")
+    t_end = n_steps * dt
+    dev = com[1] - com_ref[1]
+    gam = math.sqrt(dev * dev + vel[1] * vel[1] / (zeta * zeta * q[1]))
+    on_cycle = abs(gam * (q[1] + 1.0) / r - 1.0) < _f(params.falls.regained_tol)
+    period = 2.0 * math.pi / (zeta * math.sqrt(q[1]))
+    recent = last_touchdown >= 0.0 and t_end - last_touchdown < period
+
+    return {
+        "com_pos": np.asarray(rec_com, np.float64),
+        "com_vel": np.asarray(rec_vel, np.float64),
+        "foot_pos": np.asarray(rec_feet, np.float64),
+        "zmp": np.asarray(rec_zmp, np.float64).reshape(n_steps, 2),
+        "zmp_des": np.asarray(rec_zdes, np.float64).reshape(n_steps, 2),
+        "pivot": np.asarray(rec_pivot, np.int64),
+        "force": np.asarray(rec_force, np.float64).reshape(n_steps, 2),
+        "steps": steps,
+        "fell": fell,
+        "fall_time": fall_time,
+        "criterion": criterion,
+        "zmp_sat_time": sat_time,
+        "peak_icp_out": peak_icp_out,
+        "regained": (not fell) and on_cycle and recent,
+    }
