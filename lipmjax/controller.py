@@ -110,7 +110,8 @@ def floor_contact(old_pos, new_pos, new_vel, was_grounded, may_lift):
     """
     stays = was_grounded & ((new_pos[2] <= 0.0) | ~may_lift)
     lands = (~was_grounded) & (new_pos[2] <= 0.0)
-    pos = jnp.where(stays, old_pos, jnp.where(lands, new_pos.at[2].set(0.0), new_pos))
+    on_floor = jnp.array([1.0, 1.0, 0.0])  # touchdown: z = 0 (a mask, not a scatter)
+    pos = jnp.where(stays, old_pos, jnp.where(lands, new_pos * on_floor, new_pos))
     vel = jnp.where(stays | lands, jnp.zeros_like(new_vel), new_vel)
     return pos, vel
 
@@ -132,10 +133,10 @@ def control(params: Params, method: Method, com_pos, com_vel, feet: Feet) -> tup
     zmp = support.project(region, zmp_des)
     pivot = support.switch_pivot(feet.pivot, zmp, feet.foot_pos, is_grounded, robot.sole_half)
 
-    is_swing = (jnp.arange(2) == (1 - pivot))[:, None]
-    pivot_pos = jnp.where(is_swing, 0.0, feet.foot_pos).sum(0)
-    swing_pos = jnp.where(is_swing, feet.foot_pos, 0.0).sum(0)
-    swing_vel = jnp.where(is_swing, feet.foot_vel, 0.0).sum(0)
+    left_pivot = pivot == support.LEFT
+    pivot_pos = jnp.where(left_pivot, feet.foot_pos[0], feet.foot_pos[1])
+    swing_pos = jnp.where(left_pivot, feet.foot_pos[1], feet.foot_pos[0])
+    swing_vel = jnp.where(left_pivot, feet.foot_vel[1], feet.foot_vel[0])
     side = jnp.where(swing_pos[1] >= pivot_pos[1], 1.0, -1.0)  # +1: swing on the pivot's left
 
     # potential (eq. 30) with the ZMP held; landing position (eq. 18)
@@ -146,10 +147,11 @@ def control(params: Params, method: Method, com_pos, com_vel, feet: Feet) -> tup
     # foot references and tracking of the swing foot; the floor
     new_pos, new_vel, theta = _swing_tracking(method, params, zeta0, zmp, com_vel, phi, pivot_pos,
                                               swing_pos, swing_vel, land_xy, side)
-    swing_grounded = jnp.any(is_swing[:, 0] & is_grounded)
+    swing_grounded = jnp.where(left_pivot, is_grounded[1], is_grounded[0])
     may_lift = support.in_sole(zmp, pivot_pos[:2], robot.sole_half)
     new_pos, new_vel = floor_contact(swing_pos, new_pos, new_vel, swing_grounded, may_lift)
 
+    is_swing = jnp.stack([~left_pivot, left_pivot])[:, None]
     new_feet = Feet(foot_pos=jnp.where(is_swing, new_pos, feet.foot_pos),
                     foot_vel=jnp.where(is_swing, new_vel, feet.foot_vel), pivot=pivot)
     cmd = Command(icp=cap, zmp_des=zmp_des, zmp=zmp, phi=phi, theta=theta, region=region,

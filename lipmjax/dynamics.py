@@ -46,4 +46,5 @@ def potential(com_pos, com_vel, zmp, zeta0, z0):
     mode dominates (lift), negative once the divergent mode does (land). Its one-axis form
     is eq. (29).
     """
-    return -jnp.sum((com_pos - zmp) * com_vel, axis=-1) / (zeta0 * z0**2)
+    dev = com_pos - zmp
+    return -(dev[..., 0] * com_vel[..., 0] + dev[..., 1] * com_vel[..., 1]) / (zeta0 * z0**2)

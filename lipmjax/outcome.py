@@ -26,6 +26,11 @@ class Criterion(enum.IntEnum):
     NONE = 0
     COM_REACH = 1  # COM farther from every grounded sole than the legs reach
     FOOT_OVERLAP = 2  # the soles overlap: the legs would collide
+    # MJX rigid-body backend (docs/falls.md, "MJX backend")
+    TORSO_LOW = 3  # the pelvis is below MjxParams.torso_min_z
+    TILT = 4  # the torso is tilted beyond MjxParams.tilt_max
+    BODY_CONTACT = 5  # a non-sole geom (torso, thigh, shank) touches the floor
+    DIVERGED = 6  # the physics state is not finite (frozen at the last finite state)
 
 
 @pytree_dataclass
@@ -81,10 +86,11 @@ def fall_check(com_pos, foot_pos, robot):
     FOOT_OVERLAP: the two sole rectangles overlap.
     """
     is_grounded = support.grounded(foot_pos)
-    dist = jnp.sqrt(jnp.sum((foot_pos[:, :2] - com_pos) ** 2, -1))
-    reach_ok = jnp.any(is_grounded & (dist <= robot.com_reach))
-    gap = jnp.abs(foot_pos[0, :2] - foot_pos[1, :2])
-    overlap = jnp.all(gap < 2.0 * robot.sole_half)
+    rel = foot_pos[:, :2] - com_pos  # components below: tiny reductions are slow on XLA CPU
+    within = rel[:, 0] ** 2 + rel[:, 1] ** 2 <= robot.com_reach**2
+    reach_ok = (is_grounded[0] & within[0]) | (is_grounded[1] & within[1])
+    gap = jnp.abs(foot_pos[0, :2] - foot_pos[1, :2]) < 2.0 * robot.sole_half
+    overlap = gap[0] & gap[1]
     return jnp.where(
         ~reach_ok, Criterion.COM_REACH, jnp.where(overlap, Criterion.FOOT_OVERLAP, Criterion.NONE)
     ).astype(jnp.int32)

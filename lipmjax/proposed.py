@@ -49,7 +49,7 @@ def horizontal_velocity(foot_xy, foot_vel_xy, dest_xy, phi, params):
     beyond = foot_vel_xy * err < 0.0
     gain = horizontal_gain(phi, params.b, params.c, params.k_p)
     v = gain * jnp.where(beyond, params.beyond_gain, 1.0) * err
-    speed = jnp.sqrt(jnp.sum(v**2) + 1e-30)
+    speed = jnp.sqrt(v[0] ** 2 + v[1] ** 2 + 1e-30)
     return v * jnp.minimum(1.0, params.v_xy_max / speed)
 
 

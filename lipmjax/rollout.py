@@ -19,6 +19,7 @@ from lipmjax.outcome import Outcome
 from lipmjax.params import Params
 from lipmjax.struct import pytree_dataclass
 
+UNROLL = 1
 __all__ = ["Command", "Feet", "Method", "State", "Trace", "init", "rollout", "step"]
 
 
@@ -94,21 +95,26 @@ def step(params: Params, state: State, method: Method) -> tuple[State, Trace]:
     feet, cmd = control(params, method, state.com_pos, state.com_vel, state.feet)
 
     # push, then the exact integration of eqs. (1)-(2) with the ZMP and force held
-    push_dir = push.direction_at(params.push, state.push_dir, state.feet.foot_pos[feet.pivot],
-                                 state.feet.foot_pos[1 - feet.pivot], t0, dt)
+    left_pivot = feet.pivot == support.LEFT
+    old = state.feet.foot_pos
+    push_dir = push.direction_at(params.push, state.push_dir,
+                                 jnp.where(left_pivot, old[0], old[1]),
+                                 jnp.where(left_pivot, old[1], old[0]), t0, dt)
     f = push.force(params.push, push_dir, t0, dt)
     com_pos, com_vel = dynamics.lipm_step(state.com_pos, state.com_vel, cmd.zmp, f, robot.mass,
                                           zeta0, dt)
 
     # outcome
     t1 = (state.tick + 1) * dt
-    both = jnp.all(support.grounded(feet.foot_pos))
+    grounded = support.grounded(feet.foot_pos)
+    both = grounded[0] & grounded[1]
+    sat = cmd.zmp_des - cmd.zmp
     out = outcome_lib.update(
         state.outcome,
         t_next=t1,
         code=outcome_lib.fall_check(com_pos, feet.foot_pos, robot),
         touchdown=cmd.touchdown,
-        saturated=jnp.sqrt(jnp.sum((cmd.zmp_des - cmd.zmp) ** 2)) > outcome_lib.SATURATION_EPS,
+        saturated=sat[0] ** 2 + sat[1] ** 2 > outcome_lib.SATURATION_EPS**2,
         icp_out=support.distance(cmd.region, cmd.icp),
         width=jnp.where(both, jnp.abs(feet.foot_pos[0, 1] - feet.foot_pos[1, 1]), 0.0),
         impulse=f * dt,
@@ -136,7 +142,7 @@ def rollout(params: Params, method: Method, n_steps: int, record: bool = False):
         new, trace = step(params, state, method)
         return new, (trace if record else None)
 
-    state, trace = jax.lax.scan(body, init(params), None, length=n_steps)
+    state, trace = jax.lax.scan(body, init(params), None, length=n_steps, unroll=UNROLL)
     zeta0 = dynamics.zeta(params.robot.g, params.robot.z0)
     out = outcome_lib.finalize(state.outcome, state.com_pos, state.com_vel,
                                state.tick * params.dt, params, zeta0)

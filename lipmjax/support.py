@@ -16,9 +16,11 @@ from lipmjax.struct import pytree_dataclass
 
 LEFT, RIGHT = 0, 1
 
-# Corner signs of a rectangle, counter-clockwise.
-_CORNERS = jnp.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
-
+# [m] slack of the closed sole-rectangle test (pivot switching, the unloading rule). Saturation
+# puts the ZMP exactly on a sole's edge or corner c +- h, and |(c + h) - c| can exceed h by one
+# ulp (about 1e-8 m in float32 at 0.1 m), so an exact test would decide the pivot by rounding.
+# 1e-6 m is above float32 rounding and far below any physical length of the model.
+EDGE_EPS = 1e-6
 
 @pytree_dataclass
 class SupportRegion:
@@ -42,38 +44,73 @@ def grounded(foot_pos):
 
 def support_region(foot_pos, is_grounded, pivot, sole_half):
     """eq. (4): S = hull of the grounded soles. The pivot is always grounded."""
-    xy = foot_pos[:, :2]
-    c_a = xy[pivot]
-    other = xy[1 - pivot]
-    c_b = jnp.where(is_grounded[1 - pivot], other, c_a)
+    left, right = foot_pos[LEFT, :2], foot_pos[RIGHT, :2]
+    c_a = jnp.where(pivot == LEFT, left, right)
+    other = jnp.where(pivot == LEFT, right, left)
+    other_grounded = jnp.where(pivot == LEFT, is_grounded[RIGHT], is_grounded[LEFT])
+    c_b = jnp.where(other_grounded, other, c_a)
     return SupportRegion(c_a=c_a, c_b=c_b, sole_half=sole_half)
 
 
 def in_sole(point, centre, sole_half):
-    """Whether ``point`` (2,) lies in the sole rectangle centred at ``centre`` (closed)."""
-    return jnp.all(jnp.abs(point - centre) <= sole_half)
+    """Whether ``point`` (2,) lies in the sole rectangle centred at ``centre`` (closed, up to
+    ``EDGE_EPS``)."""
+    gap = jnp.abs(point - centre) <= sole_half + EDGE_EPS
+    return gap[0] & gap[1]  # components, not jnp.all: tiny reductions are slow on XLA CPU
 
 
 def contains(region: SupportRegion, point):
     """Whether ``point`` (2,) lies in the support region (closed), via its six half-planes."""
     lo = jnp.minimum(region.c_a, region.c_b) - region.sole_half
     hi = jnp.maximum(region.c_a, region.c_b) + region.sole_half
-    in_box = jnp.all((point >= lo) & (point <= hi))
+    box = (point >= lo) & (point <= hi)
     d = region.c_b - region.c_a
-    norm = jnp.sqrt(jnp.sum(d**2))
+    norm = jnp.sqrt(d[0] ** 2 + d[1] ** 2)
     safe = norm > 1e-9
-    n = jnp.where(safe, jnp.array([-d[1], d[0]]) / jnp.where(safe, norm, 1.0), jnp.array([1.0, 0.0]))
-    in_band = jnp.abs(jnp.dot(n, point - region.c_a)) <= jnp.dot(jnp.abs(n), region.sole_half)
-    return in_box & in_band
+    inv = 1.0 / jnp.where(safe, norm, 1.0)
+    nx, ny = jnp.where(safe, -d[1] * inv, 1.0), jnp.where(safe, d[0] * inv, 0.0)
+    rel = point - region.c_a
+    band = jnp.abs(nx * rel[0] + ny * rel[1]) <= jnp.abs(nx) * region.sole_half[0] + jnp.abs(ny) * region.sole_half[1]
+    return box[0] & box[1] & band
 
 
 def _boundary_segments(region: SupportRegion):
-    """(12, 2) start and end points of segments that cover the region's boundary."""
-    ca = region.c_a + _CORNERS * region.sole_half
-    cb = region.c_b + _CORNERS * region.sole_half
-    starts = jnp.concatenate([ca, cb, ca])
-    ends = jnp.concatenate([jnp.roll(ca, -1, axis=0), jnp.roll(cb, -1, axis=0), cb])
-    return starts, ends
+    """Twelve segments (start, end), each (2,), that cover the region's boundary: the four
+    edges of each sole and the four corner-to-same-corner bridges between the soles."""
+    corners = [(sx * region.sole_half[0], sy * region.sole_half[1])
+               for sx, sy in ((1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0))]
+    ca = [(region.c_a[0] + cx, region.c_a[1] + cy) for cx, cy in corners]
+    cb = [(region.c_b[0] + cx, region.c_b[1] + cy) for cx, cy in corners]
+    segments = []
+    for poly in (ca, cb):
+        segments += [(poly[i], poly[(i + 1) % 4]) for i in range(4)]
+    segments += [(ca[i], cb[i]) for i in range(4)]
+    return segments
+
+
+def _nearest_on_boundary(region: SupportRegion, point):
+    """Nearest point to ``point`` over the covering segments, and its squared distance.
+
+    Unrolled running minimum over scalar components: no argmin and no gather, so XLA fuses it
+    into one elementwise loop over the batch (docs/performance.md: 10x faster on CPU than
+    the (12, 2) argmin form).
+    """
+    px, py = point[0], point[1]
+    best_x = best_y = best_d2 = None
+    for (ax, ay), (bx, by) in _boundary_segments(region):
+        dx, dy = bx - ax, by - ay
+        t = jnp.clip(((px - ax) * dx + (py - ay) * dy) / jnp.maximum(dx * dx + dy * dy, 1e-12),
+                     0.0, 1.0)
+        qx, qy = ax + t * dx, ay + t * dy
+        d2 = (px - qx) ** 2 + (py - qy) ** 2
+        if best_d2 is None:
+            best_x, best_y, best_d2 = qx, qy, d2
+        else:
+            closer = d2 < best_d2
+            best_x = jnp.where(closer, qx, best_x)
+            best_y = jnp.where(closer, qy, best_y)
+            best_d2 = jnp.minimum(d2, best_d2)
+    return jnp.stack([best_x, best_y]), best_d2
 
 
 def project(region: SupportRegion, point):
@@ -83,19 +120,14 @@ def project(region: SupportRegion, point):
     of the twelve covering segments (all of which lie inside the convex region, so the
     minimum over them is the distance to the region).
     """
-    starts, ends = _boundary_segments(region)
-    d = ends - starts
-    t = jnp.clip(jnp.sum((point - starts) * d, -1) / jnp.maximum(jnp.sum(d * d, -1), 1e-12), 0.0, 1.0)
-    nearest = starts + t[:, None] * d
-    dist2 = jnp.sum((point - nearest) ** 2, -1)
-    best = nearest[jnp.argmin(dist2)]
-    return jnp.where(contains(region, point), point, best)
+    nearest, _ = _nearest_on_boundary(region, point)
+    return jnp.where(contains(region, point), point, nearest)
 
 
 def distance(region: SupportRegion, point):
     """Distance [m] from ``point`` to the support region (0 inside)."""
-    gap = point - project(region, point)
-    return jnp.sqrt(jnp.sum(gap**2) + 1e-30) * jnp.where(contains(region, point), 0.0, 1.0)
+    _, d2 = _nearest_on_boundary(region, point)
+    return jnp.where(contains(region, point), 0.0, jnp.sqrt(d2 + 1e-30))
 
 
 def switch_pivot(pivot, zmp, foot_pos, is_grounded, sole_half):
@@ -103,5 +135,6 @@ def switch_pivot(pivot, zmp, foot_pos, is_grounded, sole_half):
     both feet are grounded (the oscillator moves the ZMP into the landed sole)."""
     swing = 1 - pivot
     both = is_grounded[LEFT] & is_grounded[RIGHT]
-    into_swing = in_sole(zmp, foot_pos[swing, :2], sole_half)
+    swing_xy = jnp.where(swing == LEFT, foot_pos[LEFT, :2], foot_pos[RIGHT, :2])
+    into_swing = in_sole(zmp, swing_xy, sole_half)
     return jnp.where(both & into_swing, swing, pivot)

@@ -12,6 +12,10 @@ disagreement:
 * eq. (31) is evaluated in its printed logistic form, alpha(beta(.)), not as tanh(min(.));
 * the LIPM step is written in its mode form (stable / unstable exponentials).
 
+One reading differs from a literal float test: the "closed" sole rectangles of steps 4 and 9
+are tested with a slack of ``EDGE_EPS`` (see there), because saturation puts the ZMP exactly
+on sole edges and corners.
+
 Step numbers in the comments are the numbered list "One control tick, in order" of
 docs/model.md.
 """
@@ -24,6 +28,12 @@ import numpy as np
 
 LEFT, RIGHT = 0, 1
 SATURATION_EPS = 1e-6  # [m] model.md step 12: |zmp_des - zmp| above this counts as saturated
+# [m] slack of the closed sole-rectangle tests (pivot switching, step 4; may_lift, step 9).
+# Saturation (step 3) often puts the ZMP exactly on a sole's edge or corner, c +- h. In exact
+# arithmetic that point is in the closed rectangle, but in floating point |(c + h) - c| can
+# exceed h by one ulp, so an exact test decides the pivot by rounding. model.md fixes the slack
+# at 1e-6 m (above float32 rounding, far below any physical length) for both precisions.
+EDGE_EPS = 1e-6
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -51,8 +61,9 @@ def _clamp(x: float, lo: float, hi: float) -> float:
 
 
 def _in_rect(p, centre, half) -> bool:
-    """Closed rectangle test of a sole (model.md steps 4 and 9)."""
-    return abs(p[0] - centre[0]) <= half[0] and abs(p[1] - centre[1]) <= half[1]
+    """Closed rectangle test of a sole (model.md steps 4 and 9), up to ``EDGE_EPS``."""
+    return (abs(p[0] - centre[0]) <= half[0] + EDGE_EPS
+            and abs(p[1] - centre[1]) <= half[1] + EDGE_EPS)
 
 
 def _corners(centre, half):
@@ -198,11 +209,18 @@ def reference_rollout(params, method: str, n_steps: int) -> dict:
         # 5. LIPM potential, eq. (30), with the ZMP held
         phi = -((com[0] - zmp[0]) * vel[0] + (com[1] - zmp[1]) * vel[1]) / (zeta * z0 * z0)
 
-        # 6. landing position, eq. (18): nearest point of the box F_R to the ICP
-        y_a = pfoot[1] + side * _f(reach.width_min)
-        y_b = pfoot[1] + side * _f(reach.width_max)
+        # 6. landing position, eq. (18): nearest point of the box F_R to the ICP. Laterally,
+        # outward from the pivot: at least width_min from it and not inside the nominal foot
+        # position; at most width_max from it (unless the nominal position is farther).
+        nominal = com_ref[1] + side * foot_y
+        if side > 0.0:
+            y_in = max(pfoot[1] + _f(reach.width_min), nominal)
+            y_lo, y_hi = y_in, max(pfoot[1] + _f(reach.width_max), y_in)
+        else:
+            y_in = min(pfoot[1] - _f(reach.width_min), nominal)
+            y_lo, y_hi = min(pfoot[1] - _f(reach.width_max), y_in), y_in
         land = (_clamp(icp[0], pfoot[0] - _f(reach.length), pfoot[0] + _f(reach.length)),
-                _clamp(icp[1], min(y_a, y_b), max(y_a, y_b)))
+                _clamp(icp[1], y_lo, y_hi))
 
         if method == "previous":
             # 7. ZMP phase, eqs. (11)-(17); PD tracking, eq. (21), by backward Euler
@@ -304,9 +322,7 @@ def reference_rollout(params, method: str, n_steps: int) -> dict:
             pivot, push_dir = new_pivot, new_dir
             if code:
                 fell, fall_time, criterion = True, t1, code
-        else:
-            # frozen: the tick counts, nothing moves and no metric accrues
-            pass
+        # else frozen: the tick counts, nothing moves and no metric accrues
 
         rec_com.append(tuple(com))
         rec_vel.append(tuple(vel))
