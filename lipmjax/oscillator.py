@@ -11,14 +11,23 @@ import jax.numpy as jnp
 import numpy as np
 
 
+def gamma_sq(dev, vel, zeta0, q):
+    """eq. (8) squared: gamma^2 = dev^2 + vel^2 / (zeta^2 q), dev = x - d_x [m^2].
+
+    Eq. (7) uses gamma only squared; working with gamma^2 avoids a square root at the
+    origin, whose gradient is infinite.
+    """
+    return dev**2 + vel**2 / (zeta0**2 * q)
+
+
 def gamma(dev, vel, zeta0, q):
-    """eq. (8): gamma = sqrt(dev^2 + vel^2 / (zeta^2 q)), dev = x - d_x [m]."""
-    return jnp.sqrt(dev**2 + vel**2 / (zeta0**2 * q))
+    """eq. (8): gamma = sqrt(dev^2 + vel^2 / (zeta^2 q)) [m]."""
+    return jnp.sqrt(gamma_sq(dev, vel, zeta0, q))
 
 
-def f_gamma(gam, q, rho, k, r):
-    """eq. (7): f(gamma) = 1 - rho exp(k (1 - (q + 1)^2 gamma^2 / r^2))."""
-    return 1.0 - rho * jnp.exp(k * (1.0 - (q + 1.0) ** 2 * gam**2 / r**2))
+def f_gamma(gam_sq, q, rho, k, r):
+    """eq. (7): f(gamma) = 1 - rho exp(k (1 - (q + 1)^2 gamma^2 / r^2)), from gamma^2."""
+    return 1.0 - rho * jnp.exp(k * (1.0 - (q + 1.0) ** 2 * gam_sq / r**2))
 
 
 def desired_zmp(com_pos, com_vel, com_ref, zeta0, q, rho, k, r):
@@ -28,7 +37,7 @@ def desired_zmp(com_pos, com_vel, com_ref, zeta0, q, rho, k, r):
     Returns the unsaturated desired ZMP (2,) [m] world.
     """
     dev = com_pos - com_ref
-    f = f_gamma(gamma(dev, com_vel, zeta0, q), q, rho, k, r)
+    f = f_gamma(gamma_sq(dev, com_vel, zeta0, q), q, rho, k, r)
     return com_ref + (q + 1.0) * (dev + f * com_vel / zeta0)
 
 

@@ -12,7 +12,7 @@ import enum
 import jax.numpy as jnp
 
 from lipmjax import support
-from lipmjax.oscillator import gamma
+from lipmjax.oscillator import gamma_sq
 from lipmjax.struct import pytree_dataclass
 
 # A desired ZMP this far [m] from its saturated value counts as saturated. Well above the
@@ -117,7 +117,7 @@ def finalize(out: Outcome, com_pos, com_vel, t_end, params, zeta0) -> Outcome:
     limit cycle radius r / (q + 1) (rho = 1), and a touchdown within the last period."""
     osc = params.oscillator
     q_y = osc.q[1]
-    gam = gamma(com_pos[1] - osc.com_ref[1], com_vel[1], zeta0, q_y)
+    gam = jnp.sqrt(gamma_sq(com_pos[1] - osc.com_ref[1], com_vel[1], zeta0, q_y) + 1e-30)
     on_cycle = jnp.abs(gam * (q_y + 1.0) / osc.r - 1.0) < params.falls.regained_tol
     period = 2.0 * jnp.pi / (zeta0 * jnp.sqrt(q_y))
     recent = (out.last_touchdown >= 0.0) & (t_end - out.last_touchdown < period)

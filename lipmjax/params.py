@@ -322,6 +322,8 @@ def set_by_name(params: Params, name: str, value: Any) -> Params:
         close = difflib.get_close_matches(name, names, n=1)
         hint = f" (did you mean '{close[0]}'?)" if close else ""
         raise ParameterError(f"unknown parameter '{name}'{hint}; known: {', '.join(names)}")
+    if isinstance(value, (list, tuple)):
+        value = np.asarray(value, dtype=np.float64)  # one (n,) leaf, not a pytree of n leaves
     return _replace_path(params, name.split("."), value)
 
 

@@ -62,3 +62,128 @@ def plot_loci(frames: dict[str, pd.DataFrame], title: str = "", sole_half_y: flo
         fig.suptitle(title)
     fig.tight_layout()
     return fig
+
+
+# ------------------------------------------------------------------------- sweep maps
+
+AXIS_LABELS = {
+    "magnitude": "push magnitude [N]", "impulse": "push impulse [N s]",
+    "duration": "push duration [s]", "onset": "push onset [s]",
+    "onset_phase": "push onset [phase of the step cycle]", "direction": "push direction",
+}
+
+
+def _edges(values: np.ndarray) -> np.ndarray:
+    v = np.asarray(values, float)
+    if len(v) == 1:
+        return np.array([v[0] - 0.5, v[0] + 0.5]) if v[0] == 0 else v[0] * np.array([0.9, 1.1])
+    mid = (v[1:] + v[:-1]) / 2
+    return np.concatenate([[v[0] - (mid[0] - v[0])], mid, [v[-1] + (v[-1] - mid[-1])]])
+
+
+def no_fall_grid(df: pd.DataFrame, x: str, y: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """No-fall fraction on the (x, y) grid, aggregated over every other axis and replica."""
+    frac = (~df["fell"].astype(bool)).groupby([df[y], df[x]]).mean().unstack(x)
+    return frac.columns.to_numpy(float), frac.index.to_numpy(float), frac.to_numpy(float)
+
+
+def select(df: pd.DataFrame, where: dict) -> pd.DataFrame:
+    """Rows at the values nearest to ``where`` (one value per fixed axis)."""
+    for key, want in where.items():
+        col = df[key]
+        if isinstance(want, str) or col.dtype == object:
+            df = df[col.astype(str) == str(want)]
+        else:
+            vals = np.unique(col.to_numpy(float))
+            df = df[np.isclose(col, vals[np.argmin(np.abs(vals - float(want)))])]
+    return df
+
+
+def _bound_overlay(ax, x: str, y: str, bound: dict | None, xs, ys) -> None:
+    if not bound:
+        return
+    styles = (("impulse_1step", "1-step capture limit", ":"),
+              ("impulse_inf", "capturability limit (any number of steps)", "--"))
+    for key, label, ls in styles:
+        j = bound[key]
+        if y == "impulse":
+            ax.axhline(j, color="k", ls=ls, lw=1.2, label=f"{label}: {j:.2f} N s")
+        elif x == "impulse":
+            ax.axvline(j, color="k", ls=ls, lw=1.2, label=f"{label}: {j:.2f} N s")
+        elif {x, y} == {"magnitude", "duration"}:
+            d = np.linspace(max(min(ys if y == "duration" else xs), 1e-3),
+                            max(ys if y == "duration" else xs), 200)
+            m = j / d
+            if y == "duration":
+                ax.plot(m, d, color="k", ls=ls, lw=1.2, label=f"{label}: J = {j:.2f} N s")
+            else:
+                ax.plot(d, m, color="k", ls=ls, lw=1.2, label=f"{label}: J = {j:.2f} N s")
+
+
+def _cap_text(bound: dict | None) -> str:
+    if not bound:
+        return ""
+    return (f"capture limits (Koolen 2012, impulsive push): r_max = {bound['r_max']:.3f} m, "
+            f"l_max = {bound['l_max']:.3f} m, t_min = {bound['t_min']:.2f} s, "
+            f"pre-push ICP {bound['icp_offset']:+.3f} m from the stance ankle")
+
+
+def plot_fall_maps(df: pd.DataFrame, x: str, y: str, methods: list[str], title: str = "",
+                   bound: dict | None = None):
+    """Per method, the no-fall fraction over (x, y) with its 0.5 boundary, plus the difference
+    map (recovered by one method only). Returns the Figure."""
+    n = len(methods) + (1 if len(methods) == 2 else 0)
+    fig, axes = plt.subplots(1, n, figsize=(5.2 * n, 4.6), squeeze=False)
+    axes = axes[0]
+    grids = {}
+    for ax, method in zip(axes, methods):
+        xs, ys, frac = no_fall_grid(df[df["method"] == method], x, y)
+        grids[method] = (xs, ys, frac)
+        mesh = ax.pcolormesh(_edges(xs), _edges(ys), frac, cmap="RdYlGn", vmin=0, vmax=1,
+                             shading="flat")
+        if frac.shape[0] > 1 and frac.shape[1] > 1 and np.nanmin(frac) < 0.5 < np.nanmax(frac):
+            ax.contour(xs, ys, frac, levels=[0.5], colors="k", linewidths=1.5)
+        _bound_overlay(ax, x, y, bound, xs, ys)
+        ax.set_xlim(_edges(xs)[[0, -1]])
+        ax.set_ylim(_edges(ys)[[0, -1]])
+        ax.set_title(f"{method}: no-fall {np.nanmean(frac):.1%} of cells' scenarios")
+        ax.set_xlabel(AXIS_LABELS.get(x, x))
+        ax.set_ylabel(AXIS_LABELS.get(y, y))
+        fig.colorbar(mesh, ax=ax, label="no-fall fraction")
+    if len(methods) == 2:
+        ax = axes[-1]
+        (xs, ys, fa), (_, _, fb) = grids[methods[0]], grids[methods[1]]
+        diff = fb - fa
+        mesh = ax.pcolormesh(_edges(xs), _edges(ys), diff, cmap="PuOr", vmin=-1, vmax=1,
+                             shading="flat")
+        _bound_overlay(ax, x, y, bound, xs, ys)
+        ax.set_xlim(_edges(xs)[[0, -1]])
+        ax.set_ylim(_edges(ys)[[0, -1]])
+        ax.set_title(f"{methods[1]} - {methods[0]}\n(+: only {methods[1]} recovers)")
+        ax.set_xlabel(AXIS_LABELS.get(x, x))
+        ax.set_ylabel(AXIS_LABELS.get(y, y))
+        fig.colorbar(mesh, ax=ax, label="difference in no-fall fraction")
+    handles, labels = axes[0].get_legend_handles_labels()
+    if handles:
+        fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=8, frameon=False)
+    sup = title + ("\n" + _cap_text(bound) if bound else "")
+    fig.suptitle(sup, fontsize=10)
+    fig.tight_layout(rect=(0, 0.07 if handles else 0, 1, 1))
+    return fig
+
+
+def plot_boundary(bdf: pd.DataFrame, x: str, methods: list[str], title: str = ""):
+    """Largest recoverable magnitude (boundary mode) against ``x``, with bracket bars."""
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    for method in methods:
+        d = bdf[bdf["method"] == method].groupby(x).agg(
+            lo=("magnitude_lo", "min"), hi=("magnitude_hi", "max"), mid=("magnitude_boundary", "mean"))
+        ax.errorbar(d.index, d["mid"], yerr=[d["mid"] - d["lo"], d["hi"] - d["mid"]], capsize=2,
+                    marker="o", ms=3, label=method)
+    ax.set_xlabel(AXIS_LABELS.get(x, x))
+    ax.set_ylabel("largest recoverable magnitude [N]")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    ax.set_title(title)
+    fig.tight_layout()
+    return fig

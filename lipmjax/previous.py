@@ -37,12 +37,13 @@ def lift_phase(p_re, p_im, y_lin):
     """
     mag2 = p_re**2 + p_im**2
     defined = mag2 > y_lin**2
-    mag = jnp.sqrt(jnp.maximum(mag2, 1e-30))
-    w = jnp.sqrt(jnp.maximum(mag2 - y_lin**2, 0.0))  # |Im p_Lin|
+    # square roots and acos only where defined (finite gradients on the other branch too)
+    mag = jnp.sqrt(jnp.where(defined, mag2, 1.0))
+    w = jnp.sqrt(jnp.where(defined, mag2 - y_lin**2, 1.0))  # |Im p_Lin|
     # p_Z * conj(p_Lin), with p_Lin = y_Lin - i w
     re = p_re * y_lin - p_im * w
     im = p_re * w + p_im * y_lin
-    arc = 2.0 * jnp.arccos(jnp.clip(y_lin / mag, -1.0, 1.0))
+    arc = 2.0 * jnp.arccos(jnp.where(defined, y_lin / mag, 0.0))
     theta = jnp.arctan2(im, re) / jnp.maximum(arc, 1e-12)
     return jnp.where(defined, jnp.clip(theta, 0.0, 1.0), 0.0)
 

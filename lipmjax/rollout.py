@@ -19,7 +19,6 @@ from lipmjax.outcome import Outcome
 from lipmjax.params import Params
 from lipmjax.struct import pytree_dataclass
 
-UNROLL = 1
 __all__ = ["Command", "Feet", "Method", "State", "Trace", "init", "rollout", "step"]
 
 
@@ -142,7 +141,7 @@ def rollout(params: Params, method: Method, n_steps: int, record: bool = False):
         new, trace = step(params, state, method)
         return new, (trace if record else None)
 
-    state, trace = jax.lax.scan(body, init(params), None, length=n_steps, unroll=UNROLL)
+    state, trace = jax.lax.scan(body, init(params), None, length=n_steps)
     zeta0 = dynamics.zeta(params.robot.g, params.robot.z0)
     out = outcome_lib.finalize(state.outcome, state.com_pos, state.com_vel,
                                state.tick * params.dt, params, zeta0)

@@ -65,8 +65,9 @@ def contains(region: SupportRegion, point):
     hi = jnp.maximum(region.c_a, region.c_b) + region.sole_half
     box = (point >= lo) & (point <= hi)
     d = region.c_b - region.c_a
-    norm = jnp.sqrt(d[0] ** 2 + d[1] ** 2)
-    safe = norm > 1e-9
+    d2 = d[0] ** 2 + d[1] ** 2
+    safe = d2 > 1e-18
+    norm = jnp.sqrt(jnp.where(safe, d2, 1.0))  # no sqrt(0): its gradient is infinite
     inv = 1.0 / jnp.where(safe, norm, 1.0)
     nx, ny = jnp.where(safe, -d[1] * inv, 1.0), jnp.where(safe, d[0] * inv, 0.0)
     rel = point - region.c_a

@@ -1,0 +1,255 @@
+"""Sweep configs: TOML files validated with pydantic before any compute.
+
+Every error names the key, the value and what is allowed; unknown keys get a did-you-mean.
+See ``sweeps/*.toml`` and docs/sweeps.md for the format.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import hashlib
+import json
+import math
+import tomllib
+from pathlib import Path
+from typing import Any, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from lipmjax.params import ParameterError, Params, leaf_names, set_by_name, validate
+
+PUSH_AXES = ("magnitude", "impulse", "duration", "onset", "onset_phase", "direction")
+
+
+class ConfigError(ValueError):
+    """A sweep config (file, key or --set override) is invalid."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+
+
+class Range(_Strict):
+    """``{start, stop, num}``: ``num`` evenly spaced values from start to stop inclusive."""
+
+    start: float
+    stop: float
+    num: int = Field(ge=1, le=1_000_000)
+
+    def values(self) -> list[float]:
+        if self.num == 1:
+            return [self.start]
+        step = (self.stop - self.start) / (self.num - 1)
+        return [self.start + i * step for i in range(self.num)]
+
+
+AxisValues = Union[Range, list[Union[float, str]]]
+
+
+class SweepSection(_Strict):
+    name: str = Field(min_length=1)
+    methods: list[Literal["previous", "proposed"]] = Field(min_length=1)
+    backend: Literal["point_mass", "mjx"] = "point_mass"
+    horizon: float = Field(gt=0.0, description="simulated time per scenario [s]")
+    output: str = Field(min_length=1)
+    seed: int = Field(0, ge=0)
+    replicas: int = Field(1, ge=1, le=1000)
+    chunk_size: int = Field(0, ge=0, description="scenarios per chunk; 0 = sized to the device")
+    settle: float = Field(2.0, ge=0.0, description="[s] reference time for onset_phase")
+    x64: bool = False
+
+    @field_validator("methods")
+    @classmethod
+    def _unique(cls, v):
+        if len(set(v)) != len(v):
+            raise ValueError(f"methods {v} lists a method twice")
+        return v
+
+
+class Jitter(_Strict):
+    """Replica jitter (standard deviations, seeded by ``sweep.seed``)."""
+
+    com_pos: float = Field(0.0, ge=0.0, le=0.01, description="[m] initial COM, per axis")
+    onset: float = Field(0.0, ge=0.0, le=0.05, description="[s] push onset")
+
+
+class MapSpec(_Strict):
+    x: str
+    y: str
+    where: dict[str, Union[float, str]] = {}
+
+
+class Plot(_Strict):
+    maps: list[MapSpec] = []
+
+
+class Boundary(_Strict):
+    """Boundary mode: largest recoverable magnitude per (duration, onset, direction)."""
+
+    enabled: bool = False
+    magnitude_max: float = Field(200.0, gt=0.0)
+    iterations: int = Field(12, ge=1, le=40)
+
+
+class SweepConfig(_Strict):
+    sweep: SweepSection
+    axes: dict[str, AxisValues]
+    params: dict[str, Any] = {}
+    jitter: Jitter = Jitter()
+    plot: Plot = Plot()
+    boundary: Boundary = Boundary()
+
+    @model_validator(mode="after")
+    def _check(self):
+        _check_axes(self)
+        return self
+
+    # -- derived ----------------------------------------------------------------------------
+    def axis_values(self, name: str) -> list:
+        spec = self.axes[name]
+        return spec.values() if isinstance(spec, Range) else list(spec)
+
+    def param_axes(self) -> list[str]:
+        return [a for a in self.axes if a not in PUSH_AXES]
+
+    def base_params(self) -> Params:
+        params = Params()
+        for key, value in self.params.items():
+            params = set_by_name(params, key, value)
+        return params
+
+    def as_dict(self) -> dict:
+        return self.model_dump(mode="json")
+
+    def hash(self) -> str:
+        """Hash of everything that determines the results (not the output folder)."""
+        d = self.as_dict()
+        d["sweep"] = {k: v for k, v in d["sweep"].items() if k not in ("output", "chunk_size")}
+        d.pop("plot")
+        blob = json.dumps(d, sort_keys=True).encode()
+        return hashlib.sha256(blob).hexdigest()[:16]
+
+
+def _check_axes(cfg: SweepConfig) -> None:
+    names = set(cfg.axes)
+    known = set(PUSH_AXES) | {n for n in leaf_names() if not n.startswith("push.")}
+    for name in names:
+        if name not in known:
+            raise ValueError(_unknown("axes", name, sorted(known)))
+    if ("magnitude" in names) == ("impulse" in names):
+        raise ValueError("axes: give exactly one of 'magnitude' [N] or 'impulse' [N s]")
+    if "duration" not in names:
+        raise ValueError("axes: 'duration' [s] is required")
+    if ("onset" in names) == ("onset_phase" in names):
+        raise ValueError("axes: give exactly one of 'onset' [s] or 'onset_phase' [0, 1)")
+    for name in names:
+        values = cfg.axis_values(name)
+        if not values:
+            raise ValueError(f"axes.{name} = []: must hold at least one value")
+        if name == "direction":
+            for v in values:
+                if isinstance(v, str) and v != "toward_swing":
+                    raise ValueError(f"axes.direction value {v!r}: must be degrees or 'toward_swing'")
+            continue
+        for v in values:
+            if isinstance(v, str):
+                raise ValueError(f"axes.{name} value {v!r}: must be a number")
+            if not math.isfinite(v):
+                raise ValueError(f"axes.{name} value {v!r}: must be finite")
+        lo = min(values)
+        if name in ("magnitude", "impulse", "duration", "onset") and lo < 0:
+            raise ValueError(f"axes.{name} value {lo:g}: must be >= 0")
+        if name == "impulse" and min(cfg.axis_values("duration")) <= 0:
+            raise ValueError("axes.duration: must be > 0 when the axes are in impulse")
+        if name == "onset" and max(values) >= cfg.sweep.horizon:
+            raise ValueError(f"axes.onset value {max(values):g}: must be before sweep.horizon "
+                             f"= {cfg.sweep.horizon:g} s")
+        if name == "onset_phase" and (lo < 0 or max(values) >= 1):
+            raise ValueError(f"axes.onset_phase values must be in [0, 1), got {lo:g}..{max(values):g}")
+    if "onset_phase" in names and cfg.sweep.settle + 1.5 >= cfg.sweep.horizon:
+        raise ValueError(f"sweep.horizon = {cfg.sweep.horizon:g}: must exceed sweep.settle + 1.5 s "
+                         "when onsets are given as phases")
+    for m in cfg.plot.maps:
+        for axis in (m.x, m.y, *m.where):
+            if axis not in names and axis != "impulse" and axis != "magnitude":
+                raise ValueError(_unknown("plot.maps axis", axis, sorted(names)))
+
+
+def _unknown(where: str, name: str, known: list[str]) -> str:
+    close = difflib.get_close_matches(name, known, n=1)
+    hint = f" (did you mean '{close[0]}'?)" if close else ""
+    return f"{where}: unknown name '{name}'{hint}; allowed: {', '.join(known)}"
+
+
+def _format_validation(err: ValidationError, raw: dict) -> str:
+    lines = []
+    for e in err.errors():
+        loc = ".".join(str(p) for p in e["loc"] if not isinstance(p, int) or True)
+        kind = e["type"]
+        if kind == "extra_forbidden":
+            parent, key = e["loc"][:-1], str(e["loc"][-1])
+            model = _model_at(parent)
+            fields = sorted(model.model_fields) if model else []
+            lines.append(_unknown(".".join(map(str, parent)) or "config", key, fields))
+        elif kind == "missing":
+            lines.append(f"{loc}: missing (required)")
+        else:
+            value = e.get("input")
+            lines.append(f"{loc} = {value!r}: {e['msg']}")
+    return "; ".join(dict.fromkeys(lines))
+
+
+def _model_at(loc) -> type[BaseModel] | None:
+    model: Any = SweepConfig
+    for part in loc:
+        field = model.model_fields.get(str(part)) if hasattr(model, "model_fields") else None
+        if field is None:
+            return None
+        model = field.annotation
+    return model if isinstance(model, type) and issubclass(model, BaseModel) else None
+
+
+def apply_override(raw: dict, key: str, value: Any) -> None:
+    """``--set sweep.horizon=4``, ``--set params.proposed.k_p=80``, ``--set axes.duration=[0.1]``."""
+    head, _, rest = key.partition(".")
+    if head in ("params", "axes") and rest:
+        raw.setdefault(head, {})[rest] = value
+        return
+    parts = key.split(".")
+    node = raw
+    for part in parts[:-1]:
+        node = node.setdefault(part, {})
+        if not isinstance(node, dict):
+            raise ConfigError(f"--set {key}: '{part}' is not a table")
+    node[parts[-1]] = value
+
+
+def parse_config(raw: dict, source: str = "<config>") -> SweepConfig:
+    raw = copy.deepcopy(raw)
+    try:
+        cfg = SweepConfig.model_validate(raw)
+    except ValidationError as err:
+        raise ConfigError(f"{source}: {_format_validation(err, raw)}") from None
+    try:
+        validate(cfg.base_params())
+        for name in cfg.param_axes():
+            for v in cfg.axis_values(name):
+                validate(set_by_name(cfg.base_params(), name, v))
+    except ParameterError as err:
+        raise ConfigError(f"{source}: [params] {err}") from None
+    return cfg
+
+
+def load_config(path: str | Path, overrides: dict[str, Any] | None = None) -> SweepConfig:
+    """Read, override and validate a TOML sweep config; raises :class:`ConfigError`."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"config file '{path}' does not exist")
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{path}: not valid TOML: {err}") from None
+    for key, value in (overrides or {}).items():
+        apply_override(raw, key, value)
+    return parse_config(raw, str(path))

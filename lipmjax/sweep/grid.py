@@ -1,0 +1,65 @@
+"""The scenario grid of a sweep: the product of its axes, times replicas, as a DataFrame.
+
+One row per (scenario, replica) for each method, with the swept values as columns
+(``magnitude``, ``duration``, ``onset``, ``direction``, ``impulse``, ``replica`` and any
+swept parameter by its dotted name) and the replica jitter drawn from ``sweep.seed``.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pandas as pd
+
+from lipmjax.sweep.config import PUSH_AXES, SweepConfig
+
+
+def scenario_grid(cfg: SweepConfig) -> pd.DataFrame:
+    """The method-independent grid (onsets as given; phases resolved later per method)."""
+    names = list(cfg.axes)
+    values = [cfg.axis_values(n) for n in names]
+    rows = list(itertools.product(*values))
+    df = pd.DataFrame(rows, columns=names)
+    if "direction" not in df:
+        df["direction"] = "toward_swing"
+    df["direction"] = df["direction"].astype(str)
+    if "impulse" in df:
+        df["magnitude"] = df["impulse"] / df["duration"]
+    else:
+        df["impulse"] = df["magnitude"] * df["duration"]
+    df.insert(0, "scenario", np.arange(len(df), dtype=np.int64))
+    reps = cfg.sweep.replicas
+    df = df.loc[df.index.repeat(reps)].reset_index(drop=True)
+    df["replica"] = np.tile(np.arange(reps, dtype=np.int64), len(df) // reps)
+    rng = np.random.default_rng(cfg.sweep.seed)
+    n = len(df)
+    # replica 0 is the nominal scenario; the others carry the seeded jitter
+    jit = df["replica"].to_numpy() > 0
+    df["jitter_com_x"] = np.where(jit, rng.normal(0.0, cfg.jitter.com_pos, n), 0.0)
+    df["jitter_com_y"] = np.where(jit, rng.normal(0.0, cfg.jitter.com_pos, n), 0.0)
+    df["jitter_onset"] = np.where(jit, rng.normal(0.0, cfg.jitter.onset, n), 0.0)
+    return df
+
+
+def resolve_onsets(df: pd.DataFrame, cycle_start: float, period: float, horizon: float) -> pd.DataFrame:
+    """Absolute onsets [s]: ``onset`` as given, or cycle_start + phase * period; plus jitter.
+
+    Raises ValueError if any jittered onset leaves [0, horizon).
+    """
+    df = df.copy()
+    if "onset_phase" in df:
+        df["onset"] = cycle_start + df["onset_phase"] * period
+    onset = df["onset"].to_numpy() + df["jitter_onset"].to_numpy()
+    if (onset < 0).any() or (onset >= horizon).any():
+        raise ValueError("jittered onsets leave [0, horizon): reduce jitter.onset")
+    df["onset_applied"] = onset
+    return df
+
+
+def swept_columns(cfg: SweepConfig) -> list[str]:
+    """Columns of the result table that identify a scenario."""
+    extra = [a for a in cfg.axes if a not in PUSH_AXES]
+    phase = ["onset_phase"] if "onset_phase" in cfg.axes else []
+    return ["method", "scenario", "replica", "magnitude", "duration", "onset", *phase,
+            "direction", "impulse", *extra]

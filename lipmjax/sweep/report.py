@@ -1,0 +1,102 @@
+"""Figures and summaries of a finished sweep, from its saved results alone (no JAX).
+
+Used by ``lipmjax sweep`` after running and by ``lipmjax plot RESULTS_DIR`` to redraw.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from lipmjax.sweep.config import SweepConfig, parse_config
+
+
+def default_maps(cfg: SweepConfig) -> list[dict]:
+    strength = "impulse" if "impulse" in cfg.axes else "magnitude"
+    onset = "onset_phase" if "onset_phase" in cfg.axes else "onset"
+    maps = [{"x": strength, "y": "duration", "where": {}}]
+    if len(cfg.axis_values(onset)) > 1:
+        maps.append({"x": onset, "y": strength, "where": {}})
+    return maps
+
+
+def summary_table(df: pd.DataFrame, methods: list[str]) -> pd.DataFrame:
+    """No-fall fraction per method (scope 'overall') and, per (duration, onset), the no-fall
+    fraction, the largest recovered impulse and the smallest impulse that fell (scope 'cell');
+    a smallest-fall below the largest-recovered marks a non-monotonic boundary."""
+    onset = "onset_phase" if "onset_phase" in df else "onset"
+    rows = []
+    for m in methods:
+        d = df[df["method"] == m]
+        rows.append({"scope": "overall", "method": m, "duration": np.nan, onset: np.nan,
+                     "no_fall_fraction": float((~d["fell"]).mean()),
+                     "largest_recovered_impulse": d.loc[~d["fell"], "impulse"].max(),
+                     "smallest_fallen_impulse": d.loc[d["fell"], "impulse"].min()})
+        for (dur, ons), g in d.groupby(["duration", onset]):
+            rows.append({"scope": "cell", "method": m, "duration": dur, onset: ons,
+                         "no_fall_fraction": float((~g["fell"]).mean()),
+                         "largest_recovered_impulse": g.loc[~g["fell"], "impulse"].max(),
+                         "smallest_fallen_impulse": g.loc[g["fell"], "impulse"].min()})
+    return pd.DataFrame(rows)
+
+
+def overall_text(summary: pd.DataFrame, methods: list[str]) -> str:
+    o = summary[summary["scope"] == "overall"].set_index("method")
+    lines = ["method      no-fall   largest recovered impulse [N s]"]
+    for m in methods:
+        lines.append(f"{m:<10} {o.loc[m, 'no_fall_fraction']:8.1%}   "
+                     f"{o.loc[m, 'largest_recovered_impulse']:.3f}")
+    if len(methods) == 2:
+        a, b = (o.loc[m, "no_fall_fraction"] for m in methods)
+        ratio = b / a if a > 0 else float("inf")
+        lines.append(f"ratio {methods[1]}/{methods[0]}: {ratio:.3f}")
+    return "\n".join(lines)
+
+
+def write_report(out: Path, log=print) -> dict:
+    """Redraw every figure and the summary of the sweep saved in ``out``."""
+    from lipmjax import capture, plotting
+
+    out = Path(out)
+    manifest_path = out / "manifest.json"
+    if not manifest_path.exists():
+        raise FileNotFoundError(f"'{out}' holds no finished sweep (no manifest.json)")
+    manifest = json.loads(manifest_path.read_text())
+    cfg = parse_config(manifest["config"], str(manifest_path))
+    df = pd.read_parquet(out / "results.parquet")
+    methods = cfg.sweep.methods
+    bound = capture.lateral_bound(cfg.base_params())
+    if set(df["direction"].unique()) != {"toward_swing"}:
+        bound = None  # the lateral bound applies to lateral (toward-swing) pushes only
+    written = []
+    maps = [m.model_dump() for m in cfg.plot.maps] or default_maps(cfg)
+    for spec in maps:
+        sub = plotting.select(df, spec["where"])
+        if sub.empty:
+            log(f"map {spec}: no rows match 'where'; skipped")
+            continue
+        title = f"{cfg.sweep.name} ({cfg.sweep.backend}): fall / no-fall over {spec['x']} x {spec['y']}"
+        if spec["where"]:
+            title += " at " + ", ".join(f"{k} = {v}" for k, v in spec["where"].items())
+        fig = plotting.plot_fall_maps(sub, spec["x"], spec["y"], methods, title, bound)
+        stem = f"map_{spec['x']}_{spec['y']}" + "".join(f"_{k}{v}" for k, v in spec["where"].items())
+        for ext in ("png", "pdf"):
+            fig.savefig(out / f"{stem}.{ext}", dpi=130)
+            written.append(f"{stem}.{ext}")
+        plotting.plt.close(fig)
+    summary = summary_table(df, methods)
+    summary.to_csv(out / "summary.csv", index=False)
+    written.append("summary.csv")
+    if (out / "boundary.parquet").exists():
+        bdf = pd.read_parquet(out / "boundary.parquet")
+        x = "onset_phase" if "onset_phase" in bdf else "onset"
+        fig = plotting.plot_boundary(bdf, x, methods, f"{cfg.sweep.name}: boundary mode")
+        for ext in ("png", "pdf"):
+            fig.savefig(out / f"boundary_{x}.{ext}", dpi=130)
+            written.append(f"boundary_{x}.{ext}")
+        plotting.plt.close(fig)
+    log(overall_text(summary, methods))
+    return {"written": written, "summary": summary}

@@ -1,0 +1,418 @@
+"""The sweep runner: chunked, sharded over local devices, resumable, deterministic.
+
+Scenarios are the rows of :func:`lipmjax.sweep.grid.scenario_grid`, per method. They run in
+fixed-size chunks (the last one padded, so one compilation serves every chunk), each chunk a
+``jit(vmap(rollout))`` whose scenario axis is sharded over a 1-D mesh of the chosen local
+devices (``NamedSharding``). Every finished chunk is written at once as its own Parquet part
+(named by its row range, written atomically), so an interrupted sweep loses at most the chunk in
+flight and a re-run computes only the missing rows. In a multi-process run (``jax.distributed``)
+each process takes every ``process_count``-th chunk and writes its own parts; process 0 merges.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import pandas as pd
+
+from lipmjax.sweep.config import ConfigError, SweepConfig
+from lipmjax.sweep.grid import resolve_onsets, scenario_grid, swept_columns
+
+PARTS = "parts"
+STAMP = "sweep.json"
+
+
+@dataclass(frozen=True)
+class DevicePlan:
+    """Where and in what chunks a sweep runs."""
+
+    devices: tuple
+    chunk_size: int
+    process_index: int = 0
+    process_count: int = 1
+
+
+# ---------------------------------------------------------------------------- devices
+
+def plan_devices(cfg: SweepConfig, device_ids: list[int] | None, n_rows: int) -> DevicePlan:
+    """Pick the local devices and a chunk size that fits their memory."""
+    import jax
+
+    local = jax.local_devices()
+    if device_ids:
+        bad = [i for i in device_ids if i < 0 or i >= len(local)]
+        if bad:
+            raise ConfigError(f"--devices {bad}: only local devices 0..{len(local) - 1} exist "
+                              f"({local[0].platform})")
+        devices = tuple(local[i] for i in device_ids)
+    else:
+        devices = tuple(local)
+    n_dev = len(devices)
+    if cfg.sweep.chunk_size:
+        chunk = cfg.sweep.chunk_size
+    else:
+        chunk = auto_chunk_size(devices[0]) * n_dev
+    per_proc = math.ceil(n_rows / max(jax.process_count(), 1))
+    chunk = min(chunk, max(per_proc, 1))
+    chunk = int(math.ceil(chunk / n_dev) * n_dev)  # a multiple of the device count
+    return DevicePlan(devices, chunk, jax.process_index(), jax.process_count())
+
+
+# Bytes of device memory per in-flight scenario (scan carry, vmapped temporaries, outputs),
+# a generous bound measured with jax memory stats on the point-mass rollout (BENCHMARKS.md).
+BYTES_PER_SCENARIO = 4096
+
+
+def auto_chunk_size(device) -> int:
+    """Scenarios per device per chunk: a quarter of the device memory on accelerators; on CPU
+    16384 (larger chunks gain nothing there and make progress and resume coarser)."""
+    if device.platform == "cpu":
+        return 16384
+    try:
+        limit = device.memory_stats()["bytes_limit"]
+    except Exception:  # noqa: BLE001 - a backend without memory stats
+        limit = 8 << 30
+    return int(2 ** math.floor(math.log2(max(limit // 4 // BYTES_PER_SCENARIO, 1024))))
+
+
+# ------------------------------------------------------------------------- batching
+
+def _leaf_columns(df: pd.DataFrame, cfg: SweepConfig) -> dict[str, np.ndarray]:
+    """The swept parameter leaves of a chunk, by dotted name (numpy, float64 / bool)."""
+    base = cfg.base_params()
+    com0 = np.asarray(base.initial.com_pos, np.float64)
+    direction = df["direction"].to_numpy()
+    toward = direction == "toward_swing"
+    cols = {
+        "push.magnitude": df["magnitude"].to_numpy(np.float64),
+        "push.duration": df["duration"].to_numpy(np.float64),
+        "push.onset": df["onset_applied"].to_numpy(np.float64),
+        "push.direction": np.where(toward, 90.0, pd.to_numeric(np.where(toward, "0", direction))),
+        "push.toward_swing": toward,
+        "initial.com_pos": com0 + df[["jitter_com_x", "jitter_com_y"]].to_numpy(np.float64),
+    }
+    for name in cfg.param_axes():
+        cols[name] = df[name].to_numpy(np.float64)
+    return cols
+
+
+def batched_params(cfg: SweepConfig, leaves: dict[str, np.ndarray], dtype):
+    """(params, in_axes): the base params with the swept leaves batched on axis 0."""
+    import jax
+    import jax.numpy as jnp
+
+    from lipmjax.params import as_arrays, set_by_name
+
+    params = cfg.base_params()
+    for name, value in leaves.items():
+        params = set_by_name(params, name, value)
+    params = as_arrays(params, dtype)
+    paths, treedef = jax.tree_util.tree_flatten_with_path(params)
+    swept = {"." + n for n in leaves}
+    axes = [0 if jax.tree_util.keystr(p) in swept else None for p, _ in paths]
+    del jnp
+    return params, jax.tree_util.tree_unflatten(treedef, axes)
+
+
+def backend_rollout(backend: str) -> Callable:
+    if backend == "mjx":
+        from lipmjax import mjx_backend
+
+        return mjx_backend.rollout
+    from lipmjax.rollout import rollout
+
+    return rollout
+
+
+def make_chunk_fn(cfg: SweepConfig, method_name: str, n_steps: int, in_axes, plan: DevicePlan):
+    """jit(vmap(rollout)) over one chunk, the scenario axis sharded over the plan's devices.
+
+    Returns (fn, shardings) where fn(params) -> dict of outcome arrays.
+    """
+    import jax
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+    from lipmjax import push as push_lib
+    from lipmjax.controller import Method
+
+    method = Method[method_name.upper()]
+    rollout = backend_rollout(cfg.sweep.backend)
+
+    def one(params):
+        _, out, _ = rollout(params, method, n_steps)
+        impulse = push_lib.delivered_impulse(params.push, n_steps * params.dt)
+        return out, impulse
+
+    mesh = Mesh(np.array(plan.devices), ("scenarios",))
+    batched = NamedSharding(mesh, PartitionSpec("scenarios"))
+    replicated = NamedSharding(mesh, PartitionSpec())
+    shardings = jax.tree_util.tree_map(lambda a: replicated if a is None else batched, in_axes,
+                                       is_leaf=lambda x: x is None)
+    fn = jax.jit(jax.vmap(one, in_axes=(in_axes,)), in_shardings=(shardings,),
+                 out_shardings=batched)
+    return fn, shardings
+
+
+# --------------------------------------------------------------------------- cycles
+
+def cycle_reference(cfg: SweepConfig, method_name: str, dtype) -> dict:
+    """Start and period of the unpushed stepping cycle (for ``onset_phase``).
+
+    Phase 0 is the first upward crossing of d_y by the lateral COM at or after ``settle``
+    (the middle of double support before the left-pivot step); the period is the mean of the
+    following crossing intervals. One phase is a full cycle: two steps.
+    """
+    import jax
+
+    from lipmjax.controller import Method
+    from lipmjax.params import as_arrays
+    from lipmjax.rollout import rollout
+
+    params = as_arrays(cfg.base_params(), dtype)
+    n = int(round((cfg.sweep.settle + 6.0) / float(params.dt)))
+    _, _, trace = jax.jit(rollout, static_argnums=(1, 2, 3))(params, Method[method_name.upper()],
+                                                             n, True)
+    t = np.asarray(trace.t, np.float64)
+    y = np.asarray(trace.com_pos, np.float64)[:, 1] - float(np.asarray(params.oscillator.com_ref)[1])
+    up = np.nonzero((y[:-1] < 0) & (y[1:] >= 0))[0]
+    # linear interpolation of the crossing time inside the tick
+    tc = t[up] + (t[up + 1] - t[up]) * (-y[up]) / (y[up + 1] - y[up])
+    tc = tc[tc >= cfg.sweep.settle]
+    if len(tc) < 3:
+        raise ConfigError(f"method {method_name}: no steady stepping cycle after sweep.settle = "
+                          f"{cfg.sweep.settle:g} s, so onset_phase is undefined")
+    return {"cycle_start": float(tc[0]), "period": float(np.mean(np.diff(tc)))}
+
+
+# ------------------------------------------------------------------------ the sweep
+
+def _part_name(method: str, start: int, stop: int) -> str:
+    return f"{method}_{start:09d}_{stop:09d}.parquet"
+
+
+def _done_rows(parts: Path, method: str, n: int) -> np.ndarray:
+    done = np.zeros(n, bool)
+    for f in parts.glob(f"{method}_*.parquet"):
+        _, a, b = f.stem.rsplit("_", 2)
+        done[int(a):int(b)] = True
+    return done
+
+
+def _write_atomic(df: pd.DataFrame, path: Path) -> None:
+    tmp = path.with_suffix(f".tmp{os.getpid()}")
+    df.to_parquet(tmp, index=False)
+    os.replace(tmp, path)
+
+
+def check_output(out: Path, cfg: SweepConfig) -> None:
+    """Refuse an output folder that holds a different sweep's results."""
+    stamp = out / STAMP
+    if stamp.exists():
+        old = json.loads(stamp.read_text())
+        if old.get("hash") != cfg.hash():
+            raise ConfigError(
+                f"output folder '{out}' holds results of a different sweep "
+                f"('{old.get('name')}', config hash {old.get('hash')}; this one {cfg.hash()}): "
+                "choose another --out or delete the folder")
+    elif out.exists() and any(out.iterdir()):
+        raise ConfigError(f"output folder '{out}' is not empty and holds no lipmjax sweep: "
+                          "choose another --out")
+
+
+def run_sweep(cfg: SweepConfig, out: Path, device_ids: list[int] | None = None,
+              progress: bool = True, log: Callable[[str], None] = print) -> dict:
+    """Run (or resume) a sweep into ``out``; returns the manifest dict."""
+    import jax
+    import jax.numpy as jnp
+
+    dtype = jnp.float64 if cfg.sweep.x64 else jnp.float32
+    out.mkdir(parents=True, exist_ok=True)
+    parts = out / PARTS
+    parts.mkdir(exist_ok=True)
+    if jax.process_index() == 0:
+        (out / STAMP).write_text(json.dumps({"name": cfg.sweep.name, "hash": cfg.hash(),
+                                             "config": cfg.as_dict()}, indent=1))
+
+    grid = scenario_grid(cfg)
+    plan = plan_devices(cfg, device_ids, len(grid))
+    horizon = cfg.sweep.horizon
+    dt = float(cfg.base_params().dt)
+    n_steps = int(round(horizon / dt))
+    cycles, timing = {}, {}
+    total_rows = len(grid) * len(cfg.sweep.methods)
+    done_before = 0
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=total_rows, unit="scen", disable=not progress, smoothing=0.1,
+               desc=cfg.sweep.name)
+    try:
+        for method in cfg.sweep.methods:
+            if "onset_phase" in cfg.axes:
+                cycles[method] = cycle_reference(cfg, method, dtype)
+                ref = cycles[method]
+            else:
+                ref = {"cycle_start": 0.0, "period": 0.0}
+            try:
+                table = resolve_onsets(grid, ref["cycle_start"], ref["period"], horizon)
+            except ValueError as err:
+                raise ConfigError(f"method {method}: {err}") from None
+            done = _done_rows(parts, method, len(table))
+            done_before += int(done.sum())
+            bar.update(int(done.sum()))
+            todo = np.nonzero(~done)[0]
+            timing[method] = _run_method(cfg, method, table, todo, n_steps, dtype, plan, parts, bar)
+    finally:
+        bar.close()
+
+    if plan.process_count > 1:
+        from jax.experimental import multihost_utils
+
+        multihost_utils.sync_global_devices("lipmjax-sweep-parts-written")
+        if plan.process_index != 0:
+            return {}
+    results = merge_parts(cfg, out)
+    manifest = build_manifest(cfg, plan, timing, cycles, len(grid), done_before, results)
+    (out / "manifest.json").write_text(json.dumps(manifest, indent=1, default=str))
+    return manifest
+
+
+def _run_method(cfg, method, table, todo, n_steps, dtype, plan, parts, bar) -> dict:
+    import jax
+
+    from lipmjax.results import outcome_columns
+
+    chunk = plan.chunk_size
+    # a fixed grid of chunks (independent of what is done, so every process of a multi-process
+    # run agrees on it); a chunk is skipped when its rows are all done, else run whole
+    need = np.zeros(len(table), bool)
+    need[todo] = True
+    grid = [(a, min(a + chunk, len(table))) for a in range(0, len(table), chunk)]
+    grid = [(a, b) for a, b in grid if need[a:b].any()]
+    mine = grid[plan.process_index::plan.process_count]
+    info = {"chunks": len(mine), "chunk_size": chunk, "compile_s": 0.0, "run_s": 0.0,
+            "scenarios": int(sum(b - a for a, b in mine))}
+    if not mine:
+        return info
+    compiled = None
+    for start, stop in mine:
+        rows = table.iloc[start:stop]
+        pad = chunk - len(rows)
+        padded = pd.concat([rows, rows.iloc[[-1] * pad]]) if pad else rows
+        params, in_axes = batched_params(cfg, _leaf_columns(padded, cfg), dtype)
+        if compiled is None:
+            fn, shardings = make_chunk_fn(cfg, method, n_steps, in_axes, plan)
+            t0 = time.perf_counter()
+            compiled = fn.lower(params).compile()
+            info["compile_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        params = jax.device_put(params, shardings)
+        out, impulse = compiled(params)
+        out = jax.device_get((out, impulse))
+        info["run_s"] += time.perf_counter() - t0
+        cols = outcome_columns(out[0], out[1])
+        res = rows[[c for c in swept_columns(cfg) if c in rows and c != "method"]].copy()
+        res.insert(0, "method", method)
+        res.insert(1, "backend", cfg.sweep.backend)
+        res["onset_applied"] = rows["onset_applied"].to_numpy()
+        for k, v in cols.items():
+            res[k] = v[: len(rows)]
+        _write_atomic(res, parts / _part_name(method, start, stop))
+        bar.update(len(rows))
+    info["scenarios_per_s"] = info["scenarios"] / info["run_s"] if info["run_s"] else None
+    info["scenario_steps_per_s"] = (info["scenarios_per_s"] or 0) * n_steps
+    return info
+
+
+def merge_parts(cfg: SweepConfig, out: Path) -> pd.DataFrame:
+    """Concatenate the parts into ``results.parquet`` (sorted, so resumed == uninterrupted)."""
+    files = sorted((out / PARTS).glob("*.parquet"))
+    df = pd.concat([pd.read_parquet(f) for f in files], ignore_index=True)
+    # a chunk re-run over a partly finished range repeats rows: keep one of each
+    df = df.drop_duplicates(["method", "scenario", "replica"], keep="last")
+    order = {m: i for i, m in enumerate(cfg.sweep.methods)}
+    df = df.sort_values(["method", "scenario", "replica"], key=lambda s: s.map(order)
+                        if s.name == "method" else s, kind="stable").reset_index(drop=True)
+    _write_atomic(df, out / "results.parquet")
+    return df
+
+
+def _git_commit() -> str | None:
+    try:
+        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                              cwd=Path(__file__).parent, timeout=5).stdout.strip() or None
+    except Exception:  # noqa: BLE001
+        return None
+
+
+def versions() -> dict:
+    import jax
+
+    import lipmjax
+
+    v = {"lipmjax": lipmjax.__version__, "jax": jax.__version__, "python": platform.python_version(),
+         "numpy": np.__version__, "pandas": pd.__version__}
+    try:
+        import jaxlib
+
+        v["jaxlib"] = jaxlib.__version__
+    except ImportError:
+        pass
+    try:
+        import mujoco
+
+        v["mujoco"] = mujoco.__version__
+    except ImportError:
+        v["mujoco"] = None
+    try:
+        from importlib.metadata import version
+
+        v["mujoco_mjx"] = version("mujoco-mjx")
+    except Exception:  # noqa: BLE001
+        v["mujoco_mjx"] = None
+    return v
+
+
+def build_manifest(cfg, plan, timing, cycles, n_grid, done_before, results) -> dict:
+    import jax
+
+    run_s = sum(t.get("run_s", 0.0) for t in timing.values())
+    computed = sum(t.get("scenarios", 0) for t in timing.values())
+    n_steps = int(round(cfg.sweep.horizon / float(cfg.base_params().dt)))
+    return {
+        "name": cfg.sweep.name,
+        "config": cfg.as_dict(),
+        "config_hash": cfg.hash(),
+        "versions": versions(),
+        "git_commit": _git_commit(),
+        "devices": [str(d) for d in plan.devices],
+        "device_kind": plan.devices[0].device_kind,
+        "platform": plan.devices[0].platform,
+        "process_count": plan.process_count,
+        "host": platform.node(),
+        "argv": sys.argv,
+        "seed": cfg.sweep.seed,
+        "dtype": "float64" if cfg.sweep.x64 else "float32",
+        "n_steps": n_steps,
+        "scenarios_per_method": n_grid,
+        "rows": len(results),
+        "rows_resumed": done_before,
+        "rows_computed": computed,
+        "chunk_size": plan.chunk_size,
+        "compile_s": {m: t.get("compile_s") for m, t in timing.items()},
+        "run_s": run_s,
+        "scenarios_per_s": computed / run_s if run_s else None,
+        "scenario_steps_per_s": computed * n_steps / run_s if run_s else None,
+        "timing": timing,
+        "cycles": cycles,
+        "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }

@@ -1,0 +1,344 @@
+"""Core physics against references: closed forms, the exact limit cycle, the paper's
+properties, and invariants of the vmapped scan rollout."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from lipmjax import dynamics, oscillator, proposed, push, support
+from lipmjax.cli import main as cli_main
+from lipmjax.controller import Method
+from lipmjax.params import ParameterError, Params, as_arrays, set_by_name, validate
+from lipmjax.rollout import rollout
+
+P = Params()
+ZETA = math.sqrt(9.8 / 0.26)
+PERIOD = oscillator.limit_cycle_period(ZETA, 1.5)
+H = 0.025
+R = 0.042
+
+# float32 cosh/sinh of zeta*dt ~ 0.06 and positions ~ 0.1 m: a few ulp, about 1e-8 m
+CLOSED_FORM_TOL32 = 1e-6
+# the 0.01 s zero-order hold makes the discrete cycle's ZMP amplitude 1.6 % larger than r
+# (docs/model.md); the issue's acceptance band is 2 %
+CYCLE_AMPLITUDE_TOL = 0.02
+CYCLE_PERIOD_TOL = 0.02
+# float32 segment projection of points ~0.25 m: rounding of a few ulp
+PROJECTION_TOL32 = 1e-6
+
+
+def _run(params, method, seconds, record=False):
+    fn = jax.jit(rollout, static_argnums=(1, 2, 3))
+    return fn(as_arrays(params), method, int(round(seconds / float(params.dt))), record)
+
+
+# ------------------------------------------------------------------------- dynamics
+
+def test_exact_step_matches_closed_form_and_rk4(x64):
+    """lipm_step is the exact cosh/sinh solution, including a held force (vs fine RK4)."""
+    x0, v0, zmp, f, m = np.array([0.03, -0.01]), np.array([0.2, -0.4]), np.array([0.01, 0.02]), np.array([3.0, -5.0]), 5.531
+    for dt in (0.001, 0.01, 0.1, 0.5):
+        x, v = (np.asarray(a) for a in dynamics.lipm_step(jnp.array(x0), jnp.array(v0), jnp.array(zmp), jnp.array(f), m, ZETA, dt))
+        u = zmp - f / (m * ZETA**2)
+        xa = u + (x0 - u) * np.cosh(ZETA * dt) + v0 / ZETA * np.sinh(ZETA * dt)
+        va = (x0 - u) * ZETA * np.sinh(ZETA * dt) + v0 * np.cosh(ZETA * dt)
+        np.testing.assert_allclose(x, xa, atol=1e-12)
+        np.testing.assert_allclose(v, va, atol=1e-12)
+        # an independent integrator of xdd = zeta^2 (x - zmp) + F/m
+        n = 4000
+        h = dt / n
+        y = np.concatenate([x0, v0])
+        rhs = lambda s: np.concatenate([s[2:], ZETA**2 * (s[:2] - zmp) + f / m])  # noqa: E731
+        for _ in range(n):
+            k1 = rhs(y); k2 = rhs(y + h / 2 * k1); k3 = rhs(y + h / 2 * k2); k4 = rhs(y + h * k3)
+            y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        np.testing.assert_allclose(x, y[:2], rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(v, y[2:], rtol=1e-9, atol=1e-12)
+
+
+def test_float32_step_matches_closed_form():
+    x, v = dynamics.lipm_step(jnp.array([0.03, -0.01]), jnp.array([0.2, -0.4]), jnp.zeros(2), jnp.zeros(2), 5.5, ZETA, 0.01)
+    xa = np.array([0.03, -0.01]) * np.cosh(ZETA * 0.01) + np.array([0.2, -0.4]) / ZETA * np.sinh(ZETA * 0.01)
+    np.testing.assert_allclose(np.asarray(x), xa, atol=CLOSED_FORM_TOL32)
+
+
+def test_phi_strictly_decreases_with_fixed_zmp():
+    """dPhi/dt = -(xd^2 + zeta^2 (x - x_Z)^2) / (zeta z0^2) < 0 along every LIPM arc."""
+    key = jax.random.PRNGKey(0)
+    k1, k2, k3 = jax.random.split(key, 3)
+    x0 = jax.random.uniform(k1, (256, 2), minval=-0.1, maxval=0.1)
+    v0 = jax.random.uniform(k2, (256, 2), minval=-0.5, maxval=0.5)
+    zmp = jax.random.uniform(k3, (256, 2), minval=-0.05, maxval=0.05)
+
+    def arc(x, v, z):
+        def body(c, _):
+            x, v = c
+            x, v = dynamics.lipm_step(x, v, z, jnp.zeros(2), 5.531, ZETA, 0.002)
+            return (x, v), dynamics.potential(x, v, z, ZETA, 0.26)
+        return jax.lax.scan(body, (x, v), None, length=100)[1]
+
+    phi = np.asarray(jax.vmap(arc)(x0, v0, zmp), np.float64)
+    assert np.all(np.diff(phi, axis=1) < 0)
+
+
+def test_icp_and_potential_definitions():
+    c, v, z = jnp.array([0.02, -0.03]), jnp.array([0.1, 0.3]), jnp.array([0.01, 0.0])
+    np.testing.assert_allclose(np.asarray(dynamics.icp(c, v, ZETA)), np.asarray(c + v / ZETA), rtol=1e-6)
+    expect = -((0.02 - 0.01) * 0.1 + (-0.03) * 0.3) / (ZETA * 0.26**2)
+    assert float(dynamics.potential(c, v, z, ZETA, 0.26)) == pytest.approx(expect, rel=1e-5)
+
+
+# ------------------------------------------------------------------------ support
+
+def test_saturation_is_the_nearest_point_of_the_hull():
+    """eq. (5) in 2-D against scipy's convex hull of the sole corners (float64 reference)."""
+    from scipy.spatial import ConvexHull
+
+    rng = np.random.default_rng(0)
+    half = np.array([0.0495, 0.036])
+    signs = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], float)
+    for ca, cb in [((0, 0.042), (0, -0.042)), ((0.05, 0.1), (-0.03, -0.05)), ((0.0, 0.04), (0.0, 0.04)),
+                   ((0.1, 0.0), (-0.1, 0.0))]:
+        ca, cb = np.array(ca, float), np.array(cb, float)
+        corners = np.concatenate([ca + signs * half, cb + signs * half])
+        hull = ConvexHull(corners)
+        region = support.SupportRegion(jnp.array(ca), jnp.array(cb), jnp.array(half))
+        pts = rng.uniform(-0.25, 0.25, (400, 2))
+        proj = np.asarray(jax.vmap(lambda p: support.project(region, p))(jnp.array(pts)))
+        for p, q in zip(pts, proj):
+            if np.all(hull.equations @ np.append(p, 1.0) <= 1e-12):
+                ref = p
+            else:
+                best = None
+                for a, b in corners[hull.simplices]:
+                    t = np.clip(np.dot(p - a, b - a) / np.dot(b - a, b - a), 0, 1)
+                    c = a + t * (b - a)
+                    if best is None or np.sum((p - c) ** 2) < np.sum((p - best) ** 2):
+                        best = c
+                ref = best
+            np.testing.assert_allclose(q, ref, atol=PROJECTION_TOL32)
+
+
+def test_single_sole_saturation_is_the_per_axis_clamp():
+    half = jnp.array([0.0495, 0.036])
+    c = jnp.array([0.01, 0.042])
+    region = support.SupportRegion(c, c, half)
+    pts = jax.random.uniform(jax.random.PRNGKey(1), (500, 2), minval=-0.2, maxval=0.2)
+    proj = jax.vmap(lambda p: support.project(region, p))(pts)
+    np.testing.assert_allclose(np.asarray(proj), np.asarray(jnp.clip(pts, c - half, c + half)), atol=1e-7)
+
+
+# --------------------------------------------------------------- the stepping cycle
+
+@pytest.mark.parametrize("method", list(Method))
+def test_unpushed_stepping_settles_on_the_limit_cycle(method):
+    """From a small lateral offset, 20 s of clean alternating stepping in place."""
+    _, out, tr = _run(P, method, 20.0, record=True)
+    t = np.asarray(tr.t)
+    late = t > 10.0
+    zmp_y = np.asarray(tr.command.zmp)[late, 1]
+    amp = 0.5 * (zmp_y.max() - zmp_y.min())
+    assert abs(amp / R - 1) < CYCLE_AMPLITUDE_TOL
+    y = np.asarray(tr.com_pos)[:, 1]
+    up = t[1:][(y[:-1] < 0) & (y[1:] >= 0)]
+    period = np.diff(up[up > 10]).mean()
+    assert abs(period / PERIOD - 1) < CYCLE_PERIOD_TOL
+    z = np.asarray(tr.foot_pos)[late][:, :, 2]
+    for foot in (0, 1):
+        assert 0.8 * H <= z[:, foot].max() <= 1.05 * H
+    assert not bool(out.fell)
+    assert int(out.steps) >= 40
+    pivots = np.asarray(tr.pivot)
+    switches = np.flatnonzero(np.diff(pivots))
+    assert len(switches) >= 40  # the pivot alternates every step
+    assert bool(out.regained)
+
+
+def test_limit_cycle_radius_closed_form():
+    """f(gamma*) = 0 at the closed-form radius, and rho=1 gives r/(q+1)."""
+    for rho in (0.5, 0.8, 1.0, 1.5):
+        g = oscillator.limit_cycle_radius(1.5, rho, 1.0, R)
+        assert float(oscillator.f_gamma(g**2, 1.5, rho, 1.0, R)) == pytest.approx(0.0, abs=1e-6)
+    assert oscillator.limit_cycle_radius(1.5, 1.0, 1.0, R) == pytest.approx(R / 2.5)
+    assert oscillator.limit_cycle_radius(1.5, 0.3, 1.0, R) == 0.0  # rho <= e^-k: regulator
+
+
+# ------------------------------------------------------- paper properties 1-7
+
+def test_vertical_velocity_properties_1_and_2():
+    # |Phi| >= 1e-5: float32 evaluates 2 alpha(beta) - 1 to about 6e-8 absolute
+    mag = jnp.logspace(-5, -1.3, 50)
+    phi = jnp.concatenate([-mag[::-1], mag])
+    for z in (0.0, 0.01, 0.024):
+        vz = proposed.vertical_velocity(z, phi, H, 0.2, 100.0)
+        assert np.all(np.sign(np.asarray(vz)) == np.sign(np.asarray(phi)))  # property 1
+    for z in (0.026, 0.04):
+        assert np.all(np.asarray(proposed.vertical_velocity(z, phi, H, 0.2, 100.0)) < 0)  # property 2
+    # eq. (31) equals v_max tanh(min(Phi, a (h - z)))
+    z = jnp.linspace(0, 0.05, 51)[:, None]
+    np.testing.assert_allclose(np.asarray(proposed.vertical_velocity(z, phi, H, 0.2, 100.0)),
+                               np.asarray(100.0 * jnp.tanh(jnp.minimum(phi, 0.2 * (H - z)))), atol=1e-4)
+
+
+def test_horizontal_gain_properties_3_to_7():
+    prm = P.proposed
+    k = lambda phi: float(proposed.horizontal_gain(phi, prm.b, prm.c, prm.k_p))  # noqa: E731
+    assert k(0.05) < k(0.0) < k(-0.05)  # properties 4 and 5
+    assert k(1.0) == pytest.approx(prm.c * prm.k_p, rel=1e-3)
+    assert k(-1.0) == pytest.approx(prm.k_p, rel=1e-3)
+    # property 3: proportional to the error for a fixed Phi (below the speed bound)
+    v1 = proposed.horizontal_velocity(jnp.zeros(2), jnp.zeros(2), jnp.array([0.001, 0.0]), 0.0, prm)
+    v2 = proposed.horizontal_velocity(jnp.zeros(2), jnp.zeros(2), jnp.array([0.002, 0.0]), 0.0, prm)
+    assert float(v2[0]) == pytest.approx(2 * float(v1[0]), rel=1e-5)
+    # property 6: moving away from the destination (passed it) raises the gain
+    away = proposed.horizontal_velocity(jnp.zeros(2), jnp.array([-0.1, 0.0]), jnp.array([0.001, 0.0]), 0.0, prm)
+    assert float(away[0]) == pytest.approx(prm.beyond_gain * float(v1[0]), rel=1e-5)
+    # property 7: bounded
+    far = proposed.horizontal_velocity(jnp.zeros(2), jnp.zeros(2), jnp.array([10.0, 10.0]), -1.0, prm)
+    assert float(jnp.linalg.norm(far)) == pytest.approx(prm.v_xy_max, rel=1e-5)
+
+
+# ----------------------------------------------------------------------- pushes
+
+def _push_grid(method, mags, durs, onsets):
+    base = as_arrays(P)
+
+    def one(m, d, o):
+        p = base.replace(push=base.push.replace(magnitude=m, duration=d, onset=o, toward_swing=jnp.array(True)))
+        return rollout(p, method, 600)[1].fell
+
+    g = np.array(np.meshgrid(mags, durs, onsets, indexing="ij")).reshape(3, -1).astype(np.float32)
+    fell = jax.jit(jax.vmap(one))(*map(jnp.asarray, g))
+    return g, np.asarray(fell)
+
+
+def test_pushes_small_recovered_large_fall_and_proposed_beats_previous():
+    """The paper's claim on lateral pushes from the support foot toward the swing side."""
+    mags = np.array([2.0, 5.0, 20.0, 25.0, 30.0, 35.0, 150.0])
+    durs = np.array([0.1, 0.15])
+    onsets = 2.0 + np.linspace(0, PERIOD, 8, endpoint=False)
+    g, f_prev = _push_grid(Method.PREVIOUS, mags, durs, onsets)
+    _, f_prop = _push_grid(Method.PROPOSED, mags, durs, onsets)
+    small, large = g[0] <= 5.0, g[0] >= 150.0
+    assert not f_prev[small].any() and not f_prop[small].any()
+    assert f_prev[large].all() and f_prop[large].all()
+    only_proposed = (~f_prop) & f_prev
+    assert only_proposed.sum() >= 5, "no push that only the proposed method recovers"
+
+
+def test_delivered_impulse_between_ticks():
+    """Onsets and durations between control ticks still deliver exactly magnitude x duration."""
+    p = P.replace(push=P.push.replace(magnitude=13.0, duration=0.0737, onset=1.2345, direction=30.0))
+    _, out, tr = _run(p, Method.PROPOSED, 3.0, record=True)
+    j = np.asarray(out.impulse)
+    assert np.linalg.norm(j) == pytest.approx(13.0 * 0.0737, rel=1e-5)
+    np.testing.assert_allclose(j / np.linalg.norm(j), [math.cos(math.radians(30)), math.sin(math.radians(30))], atol=1e-5)
+    f = np.linalg.norm(np.asarray(tr.force), axis=1)
+    assert (f > 0).sum() == 8  # [1.2345, 1.3082] s touches the ticks starting 1.23 .. 1.30 s
+
+
+def test_toward_swing_is_lateral_toward_the_swing_foot():
+    p = P.replace(push=P.push.replace(magnitude=5.0, duration=0.05, onset=2.0, toward_swing=True))
+    _, _, tr = _run(p, Method.PREVIOUS, 2.5, record=True)
+    k = int(round(2.0 / 0.01))
+    pivot = int(np.asarray(tr.pivot)[k])
+    feet = np.asarray(tr.foot_pos)[k]
+    f = np.asarray(tr.force)[k]
+    assert f[0] == 0.0 and np.sign(f[1]) == np.sign(feet[1 - pivot, 1] - feet[pivot, 1])
+
+
+def test_fall_freezes_state_without_nan():
+    p = P.replace(push=P.push.replace(magnitude=400.0, duration=0.3, onset=1.0, toward_swing=True))
+    state, out, tr = _run(p, Method.PROPOSED, 5.0, record=True)
+    assert bool(out.fell) and 1.0 < float(out.fall_time) < 2.0
+    leaves = jax.tree_util.tree_leaves(state)
+    assert all(np.isfinite(np.asarray(x, np.float64)).all() for x in leaves)
+    k = int(round(float(out.fall_time) / 0.01))
+    com = np.asarray(tr.com_pos)
+    np.testing.assert_array_equal(com[k + 1], com[-1])  # frozen after the fall
+
+
+# -------------------------------------------------------------------- invariants
+
+def test_vmapped_batch_equals_python_loop():
+    scen = [(0.0, 0.1, 1.0), (20.0, 0.1, 2.13), (35.0, 0.05, 2.5), (60.0, 0.2, 1.7), (12.0, 0.3, 2.9)]
+    base = as_arrays(P)
+    for method in Method:
+        def one(m, d, o):
+            p = base.replace(push=base.push.replace(magnitude=m, duration=d, onset=o, toward_swing=jnp.array(True)))
+            return rollout(p, method, 500)[1]
+        batch = jax.jit(jax.vmap(one))(*(jnp.array(c, jnp.float32) for c in zip(*scen)))
+        single = jax.jit(one)
+        for i, s in enumerate(scen):
+            o = single(*(jnp.float32(v) for v in s))
+            for name in ("fell", "steps", "criterion", "fall_time", "zmp_sat_time", "peak_width"):
+                assert np.asarray(getattr(o, name)) == np.asarray(getattr(batch, name))[i], (method, s, name)
+
+
+def test_new_values_do_not_recompile():
+    traces = []
+
+    def counted(params):
+        traces.append(1)
+        return rollout(params, Method.PROPOSED, 50)[1].steps
+
+    fn = jax.jit(counted)
+    base = as_arrays(P)
+    fn(base)
+    for name, value in [("push.magnitude", 10.0), ("proposed.k_p", 60.0), ("robot.z0", 0.3),
+                        ("robot.sole_half", [0.05, 0.04]), ("dt", 0.005)]:
+        fn(as_arrays(set_by_name(P, name, value)))
+    assert len(traces) == 1
+
+
+def test_gradients_are_finite():
+    base = as_arrays(P)
+
+    def final_y(k_p, magnitude):
+        p = base.replace(proposed=base.proposed.replace(k_p=k_p),
+                         push=base.push.replace(magnitude=magnitude, duration=jnp.float32(0.1), onset=jnp.float32(1.0)))
+        state, _, _ = rollout(p, Method.PROPOSED, 200)
+        return state.com_pos[1]
+
+    g = jax.grad(final_y, argnums=(0, 1))(jnp.float32(120.0), jnp.float32(10.0))
+    assert all(np.isfinite(np.asarray(x)) for x in g)
+
+
+# ---------------------------------------------------------------------- bad input
+
+@pytest.mark.parametrize("name,value,msg", [
+    ("robot.mass", 0.0, "must be > 0"), ("robot.mass", -1.0, "must be > 0"),
+    ("robot.z0", 0.0, "must be > 0"), ("robot.sole_half", [0.05, 0.0], "must be > 0"),
+    ("dt", 0.0, "must be > 0"), ("dt", float("nan"), "finite"),
+    ("proposed.k_p", float("inf"), "finite"), ("push.duration", -0.1, ">= 0"),
+    ("proposed.c", 1.5, "in [0, 1]"), ("initial.com_pos", [0.0, float("nan")], "finite"),
+])
+def test_bad_parameters_are_rejected_by_name(name, value, msg):
+    with pytest.raises(ParameterError) as err:
+        validate(set_by_name(P, name, value))
+    assert f"'{name}'" in str(err.value) and msg in str(err.value)
+
+
+def test_unknown_parameter_and_method(capsys):
+    with pytest.raises(ParameterError, match="did you mean 'robot.mass'"):
+        set_by_name(P, "robot.mas", 1.0)
+    with pytest.raises(SystemExit):
+        cli_main(["rollout", "--method", "newton"])
+    assert "invalid choice: 'newton'" in capsys.readouterr().err
+    assert cli_main(["rollout", "--set", "robot.z0=-1"]) == 2
+    assert "'robot.z0' = -1: must be > 0" in capsys.readouterr().err
+
+
+def test_cli_rollout_json(capsys):
+    assert cli_main(["rollout", "--method", "proposed", "--magnitude", "20", "--duration", "0.1",
+                     "--onset", "1.03", "--horizon", "3", "--json"]) == 0
+    rec = json.loads(capsys.readouterr().out)
+    for key in ("method", "fell", "fall_time", "steps", "impulse"):
+        assert key in rec
+    assert rec["method"] == "proposed" and rec["impulse"] == pytest.approx(2.0, rel=1e-5)
