@@ -1,21 +1,35 @@
 """The push: a horizontal force on the COM with a magnitude, duration, onset and direction.
 
-A push rarely starts or ends on a control tick. The force of tick k is the *average* force
-over [t_k, t_k + dt]: magnitude * |[t_k, t_k + dt] & [onset, onset + duration]| / dt. The
-ticks' impulses therefore add up to exactly magnitude * duration (for a push that ends
-inside the horizon), and the force profile is resolved to one control period.
+Push times are measured in control ticks. A push rarely starts or ends on a tick: the force of
+tick k is the *average* force over [k dt, (k + 1) dt], i.e. magnitude times the overlap of
+that tick with [onset, onset + duration] (in ticks), so the ticks' impulses add up to exactly
+magnitude * duration (for a push that ends inside the horizon), and the profile is resolved to
+one control period. Onset and end times within ``SNAP_TICKS`` of a tick boundary are snapped
+onto it, so that float32 and float64 put an onset of, say, 2.3 s in the same tick (2.3 / 0.01
+is 229.99999999999997 in float64 and 230.00002 in float32).
 """
 
 from __future__ import annotations
 
 import jax.numpy as jnp
 
+# [ticks] times this close to a tick boundary are on it: above the float32 rounding of
+# t / dt for t up to ~100 s (1e-7 relative), far below any physical push timing (1e-5 s).
+SNAP_TICKS = 1e-3
 
-def overlap_fraction(push, t0, dt):
-    """Fraction of the tick [t0, t0 + dt] during which the push acts, in [0, 1]."""
-    start = jnp.maximum(t0, push.onset)
-    end = jnp.minimum(t0 + dt, push.onset + push.duration)
-    return jnp.maximum(end - start, 0.0) / dt
+
+def in_ticks(t, dt):
+    """Time ``t`` [s] in ticks, snapped onto a tick boundary within ``SNAP_TICKS``."""
+    k = t / dt
+    nearest = jnp.round(k)
+    return jnp.where(jnp.abs(k - nearest) < SNAP_TICKS, nearest, k)
+
+
+def overlap_fraction(push, tick, dt):
+    """Fraction of tick ``tick`` ([tick dt, (tick + 1) dt]) during which the push acts."""
+    start = jnp.maximum(tick, in_ticks(push.onset, dt))
+    end = jnp.minimum(tick + 1.0, in_ticks(push.onset + push.duration, dt))
+    return jnp.clip(end - start, 0.0, 1.0)
 
 
 def fixed_direction(push):
@@ -24,22 +38,22 @@ def fixed_direction(push):
     return jnp.stack([jnp.cos(rad), jnp.sin(rad)])
 
 
-def direction_at(push, held_dir, pivot_xy, swing_xy, t0, dt):
-    """The push direction for the tick starting at ``t0``.
+def direction_at(push, held_dir, pivot_xy, swing_xy, tick, dt):
+    """The push direction for tick ``tick``.
 
     ``toward_swing`` pushes are lateral, from the pivot foot toward the swing foot as they
     are in the tick that holds the onset; that direction is then held (``held_dir``).
     """
-    at_onset = (t0 <= push.onset) & (push.onset < t0 + dt)
+    at_onset = tick == jnp.floor(in_ticks(push.onset, dt))
     lateral = jnp.where(swing_xy[1] >= pivot_xy[1], 1.0, -1.0)
     toward = jnp.stack([jnp.zeros_like(lateral), lateral])
     new = jnp.where(push.toward_swing, toward, fixed_direction(push))
     return jnp.where(at_onset, new, held_dir)
 
 
-def force(push, direction, t0, dt):
-    """Average force (2,) [N] of the tick [t0, t0 + dt]."""
-    return push.magnitude * overlap_fraction(push, t0, dt) * direction
+def force(push, direction, tick, dt):
+    """Average force (2,) [N] of tick ``tick``."""
+    return push.magnitude * overlap_fraction(push, tick, dt) * direction
 
 
 def delivered_impulse(push, horizon):

@@ -89,6 +89,7 @@ def step(params: Params, state: State, method: Method) -> tuple[State, Trace]:
     """One control tick: controller -> push -> exact LIPM step -> outcome."""
     robot, dt = params.robot, params.dt
     zeta0 = dynamics.zeta(robot.g, robot.z0)
+    tick = state.tick.astype(jnp.result_type(dt))
     t0 = state.tick * dt
 
     feet, cmd = control(params, method, state.com_pos, state.com_vel, state.feet)
@@ -98,8 +99,8 @@ def step(params: Params, state: State, method: Method) -> tuple[State, Trace]:
     old = state.feet.foot_pos
     push_dir = push.direction_at(params.push, state.push_dir,
                                  jnp.where(left_pivot, old[0], old[1]),
-                                 jnp.where(left_pivot, old[1], old[0]), t0, dt)
-    f = push.force(params.push, push_dir, t0, dt)
+                                 jnp.where(left_pivot, old[1], old[0]), tick, dt)
+    f = push.force(params.push, push_dir, tick, dt)
     com_pos, com_vel = dynamics.lipm_step(state.com_pos, state.com_vel, cmd.zmp, f, robot.mass,
                                           zeta0, dt)
 

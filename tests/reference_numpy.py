@@ -115,8 +115,10 @@ def _project(p, hull):
     return best, best_d
 
 
-def _overlap(a0: float, a1: float, b0: float, b1: float) -> float:
-    return max(min(a1, b1) - max(a0, b0), 0.0)
+def _ticks(t: float, dt: float) -> float:
+    """Time in ticks, snapped onto a tick boundary within 1e-3 ticks (model.md step 10)."""
+    k = t / dt
+    return float(round(k)) if abs(k - round(k)) < 1e-3 else k
 
 
 def lipm_step_modes(x, v, u, zeta, dt):
@@ -282,12 +284,12 @@ def reference_rollout(params, method: str, n_steps: int) -> dict:
 
         # 10. push: the tick's average force
         new_dir = push_dir
-        if t0 <= onset < t0 + dt:
+        if tick == math.floor(_ticks(onset, dt)):
             if toward_swing:
                 new_dir = (0.0, 1.0 if sfoot[1] >= pfoot[1] else -1.0)
             else:
                 new_dir = (math.cos(d0), math.sin(d0))
-        frac = _overlap(t0, t0 + dt, onset, onset + duration) / dt
+        frac = min(max(min(tick + 1.0, _ticks(onset + duration, dt)) - max(float(tick), _ticks(onset, dt)), 0.0), 1.0)
         force = (magnitude * frac * new_dir[0], magnitude * frac * new_dir[1])
 
         # 11. exact integration of eqs. (1)-(2) with the ZMP and force held

@@ -34,6 +34,7 @@ def cmd_sweep(args) -> int:
     from lipmjax.sweep import distributed
 
     distributed.maybe_initialize()
+    x64_before = jax.config.jax_enable_x64
     if cfg.sweep.x64:
         jax.config.update("jax_enable_x64", True)
     from lipmjax.sweep.report import write_report
@@ -51,6 +52,8 @@ def cmd_sweep(args) -> int:
         print(f"\ninterrupted: finished chunks are saved in {out}/parts; run the same command "
               "again to resume", file=sys.stderr)
         return 130
+    finally:
+        jax.config.update("jax_enable_x64", x64_before)  # in-process callers (tests) keep theirs
     if not manifest:  # a non-zero process of a multi-process run
         return 0
     print(f"{manifest['rows']} rows ({manifest['rows_resumed']} resumed) on "

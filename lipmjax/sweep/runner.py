@@ -236,6 +236,8 @@ def run_sweep(cfg: SweepConfig, out: Path, device_ids: list[int] | None = None,
     import jax.numpy as jnp
 
     dtype = jnp.float64 if cfg.sweep.x64 else jnp.float32
+    grid = scenario_grid(cfg)
+    plan = plan_devices(cfg, device_ids, len(grid))  # validates --devices before any output
     out.mkdir(parents=True, exist_ok=True)
     parts = out / PARTS
     parts.mkdir(exist_ok=True)
@@ -243,8 +245,6 @@ def run_sweep(cfg: SweepConfig, out: Path, device_ids: list[int] | None = None,
         (out / STAMP).write_text(json.dumps({"name": cfg.sweep.name, "hash": cfg.hash(),
                                              "config": cfg.as_dict()}, indent=1))
 
-    grid = scenario_grid(cfg)
-    plan = plan_devices(cfg, device_ids, len(grid))
     horizon = cfg.sweep.horizon
     dt = float(cfg.base_params().dt)
     n_steps = int(round(horizon / dt))

@@ -1,0 +1,251 @@
+"""The sweep runner end to end: CLI, tables, manifest, figures, resume, determinism, bad input,
+float32 vs float64, boundary mode, sharding over (forced) CPU devices."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from lipmjax.cli import main as cli_main
+from lipmjax.sweep.config import ConfigError, load_config
+
+SMALL = """
+[sweep]
+name = "small"
+methods = ["previous", "proposed"]
+horizon = 4.0
+output = "unused"
+chunk_size = 8
+
+[axes]
+magnitude = {{ start = 0.0, stop = 60.0, num = 7 }}
+duration = [0.1, 0.2]
+onset = [2.0, 2.3]
+direction = ["toward_swing"]
+{extra}
+"""
+
+IDENTITY = ["method", "scenario", "replica"]
+
+
+def _config(tmp_path: Path, extra: str = "", name: str = "small.toml", body: str = SMALL) -> Path:
+    path = tmp_path / name
+    path.write_text(body.format(extra=extra))
+    return path
+
+
+def _sweep(cfg: Path, out: Path, *more: str) -> int:
+    return cli_main(["sweep", str(cfg), "--out", str(out), "--no-progress", *more])
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("small")
+    cfg = _config(tmp)
+    out = tmp / "out"
+    assert _sweep(cfg, out) == 0
+    return cfg, out
+
+
+def test_small_sweep_writes_consistent_outputs(small_run):
+    cfg, out = small_run
+    df = pd.read_parquet(out / "results.parquet")
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert len(df) == 2 * 7 * 2 * 2 == manifest["rows"]
+    for col in ("method", "backend", "magnitude", "duration", "onset", "direction", "impulse",
+                "replica", "fell", "fall_time", "criterion", "steps", "zmp_sat_time",
+                "peak_icp_out", "regained"):
+        assert col in df, col
+    np.testing.assert_allclose(df["impulse"], df["magnitude"] * df["duration"], rtol=1e-5)
+    assert df.loc[df["fell"], "fall_time"].notna().all() and df.loc[~df["fell"], "fall_time"].isna().all()
+    for key in ("config", "config_hash", "versions", "git_commit", "devices", "seed",
+                "compile_s", "run_s", "scenarios_per_s"):
+        assert key in manifest, key
+    assert manifest["versions"]["jax"] and manifest["versions"]["python"]
+    summary = pd.read_csv(out / "summary.csv")
+    overall = summary[summary["scope"] == "overall"].set_index("method")
+    for m in ("previous", "proposed"):
+        assert overall.loc[m, "no_fall_fraction"] == pytest.approx((~df[df["method"] == m]["fell"]).mean())
+    for stem in ("map_magnitude_duration", "map_onset_magnitude"):
+        for ext in ("png", "pdf"):
+            assert (out / f"{stem}.{ext}").stat().st_size > 5000
+    # small pushes recovered, the largest fell: the map is not trivially uniform
+    assert not df[df["magnitude"] == 0]["fell"].any() and df[df["magnitude"] == 60]["fell"].all()
+
+
+def test_plot_redraws_from_saved_results(small_run, tmp_path):
+    _, out = small_run
+    png = out / "map_magnitude_duration.png"
+    png.unlink()
+    assert cli_main(["plot", str(out)]) == 0
+    assert png.exists()
+
+
+def test_determinism(small_run, tmp_path):
+    cfg, out = small_run
+    again = tmp_path / "again"
+    assert _sweep(cfg, again) == 0
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "results.parquet"),
+                                  pd.read_parquet(again / "results.parquet"))
+
+
+def test_resume_after_a_real_interruption_equals_uninterrupted(small_run, tmp_path):
+    """SIGINT a running sweep after its first chunk is saved; the same command finishes it."""
+    cfg, out = small_run
+    part = tmp_path / "resumed"
+    env = dict(os.environ, JAX_PLATFORMS="cpu")
+    cmd = [sys.executable, "-m", "lipmjax", "sweep", str(cfg), "--out", str(part),
+           "--no-progress", "--set", "sweep.chunk_size=4"]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.time() + 120
+    while time.time() < deadline and not list((part / "parts").glob("*.parquet")):
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    n_parts = len(list((part / "parts").glob("*.parquet")))
+    assert proc.returncode == 130, err.decode()[-2000:]
+    assert b"resume" in err
+    assert 1 <= n_parts < 14 and not (part / "results.parquet").exists()
+    assert _sweep(cfg, part, "--set", "sweep.chunk_size=4") == 0
+    manifest = json.loads((part / "manifest.json").read_text())
+    assert manifest["rows_resumed"] >= 4
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "results.parquet"),
+                                  pd.read_parquet(part / "results.parquet"))
+
+
+def test_output_folder_of_another_sweep_is_refused(small_run, tmp_path, capsys):
+    _, out = small_run
+    other = _config(tmp_path, name="other.toml",
+                    body=SMALL.replace('name = "small"', 'name = "other"'))
+    assert _sweep(other, out) == 2
+    assert "holds results of a different sweep" in capsys.readouterr().err
+
+
+BAD = [
+    ("[sweep]\nnme = 'x'", "did you mean 'name'"),
+    ("horizon = 'long'", "sweep.horizon = 'long'"),
+    ("magnitude = []", "axes.magnitude = []: must hold at least one value"),
+    ("magnitude = [1.0, nan]", "magnitude"),
+    ("duration = [-0.1, 0.1]", "axes.duration value -0.1: must be >= 0"),
+    ("onset = [2.0, 9.0]", "axes.onset value 9: must be before sweep.horizon"),
+    ("methods = ['previous', 'newton']", "sweep.methods.1 = 'newton'"),
+    ("[params]\n'proposed.kp' = 1.0", "did you mean 'proposed.k_p'"),
+    ("[params]\n'robot.mass' = -2.0", "'robot.mass' = -2: must be > 0"),
+    ("magnitude = { start = 0.0, stop = inf, num = 3 }", "axes.magnitude"),
+    ("[axes]\nmagntude = [1.0]", "did you mean 'magnitude'"),
+]
+
+
+@pytest.mark.parametrize("change,message", BAD)
+def test_bad_config_is_rejected_before_compute(tmp_path, capsys, change, message):
+    body = SMALL.format(extra="")
+    key = change.split("=")[0].strip()
+    if change.startswith("[sweep]"):
+        body = body.replace('name = "small"', 'nme = "x"')
+    elif change.startswith("[params]"):
+        body += "\n" + change + "\n"
+    elif change.startswith("[axes]"):
+        body = body.replace("magnitude = {", "magntude = [1.0]\nxmagnitude = {").replace("xmagnitude", "# ")
+    else:
+        lines = [ln for ln in body.splitlines() if not ln.startswith(key + " ")]
+        section = "[axes]" if key in ("magnitude", "duration", "onset") else "[sweep]"
+        i = lines.index(section)
+        body = "\n".join(lines[:i + 1] + [change] + lines[i + 1:])
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(body)
+    start = time.time()
+    assert _sweep(cfg, tmp_path / "out") == 2
+    err = capsys.readouterr().err
+    assert message in err, err
+    assert not (tmp_path / "out").exists()  # nothing ran, nothing written
+    assert time.time() - start < 10
+
+
+def test_cli_set_overrides_and_their_errors(tmp_path, capsys):
+    cfg = _config(tmp_path)
+    loaded = load_config(cfg, {"sweep.horizon": 5.0, "params.proposed.k_p": 80.0})
+    assert loaded.sweep.horizon == 5.0 and float(loaded.base_params().proposed.k_p) == 80.0
+    with pytest.raises(ConfigError, match="sweep.replicas = 0"):
+        load_config(cfg, {"sweep.replicas": 0})
+    assert cli_main(["sweep", str(cfg), "--set", "novalue"]) == 2
+    assert "expected key=value" in capsys.readouterr().err
+    assert cli_main(["sweep", str(tmp_path / "missing.toml")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+
+
+def test_float32_and_float64_labels_agree_next_to_the_boundary_only(tmp_path):
+    body = SMALL.replace("num = 7", "num = 41").replace("onset = [2.0, 2.3]",
+                                                       "onset = [2.0, 2.1, 2.2, 2.3, 2.4, 2.5]")
+    cfg = _config(tmp_path, body=body)
+    a, b = tmp_path / "f32", tmp_path / "f64"
+    assert _sweep(cfg, a, "--set", "sweep.chunk_size=0") == 0
+    assert _sweep(cfg, b, "--set", "sweep.x64=true", "--set", "sweep.chunk_size=0") == 0
+    fa = pd.read_parquet(a / "results.parquet")
+    fb = pd.read_parquet(b / "results.parquet")
+    agree = (fa["fell"].to_numpy() == fb["fell"].to_numpy())
+    assert agree.mean() >= 0.995
+    # every disagreement has a neighbour in magnitude with the other label (it is on the boundary)
+    key = ["method", "duration", "onset"]
+    for i in np.flatnonzero(~agree):
+        row = fb.iloc[i]
+        line = fb[(fb[key] == row[key]).all(axis=1)].sort_values("magnitude")
+        labels = line["fell"].to_numpy()
+        j = int(np.flatnonzero(line["magnitude"].to_numpy() == row["magnitude"])[0])
+        neighbours = labels[max(j - 1, 0): j + 2]
+        assert neighbours.min() != neighbours.max()
+
+
+def test_boundary_mode_matches_the_dense_grid(tmp_path):
+    """Bisection's boundary lies within one dense-grid step of the dense map's last no-fall."""
+    body = SMALL.replace("num = 7", "num = 121").replace("stop = 60.0", "stop = 120.0") + textwrap.dedent("""
+        [boundary]
+        enabled = true
+        magnitude_max = 120.0
+        iterations = 14
+        """)
+    cfg = _config(tmp_path, body=body)
+    out = tmp_path / "b"
+    assert _sweep(cfg, out, "--set", "sweep.chunk_size=0") == 0
+    dense = pd.read_parquet(out / "results.parquet")
+    bnd = pd.read_parquet(out / "boundary.parquet")
+    assert (out / "boundary_onset.png").exists()
+    step = 1.0
+    for _, row in bnd.iterrows():
+        line = dense[(dense["method"] == row["method"]) & np.isclose(dense["duration"], row["duration"])
+                     & np.isclose(dense["onset"], row["onset"])].sort_values("magnitude")
+        fell = line["fell"].to_numpy()
+        mags = line["magnitude"].to_numpy()
+        first_fall = mags[np.argmax(fell)]
+        assert row["bracket"] < 120.0 / 2**13
+        monotonic = not np.any(fell[:-1] & ~fell[1:])
+        if monotonic:
+            assert first_fall - step - 1e-6 <= row["magnitude_boundary"] <= first_fall + 1e-6
+
+
+def test_sharded_sweep_equals_single_device(tmp_path):
+    """Four forced CPU devices give the same table as one (NamedSharding over scenarios)."""
+    cfg = _config(tmp_path)
+    one, four = tmp_path / "one", tmp_path / "four"
+    env = dict(os.environ, JAX_PLATFORMS="cpu")
+    base = [sys.executable, "-m", "lipmjax", "sweep", str(cfg), "--no-progress"]
+    subprocess.run(base + ["--out", str(one), "--devices", "0"], env=env, check=True,
+                   capture_output=True)
+    env4 = dict(env, XLA_FLAGS="--xla_force_host_platform_device_count=4")
+    r = subprocess.run(base + ["--out", str(four)], env=env4, check=True, capture_output=True, text=True)
+    m4 = json.loads((four / "manifest.json").read_text())
+    assert len(m4["devices"]) == 4 and m4["chunk_size"] % 4 == 0, r.stdout
+    pd.testing.assert_frame_equal(pd.read_parquet(one / "results.parquet"),
+                                  pd.read_parquet(four / "results.parquet"))
+    r = subprocess.run(base + ["--out", str(tmp_path / "x"), "--devices", "0,7"], env=env4,
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "--devices [7]: only local devices 0..3 exist" in r.stderr
