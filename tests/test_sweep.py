@@ -249,3 +249,27 @@ def test_sharded_sweep_equals_single_device(tmp_path):
     r = subprocess.run(base + ["--out", str(tmp_path / "x"), "--devices", "0,7"], env=env4,
                        capture_output=True, text=True)
     assert r.returncode == 2 and "--devices [7]: only local devices 0..3 exist" in r.stderr
+
+
+def test_two_process_sweep_equals_single_process(small_run, tmp_path):
+    """jax.distributed with 2 CPU processes: each writes its own parts, process 0 merges."""
+    import socket
+
+    cfg, out = small_run
+    with socket.socket() as s:
+        s.bind(("localhost", 0))
+        port = s.getsockname()[1]
+    mh = tmp_path / "mh"
+    procs = []
+    for i in range(2):
+        env = dict(os.environ, JAX_PLATFORMS="cpu", LIPMJAX_COORDINATOR=f"localhost:{port}",
+                   LIPMJAX_NUM_PROCESSES="2", LIPMJAX_PROCESS_ID=str(i))
+        procs.append(subprocess.Popen([sys.executable, "-m", "lipmjax", "sweep", str(cfg), "--out",
+                                       str(mh), "--no-progress"], env=env,
+                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE))
+    for p in procs:
+        _, err = p.communicate(timeout=300)
+        assert p.returncode == 0, err.decode()[-2000:]
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "results.parquet"),
+                                  pd.read_parquet(mh / "results.parquet"))
+    assert json.loads((mh / "manifest.json").read_text())["process_count"] == 2
