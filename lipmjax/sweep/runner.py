@@ -224,7 +224,8 @@ def check_output(out: Path, cfg: SweepConfig) -> None:
                 f"output folder '{out}' holds results of a different sweep "
                 f"('{old.get('name')}', config hash {old.get('hash')}; this one {cfg.hash()}): "
                 "choose another --out or delete the folder")
-    elif out.exists() and any(out.iterdir()):
+    elif out.exists() and any(p.name not in (PARTS, STAMP) for p in out.iterdir()):
+        # (a folder holding only parts/ is another process of the same run starting up)
         raise ConfigError(f"output folder '{out}' is not empty and holds no lipmjax sweep: "
                           "choose another --out")
 
