@@ -1,0 +1,135 @@
+"""Point-mass sweep throughput: scenario-steps per second of jit(vmap(rollout)) at several
+batch sizes, compile time apart, peak memory, and the vectorised NumPy baseline in the same run.
+
+    python benchmarks/bench_sweep.py --batches 1000 10000 100000 --numpy-batches 1000 10000 \
+        --steps 400 --out bench.json
+
+Prints a markdown table; writes JSON with machine, versions, command and date.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import platform
+import resource
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def _pushes(batch: int, seed: int = 0) -> dict:
+    rng = np.random.default_rng(seed)
+    return {
+        "magnitude": rng.uniform(0, 60, batch), "duration": rng.uniform(0.02, 0.3, batch),
+        "onset": rng.uniform(1.0, 2.0, batch), "direction": np.full(batch, 90.0),
+        "toward_swing": np.ones(batch, bool),
+    }
+
+
+def bench_jax(method: str, batch: int, steps: int, repeats: int) -> dict:
+    import jax
+    import jax.numpy as jnp
+
+    from lipmjax.controller import Method
+    from lipmjax.params import Params, as_arrays
+    from lipmjax.rollout import rollout
+
+    base = as_arrays(Params())
+    p = _pushes(batch)
+    push = base.push.replace(**{k: jnp.asarray(v, bool if k == "toward_swing" else jnp.float32)
+                                for k, v in p.items()})
+    params = base.replace(push=push)
+    axes = jax.tree_util.tree_map(lambda _: None, base).replace(
+        push=jax.tree_util.tree_map(lambda _: 0, push))
+
+    def one(prm):
+        out = rollout(prm, Method[method.upper()], steps)[1]
+        return out.fell, out.steps
+
+    fn = jax.jit(jax.vmap(one, in_axes=(axes,)))
+    t0 = time.perf_counter()
+    compiled = fn.lower(params).compile()
+    compile_s = time.perf_counter() - t0
+    jax.block_until_ready(compiled(params))  # warm-up
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(compiled(params))
+        times.append(time.perf_counter() - t0)
+    run_s = float(np.median(times))
+    dev = jax.devices()[0]
+    mem = None
+    try:
+        mem = dev.memory_stats().get("peak_bytes_in_use")
+    except Exception:  # noqa: BLE001
+        pass
+    return {"impl": "jax", "method": method, "batch": batch, "steps": steps,
+            "compile_s": compile_s, "run_s": run_s, "run_s_all": times,
+            "scenario_steps_per_s": batch * steps / run_s, "device_peak_bytes": mem,
+            "host_maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+
+
+def bench_numpy(method: str, batch: int, steps: int) -> dict:
+    spec = importlib.util.spec_from_file_location("numpy_rollout",
+                                                  Path(__file__).with_name("numpy_rollout.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    from lipmjax.params import Params
+
+    t0 = time.perf_counter()
+    mod.numpy_rollout(Params(), method, steps, _pushes(batch), dtype=np.float32)
+    run_s = time.perf_counter() - t0
+    return {"impl": "numpy", "method": method, "batch": batch, "steps": steps, "run_s": run_s,
+            "scenario_steps_per_s": batch * steps / run_s}
+
+
+def versions() -> dict:
+    import jax
+    import jaxlib
+
+    return {"python": platform.python_version(), "jax": jax.__version__,
+            "jaxlib": jaxlib.__version__, "numpy": np.__version__}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--batches", type=int, nargs="+", default=[1000, 10000, 100000])
+    ap.add_argument("--numpy-batches", type=int, nargs="*", default=[1000, 10000])
+    ap.add_argument("--methods", nargs="+", default=["previous", "proposed"])
+    ap.add_argument("--steps", type=int, default=400)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--out", help="JSON file for the results")
+    args = ap.parse_args()
+
+    import jax
+
+    rows = []
+    for method in args.methods:
+        for b in args.batches:
+            rows.append(bench_jax(method, b, args.steps, args.repeats))
+            print(json.dumps(rows[-1]), flush=True)
+        for b in args.numpy_batches:
+            rows.append(bench_numpy(method, b, args.steps))
+            print(json.dumps(rows[-1]), flush=True)
+    dev = jax.devices()[0]
+    info = {"date": time.strftime("%Y-%m-%d %H:%M:%S %Z"), "command": " ".join(sys.argv),
+            "machine": platform.node(), "processor": platform.processor(),
+            "device": f"{dev.platform}: {dev.device_kind} x{len(jax.devices())}",
+            "versions": versions(), "rows": rows}
+    print("\n| impl | method | batch | steps | compile [s] | run [s] | scenario-steps/s |")
+    print("|---|---|---|---|---|---|---|")
+    for r in rows:
+        c = f"{r['compile_s']:.2f}" if "compile_s" in r else "-"
+        print(f"| {r['impl']} | {r['method']} | {r['batch']:,} | {r['steps']} | {c} | "
+              f"{r['run_s']:.3f} | {r['scenario_steps_per_s']:.3g} |")
+    if args.out:
+        Path(args.out).write_text(json.dumps(info, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,369 @@
+"""NumPy baseline of the point-mass rollout, vectorised over scenarios.
+
+The same model as ``lipmjax.rollout.rollout`` (docs/model.md, steps 1-12 of "One control
+tick"), written the way one writes a NumPy simulator: every state variable is an array with
+a leading batch axis of B scenarios, branches are ``np.where`` masks, and time is a plain
+Python loop over ticks. It is the baseline the JAX backend is compared against in the
+benchmarks, so it computes everything the JAX rollout computes (the whole outcome: fall
+criteria, steps, ZMP saturation time, peak ICP distance outside the support region, peak
+double-support width, impulse, ``regained``), without tricks beyond ordinary vectorisation.
+
+Only the push varies across the batch (``pushes``); every other parameter is the scalar
+(or (2,)) leaf of ``params``. Step numbers in the comments are those of docs/model.md.
+
+Usage::
+
+    from lipmjax.params import Params
+    out = numpy_rollout(Params(), "proposed", 400, pushes)   # pushes: dict of (B,) arrays
+
+Run as a script for a one-off timing: ``python benchmarks/numpy_rollout.py [B] [n_steps]``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lipmjax.outcome import SATURATION_EPS, Criterion
+from lipmjax.push import SNAP_TICKS
+from lipmjax.support import EDGE_EPS
+
+__all__ = ["numpy_rollout", "PUSH_KEYS"]
+
+PUSH_KEYS = ("magnitude", "duration", "onset", "direction", "toward_swing")
+
+# Corner offsets of a sole, in units of its half extents, in the order of
+# lipmjax.support._boundary_segments (so that ties in the nearest segment resolve alike).
+_CORNERS = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
+
+
+# ----------------------------------------------------------------------------- geometry
+
+
+def _in_sole(p, centre, half):
+    """Closed sole rectangle test up to EDGE_EPS (steps 4 and 9). p, centre: (B, 2)."""
+    return np.all(np.abs(p - centre) <= half + EDGE_EPS, axis=-1)
+
+
+def _contains(c_a, c_b, half, p):
+    """Whether p lies in S = sole + [c_a, c_b] (step 3): bounding box and the normal band."""
+    lo = np.minimum(c_a, c_b) - half
+    hi = np.maximum(c_a, c_b) + half
+    box = np.all((p >= lo) & (p <= hi), axis=-1)
+    d = c_b - c_a
+    d2 = d[:, 0] ** 2 + d[:, 1] ** 2
+    safe = d2 > 1e-18
+    inv = 1.0 / np.sqrt(np.where(safe, d2, 1.0))
+    nx = np.where(safe, -d[:, 1] * inv, 1.0)
+    ny = np.where(safe, d[:, 0] * inv, 0.0)
+    rel = p - c_a
+    band = np.abs(nx * rel[:, 0] + ny * rel[:, 1]) <= np.abs(nx) * half[0] + np.abs(ny) * half[1]
+    return box & band
+
+
+def _segments(c_a, c_b, half):
+    """The twelve segments covering S's boundary (step 3): 4 edges of each sole, then the
+    4 corner-to-same-corner bridges. Returns (start, end), each (B, 12, 2)."""
+    off = _CORNERS.astype(half.dtype) * half  # (4, 2)
+    ca = c_a[:, None, :] + off  # (B, 4, 2)
+    cb = c_b[:, None, :] + off
+    start = np.concatenate([ca, cb, ca], axis=1)
+    end = np.concatenate([np.roll(ca, -1, axis=1), np.roll(cb, -1, axis=1), cb], axis=1)
+    return start, end
+
+
+def _nearest(start, end, p):
+    """Nearest point of the segments to p (B, 2), and its squared distance (B,)."""
+    d = end - start
+    rel = p[:, None, :] - start
+    den = np.maximum(d[..., 0] ** 2 + d[..., 1] ** 2, 1e-12)
+    t = np.clip((rel[..., 0] * d[..., 0] + rel[..., 1] * d[..., 1]) / den, 0.0, 1.0)
+    q = start + t[..., None] * d
+    d2 = (p[:, None, 0] - q[..., 0]) ** 2 + (p[:, None, 1] - q[..., 1]) ** 2  # (B, 12)
+    i = np.argmin(d2, axis=1)[:, None]  # first minimum, as the JAX running minimum
+    best = np.take_along_axis(q, i[..., None], axis=1)[:, 0]
+    return best, np.take_along_axis(d2, i, axis=1)[:, 0]
+
+
+def _sigmoid(x):
+    """alpha of eq. (34), overflow-free."""
+    return 0.5 * (1.0 + np.tanh(0.5 * x))
+
+
+# ----------------------------------------------------------------------------- push (step 10)
+
+
+def _in_ticks(t, dt):
+    """Time in ticks, snapped onto a tick boundary within SNAP_TICKS."""
+    k = t / dt
+    nearest = np.round(k)
+    return np.where(np.abs(k - nearest) < SNAP_TICKS, nearest, k)
+
+
+# ----------------------------------------------------------------------------- rollout
+
+
+def numpy_rollout(params, method: str, n_steps: int, pushes: dict, dtype=np.float64) -> dict:
+    """Run ``n_steps`` ticks of ``method`` ("previous" or "proposed") for B pushes at once.
+
+    ``params``: a :class:`lipmjax.params.Params` with scalar leaves (its push is ignored).
+    ``pushes``: (B,) arrays "magnitude" [N], "duration" [s], "onset" [s], "direction" [deg]
+    and "toward_swing" (bool). ``dtype``: np.float32 or np.float64, the precision of every
+    float computation.
+
+    Returns (B,) arrays "fell" (bool), "fall_time" [s] (-1 if none), "steps" (int32),
+    "criterion" (int32, :class:`lipmjax.outcome.Criterion`), "com_pos" (B, 2) [m] final,
+    plus the rest of the outcome: "com_vel" (B, 2), "foot_pos" (B, 2, 3), "last_touchdown",
+    "zmp_sat_time", "peak_icp_out", "peak_width", "impulse" (B, 2), "regained".
+    """
+    if method not in ("previous", "proposed"):
+        raise ValueError(f"method must be 'previous' or 'proposed', got {method!r}")
+    dtype = np.dtype(dtype)
+    f = lambda x: np.asarray(x, dtype)  # noqa: E731 - a scalar / vector leaf in dtype
+    previous = method == "previous"
+
+    rb, osc, reach, pv, pp = (params.robot, params.oscillator, params.reach, params.previous,
+                              params.proposed)
+    dt, mass, z0, g = f(params.dt), f(rb.mass), f(rb.z0), f(rb.g)
+    half, foot_y, com_reach = f(rb.sole_half), f(rb.foot_y), f(rb.com_reach)
+    q, rho, k_osc, r, com_ref = f(osc.q), f(osc.rho), f(osc.k), f(osc.r), f(osc.com_ref)
+    w_min, w_max, length = f(reach.width_min), f(reach.width_max), f(reach.length)
+    zeta = np.sqrt(g / z0)  # eq. (3)
+    ch, sh = np.cosh(zeta * dt), np.sinh(zeta * dt)
+    # previous method constants
+    q_y, dy = q[1], com_ref[1]
+    phase_im = -(q_y + 1.0) / (zeta * np.sqrt(q_y))  # eq. (11): Im p_Z per unit yd
+    e1 = np.exp(f(-1.0))
+    sigma = np.clip((rho[1] - e1) / (1.0 - e1), 0.0, 1.0)  # eq. (17)
+    lift_gain = 0.5 * f(pv.h) / r * sigma  # eq. (16) without |p_Z| (1 - cos 2 pi theta)
+    kp, kd = f(pv.kp), f(pv.kd)
+    # proposed method constants
+    h_p, a_p, v_max = f(pp.h), f(pp.a), f(pp.v_max)
+    b_p, c_p, k_p, beyond = f(pp.b), f(pp.c), f(pp.k_p), f(pp.beyond_gain)
+    v_xy_max, k_d = f(pp.v_xy_max), f(pp.k_d)
+
+    # pushes
+    mag = f(pushes["magnitude"]).reshape(-1)
+    B = mag.shape[0]
+    dur = f(pushes["duration"]).reshape(B)
+    onset = f(pushes["onset"]).reshape(B)
+    rad = np.deg2rad(f(pushes["direction"]).reshape(B))
+    fixed_dir = np.stack([np.cos(rad), np.sin(rad)], axis=1)  # (B, 2)
+    toward = np.asarray(pushes["toward_swing"], bool).reshape(B)
+    s_on = _in_ticks(onset, dt)
+    s_off = _in_ticks(onset + dur, dt)
+    onset_tick = np.floor(s_on)
+
+    # state (model.md "State")
+    com = np.broadcast_to(f(params.initial.com_pos), (B, 2)).copy()
+    vel = np.broadcast_to(f(params.initial.com_vel), (B, 2)).copy()
+    feet = np.zeros((B, 2, 3), dtype)
+    feet[:, 0, 1], feet[:, 1, 1] = foot_y, -foot_y
+    fvel = np.zeros((B, 2, 3), dtype)
+    pivot = np.where(com[:, 1] >= dy, 0, 1).astype(np.int32)
+    push_dir = fixed_dir.copy()
+    fell = np.zeros(B, bool)
+    fall_time = np.full(B, -1.0, dtype)
+    criterion = np.zeros(B, np.int32)
+    steps = np.zeros(B, np.int32)
+    last_td = np.full(B, -1.0, dtype)
+    sat_time = np.zeros(B, dtype)
+    peak_icp = np.zeros(B, dtype)
+    peak_width = np.zeros(B, dtype)
+    impulse = np.zeros((B, 2), dtype)
+
+    for tick in range(n_steps):
+        k = dtype.type(tick)
+
+        # 1. observe
+        grounded = feet[:, :, 2] <= 0.0  # (B, 2)
+        icp = com + vel / zeta  # eqs. (19)-(20)
+        lp = pivot == 0
+        lp2 = lp[:, None]
+        c_a = np.where(lp2, feet[:, 0, :2], feet[:, 1, :2])
+        other = np.where(lp2, feet[:, 1, :2], feet[:, 0, :2])
+        other_g = np.where(lp, grounded[:, 1], grounded[:, 0])
+        c_b = np.where(other_g[:, None], other, c_a)  # eq. (4)
+
+        # 2. desired ZMP, eqs. (6)-(8), both axes at once
+        dev = com - com_ref
+        gam2 = dev**2 + vel**2 / (zeta**2 * q)
+        fg = 1.0 - rho * np.exp(k_osc * (1.0 - (q + 1.0) ** 2 * gam2 / r**2))
+        zmp_des = com_ref + (q + 1.0) * (dev + fg * vel / zeta)
+
+        # 3. saturate onto S (eq. 5 in 2-D); the ICP's distance to S for the outcome
+        start, end = _segments(c_a, c_b, half)
+        near, _ = _nearest(start, end, zmp_des)
+        zmp = np.where(_contains(c_a, c_b, half, zmp_des)[:, None], zmp_des, near)
+        _, icp_d2 = _nearest(start, end, icp)
+        icp_out = np.where(_contains(c_a, c_b, half, icp), 0.0, np.sqrt(icp_d2 + 1e-30))
+
+        # 4. pivot switching
+        both = grounded[:, 0] & grounded[:, 1]
+        new_pivot = np.where(both & _in_sole(zmp, other, half), 1 - pivot, pivot).astype(np.int32)
+        lp = new_pivot == 0
+        lp3 = lp[:, None]
+        pivot_pos = np.where(lp3, feet[:, 0], feet[:, 1])  # (B, 3)
+        swing_pos = np.where(lp3, feet[:, 1], feet[:, 0])
+        swing_vel = np.where(lp3, fvel[:, 1], fvel[:, 0])
+        side = np.where(swing_pos[:, 1] >= pivot_pos[:, 1], 1.0, -1.0).astype(dtype)
+
+        # 5. potential, eq. (30), with the ZMP held
+        d = com - zmp
+        phi = -(d[:, 0] * vel[:, 0] + d[:, 1] * vel[:, 1]) / (zeta * z0**2)
+
+        # 6. landing position, eq. (18): clamp the ICP to the box F_R
+        u_piv = side * pivot_pos[:, 1]
+        inner = np.maximum(u_piv + w_min, side * (dy + side * foot_y))
+        outer = np.maximum(u_piv + w_max, inner)
+        land_x = np.clip(icp[:, 0], pivot_pos[:, 0] - length, pivot_pos[:, 0] + length)
+        land_y = np.clip(icp[:, 1], np.minimum(side * inner, side * outer),
+                         np.maximum(side * inner, side * outer))
+        land = np.stack([land_x, land_y], axis=1)
+
+        if previous:
+            # 7. ZMP phase (eqs. 11-15), lift (eqs. 16-17), PD tracking (eq. 21)
+            p_re = zmp[:, 1] - dy
+            p_im = phase_im * vel[:, 1]
+            s = -side  # mirror to a left pivot
+            m_re, m_im = s * p_re, s * p_im
+            y_lin = s * (pivot_pos[:, 1] - dy) - half[1]
+            mag2 = p_re**2 + p_im**2
+            defined = mag2 > y_lin**2
+            absp = np.sqrt(np.where(defined, mag2, 1.0))
+            w = np.sqrt(np.where(defined, mag2 - y_lin**2, 1.0))
+            # p conj(p_Lin), p_Lin = y_Lin - i w
+            re = m_re * y_lin - m_im * w
+            im = m_re * w + m_im * y_lin
+            arc = 2.0 * np.arccos(np.where(defined, y_lin / absp, 0.0))
+            theta = np.clip(np.arctan2(im, re) / np.maximum(arc, 1e-12), 0.0, 1.0)
+            theta = np.where(defined, theta, 0.0)
+            dz = lift_gain * np.sqrt(mag2) * (1.0 - np.cos(2.0 * np.pi * theta))
+            target = np.concatenate([land, dz[:, None]], axis=1)
+            th2 = theta**2
+            stiff = kp * np.stack([th2, th2, np.ones_like(th2)], axis=1)
+            new_vel = ((swing_vel - dt * stiff * (swing_pos - target))
+                       / (1.0 + dt * kd + dt**2 * stiff))
+        else:
+            # 8. proposed: eq. (31) as printed (alpha of beta), eqs. (32)-(33) with b's sign
+            # flipped, properties 6 and 7, tracking eq. (36)
+            x = a_p * (swing_pos[:, 2] - h_p)
+            beta = -(x - phi) - np.abs(x + phi)
+            v_z = v_max * (2.0 * _sigmoid(beta) - 1.0)
+            err = land - swing_pos[:, :2]
+            gain = k_p * (_sigmoid(-b_p * phi) * (1.0 - c_p) + c_p)
+            v_xy = gain[:, None] * np.where(swing_vel[:, :2] * err < 0.0, beyond, 1.0) * err
+            speed = np.sqrt(v_xy[:, 0] ** 2 + v_xy[:, 1] ** 2 + 1e-30)
+            v_xy = v_xy * np.minimum(1.0, v_xy_max / speed)[:, None]
+            v_ref = np.concatenate([v_xy, v_z[:, None]], axis=1)
+            new_vel = (swing_vel + dt * k_d * v_ref) / (1.0 + dt * k_d)
+        new_pos = swing_pos + dt * new_vel
+
+        # 9. the floor (unloading rule, touchdown)
+        was_g = swing_pos[:, 2] <= 0.0
+        may_lift = _in_sole(zmp, pivot_pos[:, :2], half)
+        below = new_pos[:, 2] <= 0.0
+        stays = was_g & (below | ~may_lift)
+        touchdown = ~was_g & below
+        new_pos[:, 2] = np.where(touchdown, 0.0, new_pos[:, 2])
+        new_pos = np.where(stays[:, None], swing_pos, new_pos)
+        new_vel = np.where((stays | touchdown)[:, None], 0.0, new_vel)
+        new_feet = np.stack([np.where(lp3, pivot_pos, new_pos), np.where(lp3, new_pos, pivot_pos)],
+                            axis=1)
+        new_fvel = np.stack([np.where(lp3, fvel[:, 0], new_vel),
+                             np.where(lp3, new_vel, fvel[:, 1])], axis=1)
+
+        # 10. push: direction fixed in the onset tick, the tick's average force
+        lateral = np.stack([np.zeros(B, dtype), side], axis=1)  # pivot -> swing, feet at start
+        at_onset = (k == onset_tick)[:, None]
+        new_dir = np.where(at_onset, np.where(toward[:, None], lateral, fixed_dir), push_dir)
+        frac = np.clip(np.minimum(k + 1.0, s_off) - np.maximum(k, s_on), 0.0, 1.0)
+        force = (mag * frac)[:, None] * new_dir
+
+        # 11. exact LIPM step (eqs. 1-2) with the ZMP and the force held
+        u = zmp - force / (mass * zeta**2)
+        x0 = com - u
+        new_com = u + x0 * ch + vel / zeta * sh
+        new_vel_com = x0 * zeta * sh + vel * ch
+
+        # 12. outcome on the new state; fall criteria (lipmjax/outcome.py fall_check)
+        t1 = dtype.type(tick + 1) * dt
+        g_new = new_feet[:, :, 2] <= 0.0
+        rel = new_feet[:, :, :2] - new_com[:, None, :]
+        within = rel[..., 0] ** 2 + rel[..., 1] ** 2 <= com_reach**2
+        reach_ok = np.any(g_new & within, axis=1)
+        overlap = np.all(np.abs(new_feet[:, 0, :2] - new_feet[:, 1, :2]) < 2.0 * half, axis=1)
+        code = np.where(~reach_ok, int(Criterion.COM_REACH),
+                        np.where(overlap, int(Criterion.FOOT_OVERLAP), int(Criterion.NONE)))
+        falls_now = code != Criterion.NONE
+        sat = zmp_des - zmp
+        saturated = sat[:, 0] ** 2 + sat[:, 1] ** 2 > SATURATION_EPS**2
+        width = np.where(g_new[:, 0] & g_new[:, 1],
+                         np.abs(new_feet[:, 0, 1] - new_feet[:, 1, 1]), 0.0)
+
+        # commit where not fallen before this tick: after a fall the state is frozen
+        live = ~fell
+        l2, l3 = live[:, None], live[:, None, None]
+        com = np.where(l2, new_com, com)
+        vel = np.where(l2, new_vel_com, vel)
+        feet = np.where(l3, new_feet, feet)
+        fvel = np.where(l3, new_fvel, fvel)
+        pivot = np.where(live, new_pivot, pivot)
+        push_dir = np.where(l2, new_dir, push_dir)
+        now = live & falls_now
+        fall_time = np.where(now, t1, fall_time)
+        criterion = np.where(now, code, criterion).astype(np.int32)
+        steps = steps + (live & touchdown)
+        last_td = np.where(live & touchdown, t1, last_td)
+        sat_time = sat_time + np.where(live & saturated, dt, 0.0)
+        peak_icp = np.where(live, np.maximum(peak_icp, icp_out), peak_icp)
+        peak_width = np.where(live, np.maximum(peak_width, width), peak_width)
+        impulse = impulse + np.where(l2, force * dt, 0.0)
+        fell = fell | now
+
+    # regained (model.md, end of "One control tick"; lipmjax/outcome.py finalize)
+    t_end = dtype.type(n_steps) * dt
+    gam = np.sqrt((com[:, 1] - dy) ** 2 + vel[:, 1] ** 2 / (zeta**2 * q_y) + 1e-30)
+    on_cycle = np.abs(gam * (q_y + 1.0) / r - 1.0) < f(params.falls.regained_tol)
+    period = 2.0 * np.pi / (zeta * np.sqrt(q_y))
+    recent = (last_td >= 0.0) & (t_end - last_td < period)
+
+    return {
+        "fell": fell,
+        "fall_time": fall_time,
+        "steps": steps.astype(np.int32),
+        "criterion": criterion,
+        "com_pos": com,
+        "com_vel": vel,
+        "foot_pos": feet,
+        "last_touchdown": last_td,
+        "zmp_sat_time": sat_time,
+        "peak_icp_out": peak_icp,
+        "peak_width": peak_width,
+        "impulse": impulse,
+        "regained": ~fell & on_cycle & recent,
+    }
+
+
+def _main() -> None:
+    import sys
+    import time
+
+    from lipmjax.params import Params
+
+    B = int(sys.argv[1]) if len(sys.argv) > 1 else 4096
+    n = int(sys.argv[2]) if len(sys.argv) > 2 else 400
+    rng = np.random.default_rng(0)
+    pushes = {"magnitude": rng.uniform(0.0, 60.0, B), "duration": rng.uniform(0.05, 0.2, B),
+              "onset": rng.uniform(0.5, 3.0, B), "direction": rng.uniform(0.0, 360.0, B),
+              "toward_swing": rng.random(B) < 0.5}
+    for method in ("previous", "proposed"):
+        for dtype in (np.float64, np.float32):
+            t = time.perf_counter()
+            out = numpy_rollout(Params(), method, n, pushes, dtype=dtype)
+            dt = time.perf_counter() - t
+            print(f"{method:9s} {np.dtype(dtype).name}: B={B} n={n} {dt:.2f} s "
+                  f"({dt / n * 1e3:.2f} ms/tick), fell {out['fell'].mean():.2f}")
+
+
+if __name__ == "__main__":
+    _main()
