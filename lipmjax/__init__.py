@@ -1,10 +1,13 @@
-"""lipmjax: JAX-vectorised push-recovery maps of LIPM-potential and ZMP-phase biped stepping."""
+"""lipmjax: JAX-vectorised push-recovery maps of LIPM-potential and ZMP-phase biped stepping.
 
-from lipmjax.params import Params, ParameterError, validate
+The point-mass backend is ``lipmjax.rollout`` (``init`` / ``step`` / ``rollout``), the rigid body
+``lipmjax.mjx_backend``; both take a :class:`~lipmjax.params.Params` and a
+:class:`~lipmjax.controller.Method`.
+"""
+
 from lipmjax.controller import Method
-from lipmjax.rollout import State, Trace, init, rollout, step
+from lipmjax.params import ParameterError, Params, validate
 
 __version__ = "0.1.0"
 
-__all__ = ["Method", "ParameterError", "Params", "State", "Trace", "init", "rollout", "step",
-           "validate", "__version__"]
+__all__ = ["Method", "ParameterError", "Params", "validate", "__version__"]

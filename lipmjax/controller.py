@@ -134,9 +134,12 @@ def control(params: Params, method: Method, com_pos, com_vel, feet: Feet) -> tup
     pivot = support.switch_pivot(feet.pivot, zmp, feet.foot_pos, is_grounded, robot.sole_half)
 
     left_pivot = pivot == support.LEFT
-    pivot_pos = jnp.where(left_pivot, feet.foot_pos[0], feet.foot_pos[1])
-    swing_pos = jnp.where(left_pivot, feet.foot_pos[1], feet.foot_pos[0])
-    swing_vel = jnp.where(left_pivot, feet.foot_vel[1], feet.foot_vel[0])
+    is_swing_ = (jnp.arange(2) == (1 - pivot))[:, None]
+    # selection by masked sums: the reductions keep XLA CPU from fusing (and recomputing) the
+    # saturation chain into every consumer of the feet (docs/performance.md)
+    pivot_pos = jnp.where(is_swing_, 0.0, feet.foot_pos).sum(0)
+    swing_pos = jnp.where(is_swing_, feet.foot_pos, 0.0).sum(0)
+    swing_vel = jnp.where(is_swing_, feet.foot_vel, 0.0).sum(0)
     side = jnp.where(swing_pos[1] >= pivot_pos[1], 1.0, -1.0)  # +1: swing on the pivot's left
 
     # potential (eq. 30) with the ZMP held; landing position (eq. 18)
