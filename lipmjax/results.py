@@ -12,7 +12,7 @@ from lipmjax.outcome import Criterion
 
 # Outcome columns of every result table, in order (both backends).
 OUTCOME_COLUMNS = ["fell", "fall_time", "criterion", "steps", "zmp_sat_time", "peak_icp_out",
-                   "peak_width", "regained", "impulse"]
+                   "peak_width", "regained", "impulse_delivered"]
 
 
 def trace_frame(trace) -> pd.DataFrame:
@@ -65,5 +65,5 @@ def outcome_columns(out, impulse) -> dict[str, np.ndarray]:
         "peak_icp_out": np.asarray(out.peak_icp_out, np.float64),
         "peak_width": np.asarray(out.peak_width, np.float64),
         "regained": np.asarray(out.regained),
-        "impulse": np.asarray(impulse, np.float64),
+        "impulse_delivered": np.asarray(impulse, np.float64),
     }
