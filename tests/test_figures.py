@@ -179,13 +179,3 @@ def test_figs10_11_push_shows_the_papers_contrast(params):
         assert not df["fell"].any(), k
     assert reach["proposed"] > STEP_OUT_MIN
     assert reach["previous"] < SMALL_STEP_MAX
-
-
-def test_swept_impulse_restores_the_grid_value():
-    import pandas as pd
-
-    df = pd.DataFrame({"magnitude": [30.0, 15.0], "duration": [0.05, 0.1],
-                       "impulse": np.float32([1.5000001, 1.4999999])})
-    out = figures.swept_impulse(df)
-    assert out["impulse"].nunique() == 1 and math.isclose(out["impulse"].iloc[0], 1.5)
-    assert "impulse_delivered" in out

@@ -66,7 +66,10 @@ def test_small_sweep_writes_consistent_outputs(small_run):
                 "replica", "fell", "fall_time", "criterion", "steps", "zmp_sat_time",
                 "peak_icp_out", "regained"):
         assert col in df, col
-    np.testing.assert_allclose(df["impulse"], df["magnitude"] * df["duration"], rtol=1e-5)
+    # the swept impulse is the exact grid value (map cells group on it); the delivered one is
+    # the float32 sum over ticks
+    np.testing.assert_array_equal(df["impulse"], df["magnitude"] * df["duration"])
+    np.testing.assert_allclose(df["impulse_delivered"], df["impulse"], rtol=1e-5, atol=1e-6)
     assert df.loc[df["fell"], "fall_time"].notna().all() and df.loc[~df["fell"], "fall_time"].isna().all()
     for key in ("config", "config_hash", "versions", "git_commit", "devices", "seed",
                 "compile_s", "run_s", "scenarios_per_s"):
