@@ -30,7 +30,7 @@ def _pushes(batch: int, seed: int = 0) -> dict:
     }
 
 
-def bench_jax(method: str, batch: int, steps: int, repeats: int) -> dict:
+def bench_jax(method: str, batch: int, steps: int, repeats: int, unroll: int = 1) -> dict:
     import jax
     import jax.numpy as jnp
 
@@ -47,7 +47,7 @@ def bench_jax(method: str, batch: int, steps: int, repeats: int) -> dict:
         push=jax.tree_util.tree_map(lambda _: 0, push))
 
     def one(prm):
-        out = rollout(prm, Method[method.upper()], steps)[1]
+        out = rollout(prm, Method[method.upper()], steps, unroll=unroll)[1]
         return out.fell, out.steps
 
     fn = jax.jit(jax.vmap(one, in_axes=(axes,)))
@@ -67,7 +67,7 @@ def bench_jax(method: str, batch: int, steps: int, repeats: int) -> dict:
         mem = dev.memory_stats().get("peak_bytes_in_use")
     except Exception:  # noqa: BLE001
         pass
-    return {"impl": "jax", "method": method, "batch": batch, "steps": steps,
+    return {"impl": "jax", "method": method, "batch": batch, "steps": steps, "unroll": unroll,
             "compile_s": compile_s, "run_s": run_s, "run_s_all": times,
             "scenario_steps_per_s": batch * steps / run_s, "device_peak_bytes": mem,
             "host_maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
@@ -102,6 +102,7 @@ def main() -> int:
     ap.add_argument("--methods", nargs="+", default=["previous", "proposed"])
     ap.add_argument("--steps", type=int, default=400)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--unroll", type=int, nargs="+", default=[1], help="lax.scan unroll values")
     ap.add_argument("--out", help="JSON file for the results")
     args = ap.parse_args()
 
@@ -110,8 +111,9 @@ def main() -> int:
     rows = []
     for method in args.methods:
         for b in args.batches:
-            rows.append(bench_jax(method, b, args.steps, args.repeats))
-            print(json.dumps(rows[-1]), flush=True)
+            for u in args.unroll:
+                rows.append(bench_jax(method, b, args.steps, args.repeats, u))
+                print(json.dumps(rows[-1]), flush=True)
         for b in args.numpy_batches:
             rows.append(bench_numpy(method, b, args.steps))
             print(json.dumps(rows[-1]), flush=True)
@@ -120,12 +122,12 @@ def main() -> int:
             "machine": platform.node(), "processor": platform.processor(),
             "device": f"{dev.platform}: {dev.device_kind} x{len(jax.devices())}",
             "versions": versions(), "rows": rows}
-    print("\n| impl | method | batch | steps | compile [s] | run [s] | scenario-steps/s |")
-    print("|---|---|---|---|---|---|---|")
+    print("\n| impl | method | batch | steps | unroll | compile [s] | run [s] | scenario-steps/s |")
+    print("|---|---|---|---|---|---|---|---|")
     for r in rows:
         c = f"{r['compile_s']:.2f}" if "compile_s" in r else "-"
-        print(f"| {r['impl']} | {r['method']} | {r['batch']:,} | {r['steps']} | {c} | "
-              f"{r['run_s']:.3f} | {r['scenario_steps_per_s']:.3g} |")
+        print(f"| {r['impl']} | {r['method']} | {r['batch']:,} | {r['steps']} | {r.get('unroll', '-')} | "
+              f"{c} | {r['run_s']:.3f} | {r['scenario_steps_per_s']:.3g} |")
     if args.out:
         Path(args.out).write_text(json.dumps(info, indent=1))
     return 0

@@ -146,7 +146,7 @@ def plot_fall_maps(df: pd.DataFrame, x: str, y: str, methods: list[str], title: 
         _bound_overlay(ax, x, y, bound, xs, ys)
         ax.set_xlim(_edges(xs)[[0, -1]])
         ax.set_ylim(_edges(ys)[[0, -1]])
-        ax.set_title(f"{method}: no-fall {np.nanmean(frac):.1%} of cells' scenarios")
+        ax.set_title(f"{method}: no fall in {np.nanmean(frac):.1%} of the map")
         ax.set_xlabel(AXIS_LABELS.get(x, x))
         ax.set_ylabel(AXIS_LABELS.get(y, y))
         fig.colorbar(mesh, ax=ax, label="no-fall fraction")

@@ -131,18 +131,20 @@ def step(params: Params, state: State, method: Method) -> tuple[State, Trace]:
     return new, trace
 
 
-def rollout(params: Params, method: Method, n_steps: int, record: bool = False):
+def rollout(params: Params, method: Method, n_steps: int, record: bool = False,
+            unroll: int = 1):
     """Run ``n_steps`` control ticks from :func:`init` with one ``lax.scan``.
 
-    ``method``, ``n_steps`` and ``record`` are static. Returns (final State, Outcome with
-    ``regained`` set, Trace or None). Pure and un-jitted: callers jit (STYLE.md rule 4).
+    ``method``, ``n_steps``, ``record`` and ``unroll`` (ticks per loop iteration, a speed knob
+    of ``lax.scan``: BENCHMARKS.md) are static. Returns (final State, Outcome with ``regained``
+    set, Trace or None). Pure and un-jitted: callers jit (STYLE.md rule 4).
     """
 
     def body(state, _):
         new, trace = step(params, state, method)
         return new, (trace if record else None)
 
-    state, trace = jax.lax.scan(body, init(params), None, length=n_steps)
+    state, trace = jax.lax.scan(body, init(params), None, length=n_steps, unroll=unroll)
     zeta0 = dynamics.zeta(params.robot.g, params.robot.z0)
     out = outcome_lib.finalize(state.outcome, state.com_pos, state.com_vel,
                                state.tick * params.dt, params, zeta0)
