@@ -47,8 +47,9 @@ def bench_jax(method: str, batch: int, steps: int, repeats: int, unroll: int = 1
         push=jax.tree_util.tree_map(lambda _: 0, push))
 
     def one(prm):
-        out = rollout(prm, Method[method.upper()], steps, unroll=unroll)[1]
-        return out.fell, out.steps
+        # the whole outcome, as a sweep returns it (returning only `fell` would let XLA drop
+        # the metrics' work)
+        return rollout(prm, Method[method.upper()], steps, unroll=unroll)[1]
 
     fn = jax.jit(jax.vmap(one, in_axes=(axes,)))
     t0 = time.perf_counter()
