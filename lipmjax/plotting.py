@@ -173,17 +173,29 @@ def plot_fall_maps(df: pd.DataFrame, x: str, y: str, methods: list[str], title: 
 
 
 def plot_boundary(bdf: pd.DataFrame, x: str, methods: list[str], title: str = ""):
-    """Largest recoverable magnitude (boundary mode) against ``x``, with bracket bars."""
-    fig, ax = plt.subplots(figsize=(6.5, 4.2))
-    for method in methods:
-        d = bdf[bdf["method"] == method].groupby(x).agg(
-            lo=("magnitude_lo", "min"), hi=("magnitude_hi", "max"), mid=("magnitude_boundary", "mean"))
-        ax.errorbar(d.index, d["mid"], yerr=[d["mid"] - d["lo"], d["hi"] - d["mid"]], capsize=2,
-                    marker="o", ms=3, label=method)
-    ax.set_xlabel(AXIS_LABELS.get(x, x))
-    ax.set_ylabel("largest recoverable magnitude [N]")
-    ax.grid(alpha=0.3)
-    ax.legend()
-    ax.set_title(title)
+    """Boundary mode: the largest recoverable impulse against ``x``, one panel per push
+    duration, both methods, with the bisection bracket as error bars (usually invisible)."""
+    durations = sorted(bdf["duration"].unique())
+    n = len(durations)
+    cols = min(n, 3)
+    rows = int(np.ceil(n / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.4 * rows), squeeze=False,
+                             sharex=True)
+    for ax, dur in zip(axes.flat, durations):
+        for method in methods:
+            d = bdf[(bdf["method"] == method) & (bdf["duration"] == dur)]
+            d = d.groupby(x).agg(lo=("magnitude_lo", "mean"), hi=("magnitude_hi", "mean"),
+                                 mid=("magnitude_boundary", "mean"))
+            hi = np.where(np.isfinite(d["hi"]), d["hi"], d["mid"])
+            ax.errorbar(d.index, d["mid"] * dur, yerr=[(d["mid"] - d["lo"]) * dur, (hi - d["mid"]) * dur],
+                        capsize=2, marker="o", ms=3, label=method)
+        ax.set_title(f"duration {dur:g} s", fontsize=10)
+        ax.set_ylabel("largest recoverable impulse [N s]")
+        ax.set_xlabel(AXIS_LABELS.get(x, x))
+        ax.grid(alpha=0.3)
+    for ax in axes.flat[n:]:
+        ax.set_visible(False)
+    axes.flat[0].legend()
+    fig.suptitle(title)
     fig.tight_layout()
     return fig
