@@ -95,6 +95,11 @@ def _build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plot", help="redraw every figure of a finished sweep from its results")
     p.add_argument("results_dir")
 
+    g = sub.add_parser("gap", help="model-gap map: point-mass vs rigid-body labels of two sweeps")
+    g.add_argument("point_mass_dir")
+    g.add_argument("rigid_dir")
+    g.add_argument("--out", required=True, help="folder for gap.parquet, the summary and maps")
+
     f = sub.add_parser("figures", help="regenerate the paper's figures from the package's code")
     f.add_argument("outdir")
     f.add_argument("--quick", action="store_true", help="small push maps (for tests)")
@@ -180,6 +185,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             from lipmjax.sweep.cli import cmd_plot
 
             return cmd_plot(args)
+        if args.command == "gap":
+            from lipmjax.sweep.gap import write_gap
+
+            try:
+                write_gap(args.point_mass_dir, args.rigid_dir, args.out)
+            except (FileNotFoundError, ValueError) as err:
+                raise UsageError(str(err)) from None
+            return 0
         if args.command == "figures":
             from lipmjax.figures import main as figures_main
 

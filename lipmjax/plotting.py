@@ -199,3 +199,27 @@ def plot_boundary(bdf: pd.DataFrame, x: str, methods: list[str], title: str = ""
     fig.suptitle(title)
     fig.tight_layout()
     return fig
+
+
+def plot_gap(df: pd.DataFrame, x: str, y: str, methods: list[str], categories: dict):
+    """Model-gap map: per method and (x, y) cell, the most frequent of the four label
+    combinations (point mass vs rigid body), and the agreement fraction in the title."""
+    from matplotlib.colors import ListedColormap
+
+    colors = ["#b2182b", "#ef8a62", "#67a9cf", "#1a9850"]  # both fall, rigid only, pm only, both
+    fig, axes = plt.subplots(1, len(methods), figsize=(5.4 * len(methods), 4.6), squeeze=False)
+    for ax, method in zip(axes[0], methods):
+        d = df[df["method"] == method]
+        mode = d.groupby([y, x])["category"].agg(lambda s: s.value_counts().idxmax()).unstack(x)
+        xs, ys = mode.columns.to_numpy(float), mode.index.to_numpy(float)
+        ax.pcolormesh(_edges(xs), _edges(ys), mode.to_numpy(float), cmap=ListedColormap(colors),
+                      vmin=-0.5, vmax=3.5, shading="flat")
+        ax.set_title(f"{method}: labels agree on {d['agree'].mean():.1%}")
+        ax.set_xlabel(AXIS_LABELS.get(x, x))
+        ax.set_ylabel(AXIS_LABELS.get(y, y))
+    handles = [plt.Rectangle((0, 0), 1, 1, color=c) for c in colors]
+    fig.legend(handles, [categories[k] for k in range(4)], loc="lower center", ncol=4, fontsize=8,
+               frameon=False)
+    fig.suptitle("model gap: point mass vs rigid body (MJX) on identical pushes", fontsize=10)
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    return fig

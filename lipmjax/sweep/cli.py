@@ -18,6 +18,21 @@ def _device_ids(text: str | None) -> list[int] | None:
         raise UsageError(f"--devices {text!r}: expected comma-separated integers, e.g. 0,1") from None
 
 
+MJX_DEADLOCK_FLAG = "--xla_cpu_enable_concurrency_optimized_scheduler=false"
+
+
+def _mjx_cpu_workaround() -> None:
+    """JAX < 0.11 deadlocks on CPU running vmapped MJX at batch >= 384 (shared/MJX_NOTES.md);
+    this XLA flag (CPU only, about 25 % slower) avoids it. Set before JAX initialises."""
+    import os
+    from importlib.metadata import version
+
+    major, minor = (int(p) for p in version("jax").split(".")[:2])
+    flags = os.environ.get("XLA_FLAGS", "")
+    if (major, minor) < (0, 11) and MJX_DEADLOCK_FLAG not in flags:
+        os.environ["XLA_FLAGS"] = f"{flags} {MJX_DEADLOCK_FLAG}".strip()
+
+
 def cmd_sweep(args) -> int:
     try:
         cfg = load_config(args.config, parse_assignments(args.set))
@@ -29,6 +44,8 @@ def cmd_sweep(args) -> int:
     except ConfigError as err:
         raise UsageError(str(err)) from None
 
+    if cfg.sweep.backend == "mjx":
+        _mjx_cpu_workaround()
     import jax
 
     from lipmjax.sweep import distributed
