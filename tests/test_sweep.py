@@ -276,3 +276,31 @@ def test_two_process_sweep_equals_single_process(small_run, tmp_path):
     pd.testing.assert_frame_equal(pd.read_parquet(out / "results.parquet"),
                                   pd.read_parquet(mh / "results.parquet"))
     assert json.loads((mh / "manifest.json").read_text())["process_count"] == 2
+
+
+def test_gap_table_categories_and_agreement(small_run, tmp_path):
+    """The model-gap join: identical tables agree everywhere; flipped labels land in the right
+    categories; tables of different sweeps are refused."""
+    from lipmjax.sweep.gap import gap_table, write_gap
+
+    _, out = small_run
+    pm = pd.read_parquet(out / "results.parquet")
+    same = gap_table(pm, pm)
+    assert same["agree"].all()
+    rb = pm.copy()
+    flip = rb["magnitude"] == 30.0
+    rb.loc[flip, "fell"] = ~rb.loc[flip, "fell"]
+    g = gap_table(pm, rb)
+    assert (~g["agree"]).sum() == flip.sum()
+    both_recover = g[(~g["fell_point_mass"]) & (~g["fell_rigid"])]
+    assert (both_recover["category"] == 3).all()
+    only_pm = g[(~g["fell_point_mass"]) & g["fell_rigid"]]
+    assert (only_pm["category"] == 2).all()
+    with pytest.raises(ValueError, match="different scenarios"):
+        gap_table(pm, rb.iloc[:-3])
+    rdir = tmp_path / "rb"
+    rdir.mkdir()
+    rb.to_parquet(rdir / "results.parquet")
+    summary = write_gap(out, rdir, tmp_path / "gap", log=lambda *_: None)
+    assert summary["all"]["agree"] == pytest.approx(1 - flip.mean())
+    assert (tmp_path / "gap" / "gap_duration_magnitude.png").exists()
