@@ -171,7 +171,26 @@ def cmd_rollout(args) -> int:
     return 0
 
 
+def use_all_cpu_cores() -> None:
+    """One XLA CPU device per core, so that sweeps shard over all cores.
+
+    A single XLA CPU device used about one of this machine's two cores for the rollout; two
+    forced host devices doubled sweep throughput (BENCHMARKS.md). Must run before JAX creates
+    its backends; does nothing if ``XLA_FLAGS`` already sets the count, or if
+    ``LIPMJAX_CPU_DEVICES`` is set (its value is used instead; 1 keeps a single device). It
+    touches only the CPU platform, so GPU runs are unaffected.
+    """
+    import os
+
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_force_host_platform_device_count" in flags:
+        return
+    count = os.environ.get("LIPMJAX_CPU_DEVICES") or str(os.cpu_count() or 1)
+    os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={int(count)}".strip()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    use_all_cpu_cores()
     parser = _build_parser()
     args = parser.parse_args(argv)
     try:
