@@ -32,21 +32,6 @@ import time
 
 import numpy as np
 
-_DEADLOCK_FLAG = "--xla_cpu_enable_concurrency_optimized_scheduler=false"
-
-
-def _maybe_set_xla_flags() -> bool:
-    """Set the CPU deadlock workaround for JAX < 0.11 (before JAX initialises)."""
-    try:
-        major, minor = (int(x) for x in importlib.metadata.version("jax").split(".")[:2])
-    except Exception:  # noqa: BLE001
-        return False
-    if (major, minor) >= (0, 11) or _DEADLOCK_FLAG in os.environ.get("XLA_FLAGS", ""):
-        return False
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + _DEADLOCK_FLAG).strip()
-    return True
-
-
 def scenarios(batch: int, seed: int):
     """Batched Params: random pushes toward the swing foot (the paper's experiment)."""
     import jax.numpy as jnp
@@ -182,7 +167,11 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=None, help="JSON output path")
     args = ap.parse_args(argv)
 
-    flag_set = _maybe_set_xla_flags()
+    from lipmjax.sweep.cli import MJX_DEADLOCK_FLAG, _mjx_cpu_workaround
+
+    had_flag = MJX_DEADLOCK_FLAG in os.environ.get("XLA_FLAGS", "")
+    _mjx_cpu_workaround()  # the same guard the sweep CLI applies (before JAX initialises)
+    flag_set = not had_flag and MJX_DEADLOCK_FLAG in os.environ.get("XLA_FLAGS", "")
     import jax
     import mujoco
 

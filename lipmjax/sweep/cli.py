@@ -21,7 +21,7 @@ def _device_ids(text: str | None) -> list[int] | None:
 MJX_DEADLOCK_FLAG = "--xla_cpu_enable_concurrency_optimized_scheduler=false"
 
 
-def _mjx_cpu_workaround() -> None:
+def _mjx_cpu_workaround() -> None:  # also used by benchmarks/bench_mjx.py
     """JAX < 0.11 deadlocks on CPU running vmapped MJX at batch >= 384 (shared/MJX_NOTES.md);
     this XLA flag (CPU only, about 25 % slower) avoids it. Set before JAX initialises."""
     import os
