@@ -7,6 +7,7 @@ export PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/log.txt"
 python3 benchmarks/bench_sweep.py --batches 1000000 4000000 --unroll 1 4 --numpy-batches \
     --steps 400 --out "$OUT/bench_pointmass.json" 2>&1 | grep -v '^{' | tee -a "$OUT/log.txt"
+timeout 60 python3 benchmarks/profile_rollout.py --batch 1000000 2>&1 | grep -v "^WARNING" | tee -a "$OUT/log.txt"
 timeout 220 python3 benchmarks/bench_mjx.py --batches 4096 32768 --steps 100 \
     --out "$OUT/bench_mjx.json" 2>&1 | grep -v -i warp | tail -15 | tee -a "$OUT/log.txt"
 timeout 270 python3 -m lipmjax sweep sweeps/mjx_gpu.toml --out /tmp/mjx_gpu --no-progress 2>&1 | grep -v -i warp | tail -6 | tee -a "$OUT/log.txt"
