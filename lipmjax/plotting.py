@@ -128,6 +128,16 @@ def _cap_text(bound: dict | None) -> str:
             f"pre-push ICP {bound['icp_offset']:+.3f} m from the stance ankle")
 
 
+def _finish_map(fig, ax, mesh, x, y, xs, ys, bound, title, colorbar_label) -> None:
+    _bound_overlay(ax, x, y, bound, xs, ys)
+    ax.set_xlim(_edges(xs)[[0, -1]])
+    ax.set_ylim(_edges(ys)[[0, -1]])
+    ax.set_title(title)
+    ax.set_xlabel(AXIS_LABELS.get(x, x))
+    ax.set_ylabel(AXIS_LABELS.get(y, y))
+    fig.colorbar(mesh, ax=ax, label=colorbar_label)
+
+
 def plot_fall_maps(df: pd.DataFrame, x: str, y: str, methods: list[str], title: str = "",
                    bound: dict | None = None):
     """Per method, the no-fall fraction over (x, y) with its 0.5 boundary, plus the difference
@@ -143,26 +153,17 @@ def plot_fall_maps(df: pd.DataFrame, x: str, y: str, methods: list[str], title: 
                              shading="flat")
         if frac.shape[0] > 1 and frac.shape[1] > 1 and np.nanmin(frac) < 0.5 < np.nanmax(frac):
             ax.contour(xs, ys, frac, levels=[0.5], colors="k", linewidths=1.5)
-        _bound_overlay(ax, x, y, bound, xs, ys)
-        ax.set_xlim(_edges(xs)[[0, -1]])
-        ax.set_ylim(_edges(ys)[[0, -1]])
-        ax.set_title(f"{method}: no fall in {np.nanmean(frac):.1%} of the map")
-        ax.set_xlabel(AXIS_LABELS.get(x, x))
-        ax.set_ylabel(AXIS_LABELS.get(y, y))
-        fig.colorbar(mesh, ax=ax, label="no-fall fraction")
+        _finish_map(fig, ax, mesh, x, y, xs, ys, bound,
+                    f"{method}: no fall in {np.nanmean(frac):.1%} of the map", "no-fall fraction")
     if len(methods) == 2:
         ax = axes[-1]
         (xs, ys, fa), (_, _, fb) = grids[methods[0]], grids[methods[1]]
         diff = fb - fa
         mesh = ax.pcolormesh(_edges(xs), _edges(ys), diff, cmap="PuOr", vmin=-1, vmax=1,
                              shading="flat")
-        _bound_overlay(ax, x, y, bound, xs, ys)
-        ax.set_xlim(_edges(xs)[[0, -1]])
-        ax.set_ylim(_edges(ys)[[0, -1]])
-        ax.set_title(f"{methods[1]} - {methods[0]}\n(+: only {methods[1]} recovers)")
-        ax.set_xlabel(AXIS_LABELS.get(x, x))
-        ax.set_ylabel(AXIS_LABELS.get(y, y))
-        fig.colorbar(mesh, ax=ax, label="difference in no-fall fraction")
+        _finish_map(fig, ax, mesh, x, y, xs, ys, bound,
+                    f"{methods[1]} - {methods[0]}\n(+: only {methods[1]} recovers)",
+                    "difference in no-fall fraction")
     handles, labels = axes[0].get_legend_handles_labels()
     if handles:
         fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=8, frameon=False)
