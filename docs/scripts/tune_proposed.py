@@ -1,5 +1,8 @@
+"""Tuning scan of the proposed method (docs/tuning.md): in-place acceptance of 648 gain sets,
+then the no-fall fraction over 180 lateral pushes among those that pass. Run: python docs/scripts/tune_proposed.py"""
 import jax, jax.numpy as jnp, numpy as np, itertools, time
-from lipmjax import Params, Method, rollout
+from lipmjax import Params, Method
+from lipmjax.rollout import rollout
 from lipmjax.params import as_arrays
 base = as_arrays(Params())
 tun = list(itertools.product([60,100,150],[0.1,0.2,0.5],[10,20,40,80],[0.1,0.3,1.0],[0,100,300],[1.5,3.0]))
