@@ -10,11 +10,6 @@ import pandas as pd
 
 from lipmjax.outcome import Criterion
 
-# Outcome columns of every result table, in order (both backends).
-OUTCOME_COLUMNS = ["fell", "fall_time", "criterion", "steps", "zmp_sat_time", "peak_icp_out",
-                   "peak_width", "regained", "impulse_delivered"]
-
-
 def trace_frame(trace) -> pd.DataFrame:
     """One row per control tick of a recorded rollout (``lipmjax.rollout.Trace``)."""
     a = lambda x: np.asarray(x)  # noqa: E731

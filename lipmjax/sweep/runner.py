@@ -61,28 +61,31 @@ def plan_devices(cfg: SweepConfig, device_ids: list[int] | None, n_rows: int) ->
     if cfg.sweep.chunk_size:
         chunk = cfg.sweep.chunk_size
     else:
-        chunk = auto_chunk_size(devices[0]) * n_dev
+        chunk = auto_chunk_size(devices[0], cfg.sweep.backend) * n_dev
     per_proc = math.ceil(n_rows / max(jax.process_count(), 1))
     chunk = min(chunk, max(per_proc, 1))
     chunk = int(math.ceil(chunk / n_dev) * n_dev)  # a multiple of the device count
     return DevicePlan(devices, chunk, jax.process_index(), jax.process_count())
 
 
-# Bytes of device memory per in-flight scenario (scan carry, vmapped temporaries, outputs),
-# a generous bound measured with jax memory stats on the point-mass rollout (BENCHMARKS.md).
-BYTES_PER_SCENARIO = 4096
+# Device memory per in-flight scenario (scan carry, vmapped temporaries, outputs), with a wide
+# margin: the point-mass rollout peaked at about 150 B per scenario on an H100 (592 MB at 4e6,
+# BENCHMARKS.md); an MJX scenario carries the whole mjx.Data (contacts, constraint rows), far more.
+BYTES_PER_SCENARIO = {"point_mass": 4096, "mjx": 256 * 1024}
 
 
-def auto_chunk_size(device) -> int:
+def auto_chunk_size(device, backend: str = "point_mass") -> int:
     """Scenarios per device per chunk: a quarter of the device memory on accelerators; on CPU
-    16384 (larger chunks gain nothing there and make progress and resume coarser)."""
+    16384 for the point mass (larger chunks gain nothing there and make progress and resume
+    coarser) and 256 for MJX (below the batch of 384 at which JAX 0.10 can deadlock)."""
     if device.platform == "cpu":
-        return 16384
+        return 16384 if backend == "point_mass" else 256
     try:
         limit = device.memory_stats()["bytes_limit"]
     except Exception:  # noqa: BLE001 - a backend without memory stats
         limit = 8 << 30
-    return int(2 ** math.floor(math.log2(max(limit // 4 // BYTES_PER_SCENARIO, 1024))))
+    per = BYTES_PER_SCENARIO[backend]
+    return int(2 ** math.floor(math.log2(max(limit // 4 // per, 1024))))
 
 
 # ------------------------------------------------------------------------- batching
