@@ -331,3 +331,18 @@ def _replace_path(obj: Any, path: list[str], value: Any) -> Any:
     head, rest = path[0], path[1:]
     new = _replace_path(getattr(obj, head), rest, value) if rest else value
     return obj.replace(**{head: new})
+
+
+def as_arrays(params: Params, dtype: Any = None) -> Params:
+    """Every leaf as a JAX array: floats in ``dtype`` (default: JAX's default float),
+    ``push.toward_swing`` as bool."""
+    import jax
+    import jax.numpy as jnp
+
+    dtype = dtype or jnp.zeros(()).dtype
+    paths, treedef = jax.tree_util.tree_flatten_with_path(params)
+    leaves = []
+    for path, leaf in paths:
+        is_flag = jax.tree_util.keystr(path).endswith(".toward_swing")
+        leaves.append(jnp.asarray(leaf, bool if is_flag else dtype))
+    return jax.tree_util.tree_unflatten(treedef, leaves)
