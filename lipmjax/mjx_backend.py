@@ -638,6 +638,19 @@ def init(params: Params, mparams: MjxParams = MjxParams()) -> MjxState:
         outcome=outcome_lib.init_outcome(dtype))
 
 
+def _controller_input(params: Params, state: MjxState, mparams: MjxParams):
+    """The observer's COM estimate and the COM state the controller sees: the measured COM
+    blended toward the estimate by ``obs_input`` (1: the estimate). Returns
+    (com_obs, vel_obs, com_in, vel_in), each (2,)."""
+    meas = state.meas
+    com_obs, vel_obs = observe_com(state.com_des, state.vel_des, meas.com_pos[:2],
+                                   meas.com_vel[:2], params, mparams)
+    w = mparams.obs_input
+    com_in = meas.com_pos[:2] + w * (com_obs - meas.com_pos[:2])
+    vel_in = meas.com_vel[:2] + w * (vel_obs - meas.com_vel[:2])
+    return com_obs, vel_obs, com_in, vel_in
+
+
 def plan(params: Params, state: MjxState, method: Method, mparams: MjxParams = MjxParams()) -> Plan:
     """Everything a tick decides before the physics: observe -> controller -> desired COM ->
     pelvis target -> IK -> servo inputs; and the push. Uses only ``state.meas`` of the
@@ -648,11 +661,7 @@ def plan(params: Params, state: MjxState, method: Method, mparams: MjxParams = M
     meas = state.meas
 
     # observe; the controller (on the observed COM); the desired COM
-    com_obs, vel_obs = observe_com(state.com_des, state.vel_des, meas.com_pos[:2],
-                                   meas.com_vel[:2], params, mparams)
-    w = mparams.obs_input
-    com_in = meas.com_pos[:2] + w * (com_obs - meas.com_pos[:2])
-    vel_in = meas.com_vel[:2] + w * (vel_obs - meas.com_vel[:2])
+    com_obs, vel_obs, com_in, vel_in = _controller_input(params, state, mparams)
     feet, cmd = control(params, method, com_in, vel_in, state.feet)
     com_des, vel_des = desired_com(com_obs, vel_obs, cmd.zmp, params)
 
@@ -760,12 +769,7 @@ def _finalize(params: Params, state: MjxState, mparams: MjxParams) -> MjxState:
     """Set ``regained`` on the COM state the controller observes (the state its oscillator is
     on; the measured COM's lateral amplitude is 5-10 % below the reference's, docs/mjx.md)."""
     zeta0 = dynamics.zeta(params.robot.g, params.robot.z0)
-    meas = state.meas
-    com_obs, vel_obs = observe_com(state.com_des, state.vel_des, meas.com_pos[:2],
-                                   meas.com_vel[:2], params, mparams)
-    w = mparams.obs_input
-    com = meas.com_pos[:2] + w * (com_obs - meas.com_pos[:2])
-    vel = meas.com_vel[:2] + w * (vel_obs - meas.com_vel[:2])
+    _, _, com, vel = _controller_input(params, state, mparams)
     out = outcome_lib.finalize(state.outcome, com, vel, state.tick * params.dt, params, zeta0)
     return state.replace(outcome=out)
 
