@@ -658,7 +658,6 @@ def plan(params: Params, state: MjxState, method: Method, mparams: MjxParams = M
     pose)."""
     m = model_for(params, mparams)
     robot, dt = params.robot, params.dt
-    meas = state.meas
 
     # observe; the controller (on the observed COM); the desired COM
     com_obs, vel_obs, com_in, vel_in = _controller_input(params, state, mparams)
