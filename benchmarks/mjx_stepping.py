@@ -28,6 +28,7 @@ def _metrics(tr, o, dt: float) -> dict:
     from lipmjax import mjx_backend as mb
     from lipmjax import support
     from lipmjax.params import Params
+    from lipmjax.vec import Vec2
 
     half = jnp.asarray(Params().robot.sole_half, jnp.float32)
     loaded = tr.foot_force > 1.0
@@ -35,7 +36,7 @@ def _metrics(tr, o, dt: float) -> dict:
     def phys_region(sole_pos, ld):
         a = jnp.where(ld[0], sole_pos[0, :2], sole_pos[1, :2])
         b = jnp.where(ld[1], sole_pos[1, :2], a)
-        return support.SupportRegion(c_a=a, c_b=b, sole_half=half)
+        return support.SupportRegion(c_a=Vec2.of(a), c_b=Vec2.of(b), sole_half=Vec2.of(half))
 
     phys = np.asarray(jax.vmap(mb.support_margin)(jax.vmap(phys_region)(tr.sole_pos, loaded),
                                                   tr.zmp_meas))
@@ -46,7 +47,7 @@ def _metrics(tr, o, dt: float) -> dict:
     ref_peaks = [float(tr.foot_pos[a:b + 1, 1 - tr.pivot[b], 2].max()) for a, b in zip(starts, td)]
     drift = np.abs(tr.sole_pos[:, :, :2] - tr.foot_pos[:, :, :2])
     grounded = tr.foot_pos[:, :, 2] <= 0
-    err = tr.zmp_meas - tr.command.zmp
+    err = (tr.zmp_meas - tr.command.zmp).array()
     w, x, y, z = tr.qpos[-1, 3:7]
     yaw = np.degrees(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
     return {
@@ -62,7 +63,7 @@ def _metrics(tr, o, dt: float) -> dict:
         "clearance_mean_m": float(np.mean(peaks)), "ref_lift_mean_m": float(np.mean(ref_peaks)),
         "tilt_max_deg": float(np.degrees(tr.tilt.max())),
         "grounded_foot_drift_max_m": float(drift[grounded].max()),
-        "com_y_amplitude_m": float(np.ptp(tr.com_pos[len(tr.t) // 2:, 1]) / 2),
+        "com_y_amplitude_m": float(np.ptp(np.asarray(tr.com_pos.y)[len(tr.t) // 2:]) / 2),
         "torso_yaw_end_deg": float(yaw),
         "touchdown_ticks": td.tolist(),
     }
@@ -98,14 +99,14 @@ def main(argv=None) -> int:
         tr = jax.tree_util.tree_map(np.asarray, jax.block_until_ready(tr))
         r = {"mjx": _metrics(tr, o, 0.01), "mjx_wall_s": time.perf_counter() - t0}
         _, opm, trpm = f_pm(p, method, n, True)
-        amp = float(np.ptp(np.asarray(trpm.com_pos)[n // 2:, 1]) / 2)
+        amp = float(np.ptp(np.asarray(trpm.com_pos.y)[n // 2:]) / 2)
         r["point_mass"] = {"steps": int(opm.steps), "fell": bool(opm.fell),
                            "com_y_amplitude_m": amp}
         if args.closed_loop_c:
             t0 = time.perf_counter()
             _, oc, trc = mb.rollout_c(p, method, n, mparams)
             r["mujoco_c"] = _metrics(trc, oc, 0.01)
-            r["mujoco_c"]["com_diff_max_m"] = float(np.abs(trc.com_pos - tr.com_pos).max())
+            r["mujoco_c"]["com_diff_max_m"] = float(np.abs((trc.com_pos - tr.com_pos).array()).max())
             r["mujoco_c_wall_s"] = time.perf_counter() - t0
         pushes = []
         for mag in args.pushes:

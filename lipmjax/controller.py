@@ -10,6 +10,10 @@ One control tick, in the paper's order (STYLE.md rule 1):
 The controller observes the COM and owns the feet's reference state: on the point-mass
 backend those reference feet *are* the feet (the paper's simulation model); on the MJX
 backend inverse kinematics makes the rigid legs track them.
+
+The controller works on a :class:`Stance` (pivot and swing foot, one leaf per component:
+docs/performance.md); :class:`Feet` is the same state as (left, right) arrays, for inverse
+kinematics and traces.
 """
 
 from __future__ import annotations
@@ -18,9 +22,10 @@ import enum
 
 import jax.numpy as jnp
 
-from lipmjax import dynamics, landing, oscillator, previous, proposed, support
+from lipmjax import dynamics, landing, oscillator, previous, proposed, support, vec
 from lipmjax.params import Params
 from lipmjax.struct import pytree_dataclass
+from lipmjax.vec import Vec2, Vec3
 
 
 class Method(enum.IntEnum):
@@ -32,7 +37,7 @@ class Method(enum.IntEnum):
 
 @pytree_dataclass
 class Feet:
-    """The controller's feet.
+    """The controller's feet as (left, right) arrays.
 
     Attributes:
       foot_pos: (2, 3) [m] world, sole centres (left, right); z is the sole height, 0 on the
@@ -47,116 +52,175 @@ class Feet:
 
 
 @pytree_dataclass
+class Stance:
+    """The controller's feet as it works with them: the pivot foot and the swing foot.
+
+    The pivot foot is always grounded and at rest (it changes only in double support, to the
+    landed foot), so only its sole position on the floor is state.
+
+    Attributes:
+      pivot: () int32, which foot supports (0 left, 1 right).
+      pivot_xy: Vec2 [m] world, centre of the pivot sole (z = 0, velocity zero).
+      swing_pos: Vec3 [m] world, centre of the swing sole; z is its height, 0 on the floor.
+      swing_vel: Vec3 [m/s] world, velocity of the swing sole.
+    """
+
+    pivot: jnp.ndarray
+    pivot_xy: Vec2
+    swing_pos: Vec3
+    swing_vel: Vec3
+
+    def feet(self) -> Feet:
+        """The same feet as (left, right) arrays."""
+        left_pivot = self.pivot == support.LEFT
+        zero = jnp.zeros_like(self.swing_pos.z)
+        pivot_pos = Vec3(self.pivot_xy.x, self.pivot_xy.y, zero).array()
+        swing_pos, swing_vel = self.swing_pos.array(), self.swing_vel.array()
+        rest = jnp.zeros_like(swing_vel)
+        return Feet(
+            foot_pos=jnp.stack([jnp.where(left_pivot, pivot_pos, swing_pos),
+                                jnp.where(left_pivot, swing_pos, pivot_pos)]),
+            foot_vel=jnp.stack([jnp.where(left_pivot, rest, swing_vel),
+                                jnp.where(left_pivot, swing_vel, rest)]),
+            pivot=self.pivot)
+
+    @classmethod
+    def of(cls, feet: Feet) -> "Stance":
+        """From (left, right) arrays (the pivot foot's height and velocity are zero there)."""
+        left_pivot = feet.pivot == support.LEFT
+        pos, vel = feet.foot_pos, feet.foot_vel
+        return cls(pivot=feet.pivot,
+                   pivot_xy=Vec2.of(jnp.where(left_pivot, pos[0, :2], pos[1, :2])),
+                   swing_pos=Vec3.of(jnp.where(left_pivot, pos[1], pos[0])),
+                   swing_vel=Vec3.of(jnp.where(left_pivot, vel[1], vel[0])))
+
+
+@pytree_dataclass
 class Command:
     """What one control tick decided, for the plant, the outcome stage and the trace.
 
     Attributes:
-      icp: (2,) [m] world, eqs. (19)-(20).
-      zmp_des: (2,) [m] world, desired ZMP of eq. (6) before saturation.
-      zmp: (2,) [m] world, the saturated desired ZMP of eq. (5), to be realised this tick.
+      icp: Vec2 [m] world, eqs. (19)-(20).
+      zmp_des: Vec2 [m] world, desired ZMP of eq. (6) before saturation.
+      zmp: Vec2 [m] world, the saturated desired ZMP of eq. (5), to be realised this tick.
       phi: () [-] LIPM potential of eq. (30) with this ZMP held.
       theta: () [-] ZMP phase theta_L of eq. (15) (previous method; 0 for proposed).
       region: the support region used for saturation (grounded soles at the tick's start).
       touchdown: () bool, the swing foot touched the floor during this tick.
     """
 
-    icp: jnp.ndarray
-    zmp_des: jnp.ndarray
-    zmp: jnp.ndarray
+    icp: Vec2
+    zmp_des: Vec2
+    zmp: Vec2
     phi: jnp.ndarray
     theta: jnp.ndarray
     region: support.SupportRegion
     touchdown: jnp.ndarray
 
 
-def nominal_feet(params: Params, dtype) -> Feet:
+def nominal_stance(params: Params, dtype) -> Stance:
     """Both soles on the floor at (0, +-foot_y); pivot on the side of the initial COM."""
     fy = jnp.asarray(params.robot.foot_y, dtype)
     zero = jnp.zeros_like(fy)
-    foot_pos = jnp.stack([jnp.stack([zero, fy, zero]), jnp.stack([zero, -fy, zero])])
     com_y = jnp.asarray(params.initial.com_pos, dtype)[1]
-    pivot = jnp.where(com_y >= params.oscillator.com_ref[1], support.LEFT, support.RIGHT)
-    return Feet(foot_pos=foot_pos, foot_vel=jnp.zeros((2, 3), dtype), pivot=pivot.astype(jnp.int32))
+    left = com_y >= params.oscillator.com_ref[1]
+    side = jnp.where(left, 1.0, -1.0).astype(dtype)  # +1: the pivot is the left foot
+    return Stance(pivot=jnp.where(left, support.LEFT, support.RIGHT).astype(jnp.int32),
+                  pivot_xy=Vec2(zero, side * fy), swing_pos=Vec3(zero, -side * fy, zero),
+                  swing_vel=Vec3(zero, zero, zero))
 
 
-def _swing_tracking(method, params, zeta0, zmp, com_vel, phi, pivot_pos, swing_pos, swing_vel,
+def nominal_feet(params: Params, dtype) -> Feet:
+    """:func:`nominal_stance` as (left, right) arrays."""
+    return nominal_stance(params, dtype).feet()
+
+
+def _swing_tracking(method, params, zeta0, zmp, com_vel, phi, pivot_xy, swing_pos, swing_vel,
                     land_xy, side):
     """Foot references and tracking of one method; returns (pos, vel, theta)."""
     dt = params.dt
     if method == Method.PREVIOUS:
         osc, prev = params.oscillator, params.previous
-        p_re, p_im = previous.zmp_phase(zmp[1], com_vel[1], osc.com_ref[1], zeta0, osc.q[1])
+        p_re, p_im = previous.zmp_phase(zmp.y, com_vel.y, osc.com_ref[1], zeta0, osc.q[1])
         s = -side  # +1 when the pivot is the left foot of the pair: mirror a right pivot
-        y_lin = previous.inner_edge(pivot_pos[1], s, osc.com_ref[1], params.robot.sole_half[1])
+        y_lin = previous.inner_edge(pivot_xy.y, s, osc.com_ref[1], params.robot.sole_half[1])
         theta = previous.lift_phase(s * p_re, s * p_im, y_lin)
         lift = previous.lift_height(jnp.sqrt(p_re**2 + p_im**2), theta, prev.h, osc.r, osc.rho[1])
-        target, scale = previous.foot_reference(swing_pos, land_xy, theta, lift)
+        target, scale = previous.foot_reference(land_xy, theta, lift)
         pos, vel = previous.pd_track(swing_pos, swing_vel, target, prev.kp * scale, prev.kd, dt)
         return pos, vel, theta
     prop = params.proposed
-    v_z = proposed.vertical_velocity(swing_pos[2], phi, prop.h, prop.a, prop.v_max)
-    v_xy = proposed.horizontal_velocity(swing_pos[:2], swing_vel[:2], land_xy, phi, prop)
-    v_ref = jnp.concatenate([v_xy, v_z[None]])
+    v_z = proposed.vertical_velocity(swing_pos.z, phi, prop.h, prop.a, prop.v_max)
+    v_xy = proposed.horizontal_velocity(swing_pos.xy, swing_vel.xy, land_xy, phi, prop)
+    v_ref = Vec3(v_xy.x, v_xy.y, v_z)
     pos, vel = proposed.track_velocity(swing_pos, swing_vel, v_ref, prop.k_d, dt)
     return pos, vel, jnp.zeros_like(phi)
 
 
-def floor_contact(old_pos, new_pos, new_vel, was_grounded, may_lift):
+def floor_contact(old_pos: Vec3, new_pos: Vec3, new_vel: Vec3, was_grounded, may_lift):
     """The floor: a foot at z <= 0 is grounded (z = 0, velocity zero, no sliding).
 
     A grounded foot leaves the floor only while the ZMP lies in the pivot sole (it carries
     no load then); otherwise it stays where it is. A foot that touches down stays where it
     touched. Returns (pos, vel).
     """
-    stays = was_grounded & ((new_pos[2] <= 0.0) | ~may_lift)
-    lands = (~was_grounded) & (new_pos[2] <= 0.0)
-    on_floor = jnp.array([1.0, 1.0, 0.0])  # touchdown: z = 0 (a mask, not a scatter)
-    pos = jnp.where(stays, old_pos, jnp.where(lands, new_pos * on_floor, new_pos))
-    vel = jnp.where(stays | lands, jnp.zeros_like(new_vel), new_vel)
+    below = new_pos.z <= 0.0
+    stays = was_grounded & (below | ~may_lift)
+    lands = (~was_grounded) & below
+    landed = Vec3(new_pos.x, new_pos.y, jnp.zeros_like(new_pos.z))
+    pos = vec.where(stays, old_pos, vec.where(lands, landed, new_pos))
+    vel = vec.where(stays | lands, new_vel * 0.0, new_vel)
     return pos, vel
 
 
-def control(params: Params, method: Method, com_pos, com_vel, feet: Feet) -> tuple[Feet, Command]:
-    """One control tick: from the observed COM state and the feet to the ZMP to realise and
-    the feet at the end of the tick."""
+def control_stance(params: Params, method: Method, com_pos: Vec2, com_vel: Vec2,
+                   stance: Stance) -> tuple[Stance, Command]:
+    """One control tick: from the observed COM state and the stance to the ZMP to realise and
+    the stance at the end of the tick."""
     robot, osc = params.robot, params.oscillator
     zeta0 = dynamics.zeta(robot.g, robot.z0)
+    sole_half = Vec2.of(robot.sole_half)
 
     # observe (eqs. 19-20)
-    is_grounded = support.grounded(feet.foot_pos)
+    swing_grounded = support.grounded(stance.swing_pos.z)
     cap = dynamics.icp(com_pos, com_vel, zeta0)
-    region = support.support_region(feet.foot_pos, is_grounded, feet.pivot, robot.sole_half)
+    region = support.support_region(stance.pivot_xy, stance.swing_pos.xy, swing_grounded,
+                                    sole_half)
 
     # desired ZMP (eqs. 6-8), saturation onto the support region (eq. 5), pivot switching
-    zmp_des = oscillator.desired_zmp(com_pos, com_vel, osc.com_ref, zeta0, osc.q, osc.rho, osc.k,
-                                     osc.r)
+    zmp_des = vec.per_axis(oscillator.desired_zmp, com_pos, com_vel, Vec2.of(osc.com_ref),
+                           zeta0, Vec2.of(osc.q), Vec2.of(osc.rho), osc.k, osc.r)
     zmp = support.project(region, zmp_des)
-    pivot = support.switch_pivot(feet.pivot, zmp, feet.foot_pos, is_grounded, robot.sole_half)
-
-    left_pivot = pivot == support.LEFT
-    is_swing_ = (jnp.arange(2) == (1 - pivot))[:, None]
-    # selection by masked sums: the reductions keep XLA CPU from fusing (and recomputing) the
-    # saturation chain into every consumer of the feet (docs/performance.md)
-    pivot_pos = jnp.where(is_swing_, 0.0, feet.foot_pos).sum(0)
-    swing_pos = jnp.where(is_swing_, feet.foot_pos, 0.0).sum(0)
-    swing_vel = jnp.where(is_swing_, feet.foot_vel, 0.0).sum(0)
-    side = jnp.where(swing_pos[1] >= pivot_pos[1], 1.0, -1.0)  # +1: swing on the pivot's left
+    switch = support.switches_pivot(zmp, stance.swing_pos.xy, swing_grounded, sole_half)
+    # after a switch the landed foot supports and the old pivot (grounded, at rest) swings
+    pivot = jnp.where(switch, 1 - stance.pivot, stance.pivot)
+    pivot_xy = vec.where(switch, stance.swing_pos.xy, stance.pivot_xy)
+    old_pivot = Vec3(stance.pivot_xy.x, stance.pivot_xy.y, jnp.zeros_like(stance.swing_pos.z))
+    swing_pos = vec.where(switch, old_pivot, stance.swing_pos)
+    swing_vel = vec.where(switch, stance.swing_vel * 0.0, stance.swing_vel)
+    swing_grounded = switch | swing_grounded
+    side = jnp.where(swing_pos.y >= pivot_xy.y, 1.0, -1.0)  # +1: swing on the pivot's left
 
     # potential (eq. 30) with the ZMP held; landing position (eq. 18)
     phi = dynamics.potential(com_pos, com_vel, zmp, zeta0, robot.z0)
     nominal_y = osc.com_ref[1] + side * robot.foot_y
-    land_xy = landing.landing_position(cap, pivot_pos[:2], side, nominal_y, params.reach)
+    land_xy = landing.landing_position(cap, pivot_xy, side, nominal_y, params.reach)
 
     # foot references and tracking of the swing foot; the floor
-    new_pos, new_vel, theta = _swing_tracking(method, params, zeta0, zmp, com_vel, phi, pivot_pos,
+    new_pos, new_vel, theta = _swing_tracking(method, params, zeta0, zmp, com_vel, phi, pivot_xy,
                                               swing_pos, swing_vel, land_xy, side)
-    swing_grounded = jnp.where(left_pivot, is_grounded[1], is_grounded[0])
-    may_lift = support.in_sole(zmp, pivot_pos[:2], robot.sole_half)
+    may_lift = support.in_sole(zmp, pivot_xy, sole_half)
     new_pos, new_vel = floor_contact(swing_pos, new_pos, new_vel, swing_grounded, may_lift)
 
-    is_swing = jnp.stack([~left_pivot, left_pivot])[:, None]
-    new_feet = Feet(foot_pos=jnp.where(is_swing, new_pos, feet.foot_pos),
-                    foot_vel=jnp.where(is_swing, new_vel, feet.foot_vel), pivot=pivot)
+    new = Stance(pivot=pivot, pivot_xy=pivot_xy, swing_pos=new_pos, swing_vel=new_vel)
     cmd = Command(icp=cap, zmp_des=zmp_des, zmp=zmp, phi=phi, theta=theta, region=region,
-                  touchdown=(~swing_grounded) & (new_pos[2] <= 0.0))
-    return new_feet, cmd
+                  touchdown=(~swing_grounded) & (new_pos.z <= 0.0))
+    return new, cmd
+
+
+def control(params: Params, method: Method, com_pos: Vec2, com_vel: Vec2,
+            feet: Feet) -> tuple[Feet, Command]:
+    """:func:`control_stance` on (left, right) feet (the MJX backend's inverse kinematics
+    needs them so)."""
+    stance, cmd = control_stance(params, method, com_pos, com_vel, Stance.of(feet))
+    return stance.feet(), cmd

@@ -1,8 +1,8 @@
 """The COM-ZMP model (eqs. 1-3), its exact zero-order-hold step, the ICP (eqs. 19-20) and
 the LIPM potential (eqs. 29-30).
 
-All functions act on both horizontal axes at once: positions are (2,) arrays (x, y) [m],
-world frame.
+Horizontal vectors are :class:`~lipmjax.vec.Vec2` (x, y) [m] world; every function but
+:func:`potential` is elementwise, so it also takes one axis' scalars or plain arrays.
 """
 
 from __future__ import annotations
@@ -46,5 +46,4 @@ def potential(com_pos, com_vel, zmp, zeta0, z0):
     mode dominates (lift), negative once the divergent mode does (land). Its one-axis form
     is eq. (29).
     """
-    dev = com_pos - zmp
-    return -(dev[..., 0] * com_vel[..., 0] + dev[..., 1] * com_vel[..., 1]) / (zeta0 * z0**2)
+    return -(com_pos - zmp).dot(com_vel) / (zeta0 * z0**2)

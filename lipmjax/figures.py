@@ -51,6 +51,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from lipmjax import plotting  # noqa: E402
+from lipmjax.vec import Vec2  # noqa: E402
 from lipmjax.params import Params  # noqa: E402
 
 # ------------------------------------------------------------------------ parameters
@@ -253,7 +254,8 @@ def potential_grid(zeta0: float, z0: float, y_t, yd_t) -> np.ndarray:
     zero = jnp.zeros(y_t.shape)
     pos = jnp.stack([zero, jnp.asarray(y_t) * z0], -1)
     vel = jnp.stack([zero, jnp.asarray(yd_t) * zeta0 * z0], -1)
-    return np.asarray(dynamics.potential(pos, vel, jnp.zeros(2), zeta0, z0))
+    zmp = Vec2(jnp.zeros(()), jnp.zeros(()))
+    return np.asarray(dynamics.potential(Vec2.of(pos), Vec2.of(vel), zmp, zeta0, z0))
 
 
 def lipm_flow(zeta0: float, z0: float, y_t, yd_t) -> tuple[np.ndarray, np.ndarray]:
@@ -287,7 +289,7 @@ def potential_trajectories(com0=FIG5_COM0, z0: float = FIG5_Z0, speed: float = F
             return nxt, s
 
         _, (pos, vel) = jax.lax.scan(body, (jnp.asarray(com0, jnp.float32), vel0), None, length=n)
-        return pos, vel, dynamics.potential(pos, vel, zmp, zeta0, z0)
+        return pos, vel, dynamics.potential(Vec2.of(pos), Vec2.of(vel), Vec2.of(zmp), zeta0, z0)
 
     pos, vel, phi = jax.jit(jax.vmap(one))(jnp.asarray(directions, jnp.float32))
     return {"t": np.arange(n) * dt, "pos": np.asarray(pos, np.float64),
@@ -411,7 +413,8 @@ def landing_targets(params, trace) -> np.ndarray:
         swing_pos = jnp.where(pivot == 0, foot_pos[1], foot_pos[0])
         side = jnp.where(swing_pos[1] >= pivot_pos[1], 1.0, -1.0)
         nominal_y = params.oscillator.com_ref[1] + side * params.robot.foot_y
-        return landing.landing_position(icp, pivot_pos[:2], side, nominal_y, params.reach)
+        return landing.landing_position(icp, Vec2.of(pivot_pos[:2]), side, nominal_y,
+                                        params.reach).array()
 
     return np.asarray(jax.vmap(one)(trace.command.icp, trace.foot_pos, trace.pivot), float)
 
@@ -1071,7 +1074,7 @@ def rigid_traces(params: Params, magnitude: float, duration: float, onset: float
         _, o, trace = run(arrays, method, n_steps, True)
         out[method.name.lower()] = {
             "qpos": np.asarray(trace.qpos, np.float64), "t": np.asarray(trace.t, np.float64),
-            "fell": np.asarray(trace.fell), "force_y": np.asarray(trace.force, np.float64)[:, 1],
+            "fell": np.asarray(trace.fell), "force_y": np.asarray(trace.force.y, np.float64),
             "fell_final": bool(o.fell), "steps": int(o.steps),
             "fall_time": float(np.asarray(o.fall_time)) if bool(o.fell) else None,
             "criterion": int(np.asarray(o.criterion))}

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from lipmjax.vec import Vec2
 
-def reachable_box(pivot_xy, side, nominal_y, reach):
+
+def reachable_box(pivot_xy: Vec2, side, nominal_y, reach):
     """F_R (eq. 18) as an axis-aligned box, relative to the pivot foot.
 
     ``side`` is +1 if the swing foot is on the pivot's left (+y), -1 on its right;
@@ -17,17 +19,17 @@ def reachable_box(pivot_xy, side, nominal_y, reach):
     and fore-aft within +-``length`` of the pivot. In place both inner terms coincide; after
     a step-out the nominal term brings the feet back about d_y, so that the oscillator's ZMP
     (amplitude r about d_y) can still reach each sole (docs/model.md, step 6).
-    Returns (lo, hi), each (2,) [m] world.
+    Returns (lo, hi), each a Vec2 [m] world.
     """
-    u_pivot = side * pivot_xy[1]
+    u_pivot = side * pivot_xy.y
     inner = jnp.maximum(u_pivot + reach.width_min, side * nominal_y)
     outer = jnp.maximum(u_pivot + reach.width_max, inner)
-    lo = jnp.stack([pivot_xy[0] - reach.length, jnp.minimum(side * inner, side * outer)])
-    hi = jnp.stack([pivot_xy[0] + reach.length, jnp.maximum(side * inner, side * outer)])
+    lo = Vec2(pivot_xy.x - reach.length, jnp.minimum(side * inner, side * outer))
+    hi = Vec2(pivot_xy.x + reach.length, jnp.maximum(side * inner, side * outer))
     return lo, hi
 
 
-def landing_position(icp_xy, pivot_xy, side, nominal_y, reach):
+def landing_position(icp: Vec2, pivot_xy: Vec2, side, nominal_y, reach) -> Vec2:
     """eq. (18): [d_x_F, d_y_F] = sat(ICP, F_R), the nearest point of F_R to the ICP."""
     lo, hi = reachable_box(pivot_xy, side, nominal_y, reach)
-    return jnp.clip(icp_xy, lo, hi)
+    return Vec2(jnp.clip(icp.x, lo.x, hi.x), jnp.clip(icp.y, lo.y, hi.y))

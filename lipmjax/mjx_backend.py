@@ -47,6 +47,7 @@ from lipmjax.controller import Command, Feet, Method, control, nominal_feet
 from lipmjax.outcome import Criterion, Outcome
 from lipmjax.params import Params
 from lipmjax.struct import pytree_dataclass, static_field
+from lipmjax.vec import Vec2
 
 __all__ = ["Geometry", "Measured", "MjxParams", "MjxState", "MjxTrace", "Plan", "finish",
            "init", "leg_ik", "load_model", "measure", "plan", "rollout", "rollout_c", "step"]
@@ -201,15 +202,15 @@ class MjxTrace:
 
     Attributes:
       t: () [s] time at the start of the tick.
-      com_pos, com_vel: (2,) [m], [m/s] world, measured COM at the start of the tick.
+      com_pos, com_vel: Vec2 [m], [m/s] world, measured COM at the start of the tick.
       foot_pos: (2, 3) [m] world, the controller's foot references at the start of the tick.
       command: the controller's :class:`~lipmjax.controller.Command` of the tick.
       pivot: () int32, pivot foot during the tick.
-      force: (2,) [N] world, push force during the tick.
+      force: Vec2 [N] world, push force during the tick.
       fell: () bool, fallen by the end of the tick.
-      zmp_meas: (2,) [m] world, measured ZMP over the tick (centre of pressure).
+      zmp_meas: Vec2 [m] world, measured ZMP over the tick (centre of pressure).
       foot_force: (2,) [N] normal force on each sole (left, right), averaged over the tick.
-      com_des: (2,) [m] world, desired COM at the end of the tick (reference model).
+      com_des: Vec2 [m] world, desired COM at the end of the tick (reference model).
       com_z: () [m] measured COM height at the start of the tick.
       sole_pos: (2, 3) [m] world, real sole centres at the start of the tick.
       sole_low: (2,) [m] lowest sole corner of each foot at the start of the tick.
@@ -219,16 +220,16 @@ class MjxTrace:
     """
 
     t: jnp.ndarray
-    com_pos: jnp.ndarray
-    com_vel: jnp.ndarray
+    com_pos: Vec2
+    com_vel: Vec2
     foot_pos: jnp.ndarray
     command: Command
     pivot: jnp.ndarray
-    force: jnp.ndarray
+    force: Vec2
     fell: jnp.ndarray
-    zmp_meas: jnp.ndarray
+    zmp_meas: Vec2
     foot_force: jnp.ndarray
-    com_des: jnp.ndarray
+    com_des: Vec2
     com_z: jnp.ndarray
     sole_pos: jnp.ndarray
     sole_low: jnp.ndarray
@@ -421,7 +422,7 @@ def desired_com(com_obs, vel_obs, zmp, params: Params):
     robot = params.robot
     zeta0 = dynamics.zeta(robot.g, robot.z0)
     return dynamics.lipm_step(com_obs, vel_obs, zmp, jnp.zeros_like(zmp), robot.mass, zeta0,
-                              params.dt)
+                              params.dt)  # elementwise: (2,) arrays
 
 
 def torso_target(com_des, com_offset, z0):
@@ -563,19 +564,22 @@ def measured_zmp(f_sum, m_sum, fallback):
     return jnp.where(ok, (m_sum[0] + m_sum[1]) / jnp.where(ok, total, 1.0), fallback)
 
 
-def support_margin(region: support.SupportRegion, point):
-    """Signed distance [m] of ``point`` (2,) to the boundary of the support region: positive
+def support_margin(region: support.SupportRegion, point: Vec2):
+    """Signed distance [m] of ``point`` to the boundary of the support region: positive
     inside (the exact distance to the nearest of the hexagon's six sides, :mod:`support`),
     negative outside (minus the distance to the region)."""
-    lo = jnp.minimum(region.c_a, region.c_b) - region.sole_half
-    hi = jnp.maximum(region.c_a, region.c_b) + region.sole_half
-    d = region.c_b - region.c_a
-    norm = jnp.sqrt(jnp.sum(d**2) + 1e-30)
+    a, b, h = region.c_a, region.c_b, region.sole_half
+    d = b - a
+    norm = jnp.sqrt(d.norm_sq() + 1e-30)
     safe = norm > 1e-9
-    n = jnp.where(safe, jnp.array([-d[1], d[0]]) / jnp.where(safe, norm, 1.0),
-                  jnp.array([1.0, 0.0]))
-    band = jnp.dot(jnp.abs(n), region.sole_half) - jnp.abs(jnp.dot(n, point - region.c_a))
-    inside = jnp.minimum(jnp.min(jnp.minimum(point - lo, hi - point)), band)
+    inv = 1.0 / jnp.where(safe, norm, 1.0)
+    nx, ny = jnp.where(safe, -d.y * inv, 1.0), jnp.where(safe, d.x * inv, 0.0)
+    rel = point - a
+    band = jnp.abs(nx) * h.x + jnp.abs(ny) * h.y - jnp.abs(nx * rel.x + ny * rel.y)
+    box = [point.x - (jnp.minimum(a.x, b.x) - h.x), jnp.maximum(a.x, b.x) + h.x - point.x,
+           point.y - (jnp.minimum(a.y, b.y) - h.y), jnp.maximum(a.y, b.y) + h.y - point.y]
+    inside = jnp.minimum(jnp.minimum(jnp.minimum(box[0], box[1]), jnp.minimum(box[2], box[3])),
+                         band)
     return jnp.where(support.contains(region, point), inside, -support.distance(region, point))
 
 
@@ -634,7 +638,8 @@ def init(params: Params, mparams: MjxParams = MjxParams()) -> MjxState:
     return MjxState(
         data=d, meas=meas, com_des=meas.com_pos[:2], vel_des=meas.com_vel[:2], ctrl=q,
         com_offset=meas.com_pos - torso, feet=feet, zmp=meas.com_pos[:2],
-        push_dir=push.fixed_direction(params.push).astype(dtype), tick=jnp.array(0, jnp.int32),
+        push_dir=push.fixed_direction(params.push).array().astype(dtype),
+        tick=jnp.array(0, jnp.int32),
         outcome=outcome_lib.init_outcome(dtype))
 
 
@@ -661,8 +666,8 @@ def plan(params: Params, state: MjxState, method: Method, mparams: MjxParams = M
 
     # observe; the controller (on the observed COM); the desired COM
     com_obs, vel_obs, com_in, vel_in = _controller_input(params, state, mparams)
-    feet, cmd = control(params, method, com_in, vel_in, state.feet)
-    com_des, vel_des = desired_com(com_obs, vel_obs, cmd.zmp, params)
+    feet, cmd = control(params, method, Vec2.of(com_in), Vec2.of(vel_in), state.feet)
+    com_des, vel_des = desired_com(com_obs, vel_obs, cmd.zmp.array(), params)
 
     # pelvis target, leg IK to the controller's feet, servo inputs
     torso = torso_target(com_des, state.com_offset, robot.z0)
@@ -674,10 +679,11 @@ def plan(params: Params, state: MjxState, method: Method, mparams: MjxParams = M
     tick = state.tick.astype(jnp.result_type(dt))
     left_pivot = feet.pivot == support.LEFT
     old = state.feet.foot_pos
-    push_dir = push.direction_at(params.push, state.push_dir,
-                                 jnp.where(left_pivot, old[0], old[1]),
-                                 jnp.where(left_pivot, old[1], old[0]), tick, dt)
+    push_dir = push.direction_at(params.push, Vec2.of(state.push_dir),
+                                 Vec2.of(jnp.where(left_pivot, old[0, :2], old[1, :2])),
+                                 Vec2.of(jnp.where(left_pivot, old[1, :2], old[0, :2])), tick, dt)
     force = push.force(params.push, push_dir, tick, dt)
+    push_dir, force = push_dir.array(), force.array()
     return Plan(feet=feet, command=cmd, com_des=com_des, vel_des=vel_des, com_offset=com_offset,
                 ctrl=ctrl, ctrl_seq=ctrl_seq, push_dir=push_dir, force=force)
 
@@ -694,18 +700,17 @@ def finish(params: Params, state: MjxState, pl: Plan, data, meas: Measured, f_su
     dt = params.dt
     feet, cmd = pl.feet, pl.command
     zmp_meas = measured_zmp(f_sum, m_sum, state.meas.com_pos[:2])
-    grounded = support.grounded(feet.foot_pos)
-    sat = cmd.zmp_des - cmd.zmp
+    grounded = support.grounded(feet.foot_pos[:, 2])
     out = outcome_lib.update(
         state.outcome,
         t_next=(state.tick + 1) * dt,
         code=fall_check(meas, finite, mparams),
         touchdown=cmd.touchdown,
-        saturated=sat[0] ** 2 + sat[1] ** 2 > outcome_lib.SATURATION_EPS**2,
+        saturated=(cmd.zmp_des - cmd.zmp).norm_sq() > outcome_lib.SATURATION_EPS**2,
         icp_out=support.distance(cmd.region, cmd.icp),
         width=jnp.where(grounded[0] & grounded[1],
                         jnp.abs(feet.foot_pos[0, 1] - feet.foot_pos[1, 1]), 0.0),
-        impulse=pl.force * dt,
+        impulse=Vec2.of(pl.force * dt),
         dt=dt,
     )
     new = MjxState(data=data, meas=meas, com_des=pl.com_des, vel_des=pl.vel_des, ctrl=pl.ctrl,
@@ -717,10 +722,11 @@ def finish(params: Params, state: MjxState, pl: Plan, data, meas: Measured, f_su
                                      state.outcome, out)
     new = frozen.replace(tick=state.tick + 1, outcome=outcome)
     trace = MjxTrace(
-        t=state.tick * dt, com_pos=state.meas.com_pos[:2], com_vel=state.meas.com_vel[:2],
-        foot_pos=state.feet.foot_pos, command=cmd, pivot=feet.pivot, force=pl.force,
-        fell=new.outcome.fell, zmp_meas=zmp_meas, foot_force=f_sum / mparams.substeps,
-        com_des=pl.com_des, com_z=state.meas.com_pos[2], sole_pos=state.meas.sole_pos,
+        t=state.tick * dt, com_pos=Vec2.of(state.meas.com_pos[:2]),
+        com_vel=Vec2.of(state.meas.com_vel[:2]), foot_pos=state.feet.foot_pos, command=cmd,
+        pivot=feet.pivot, force=Vec2.of(pl.force), fell=new.outcome.fell,
+        zmp_meas=Vec2.of(zmp_meas), foot_force=f_sum / mparams.substeps,
+        com_des=Vec2.of(pl.com_des), com_z=state.meas.com_pos[2], sole_pos=state.meas.sole_pos,
         sole_low=state.meas.sole_low, tilt=state.meas.tilt, ctrl=pl.ctrl_seq,
         qpos=state.data.qpos, qvel=state.data.qvel)
     return new, trace
@@ -769,7 +775,8 @@ def _finalize(params: Params, state: MjxState, mparams: MjxParams) -> MjxState:
     on; the measured COM's lateral amplitude is 5-10 % below the reference's, docs/mjx.md)."""
     zeta0 = dynamics.zeta(params.robot.g, params.robot.z0)
     _, _, com, vel = _controller_input(params, state, mparams)
-    out = outcome_lib.finalize(state.outcome, com, vel, state.tick * params.dt, params, zeta0)
+    out = outcome_lib.finalize(state.outcome, Vec2.of(com), Vec2.of(vel), state.tick * params.dt,
+                               params, zeta0)
     return state.replace(outcome=out)
 
 

@@ -33,8 +33,8 @@ def f_gamma(gam_sq, q, rho, k, r):
 def desired_zmp(com_pos, com_vel, com_ref, zeta0, q, rho, k, r):
     """eq. (6) on each axis: x_Z-bar = d_x + (q + 1)(x - d_x + f(gamma) xd / zeta).
 
-    All arguments broadcast over the (x, y) axis; q and rho are per-axis (2,) arrays.
-    Returns the unsaturated desired ZMP (2,) [m] world.
+    Elementwise: one axis' scalars (``vec.per_axis`` applies it to Vec2s, with per-axis q and
+    rho) or arrays broadcasting over the axis. Returns the unsaturated desired ZMP [m] world.
     """
     dev = com_pos - com_ref
     f = f_gamma(gamma_sq(dev, com_vel, zeta0, q), q, rho, k, r)

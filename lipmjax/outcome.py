@@ -14,6 +14,7 @@ import jax.numpy as jnp
 from lipmjax import support
 from lipmjax.oscillator import gamma_sq
 from lipmjax.struct import pytree_dataclass
+from lipmjax.vec import Vec2, Vec3
 
 # A desired ZMP this far [m] from its saturated value counts as saturated. Well above the
 # float32 rounding of positions of order 0.1 m (about 1e-8 m), far below any sole size.
@@ -46,7 +47,7 @@ class Outcome:
       zmp_sat_time: () [s] time during which the desired ZMP lay outside the support region.
       peak_icp_out: () [m] largest distance of the ICP outside the support region.
       peak_width: () [m] largest lateral distance between the sole centres in double support.
-      impulse: (2,) [N s] world, impulse delivered by the push so far.
+      impulse: Vec2 [N s] world, impulse delivered by the push so far.
       regained: () bool, at the end: not fallen and back on the stepping cycle (set by
         :func:`finalize`).
     """
@@ -59,7 +60,7 @@ class Outcome:
     zmp_sat_time: jnp.ndarray
     peak_icp_out: jnp.ndarray
     peak_width: jnp.ndarray
-    impulse: jnp.ndarray
+    impulse: Vec2
     regained: jnp.ndarray
 
 
@@ -74,23 +75,23 @@ def init_outcome(dtype) -> Outcome:
         zmp_sat_time=zero,
         peak_icp_out=zero,
         peak_width=zero,
-        impulse=jnp.zeros((2,), dtype),
+        impulse=Vec2(zero, zero),
         regained=jnp.array(False),
     )
 
 
-def fall_check(com_pos, foot_pos, robot):
-    """The fall criteria on the state after a tick; returns the :class:`Criterion` code.
+def fall_check(com_pos: Vec2, pivot_xy: Vec2, swing_pos: Vec3, robot):
+    """The fall criteria on the state after a tick (point-mass backend); returns the
+    :class:`Criterion` code.
 
-    COM_REACH: the COM is farther than ``robot.com_reach`` from every grounded sole centre.
-    FOOT_OVERLAP: the two sole rectangles overlap.
+    COM_REACH: the COM is farther than ``robot.com_reach`` from every grounded sole centre
+    (the pivot is always grounded). FOOT_OVERLAP: the two sole rectangles overlap.
     """
-    is_grounded = support.grounded(foot_pos)
-    rel = foot_pos[:, :2] - com_pos  # components below: tiny reductions are slow on XLA CPU
-    within = rel[:, 0] ** 2 + rel[:, 1] ** 2 <= robot.com_reach**2
-    reach_ok = (is_grounded[0] & within[0]) | (is_grounded[1] & within[1])
-    gap = jnp.abs(foot_pos[0, :2] - foot_pos[1, :2]) < 2.0 * robot.sole_half
-    overlap = gap[0] & gap[1]
+    reach2 = robot.com_reach**2
+    reach_ok = ((pivot_xy - com_pos).norm_sq() <= reach2) | (
+        support.grounded(swing_pos.z) & ((swing_pos.xy - com_pos).norm_sq() <= reach2))
+    overlap = ((jnp.abs(pivot_xy.x - swing_pos.x) < 2.0 * robot.sole_half[0])
+               & (jnp.abs(pivot_xy.y - swing_pos.y) < 2.0 * robot.sole_half[1]))
     return jnp.where(
         ~reach_ok, Criterion.COM_REACH, jnp.where(overlap, Criterion.FOOT_OVERLAP, Criterion.NONE)
     ).astype(jnp.int32)
@@ -112,12 +113,12 @@ def update(out: Outcome, *, t_next, code, touchdown, saturated, icp_out, width, 
     )
 
 
-def finalize(out: Outcome, com_pos, com_vel, t_end, params, zeta0) -> Outcome:
+def finalize(out: Outcome, com_pos: Vec2, com_vel: Vec2, t_end, params, zeta0) -> Outcome:
     """Set ``regained``: not fallen, the lateral state back within ``regained_tol`` of the
     limit cycle radius r / (q + 1) (rho = 1), and a touchdown within the last period."""
     osc = params.oscillator
     q_y = osc.q[1]
-    gam = jnp.sqrt(gamma_sq(com_pos[1] - osc.com_ref[1], com_vel[1], zeta0, q_y) + 1e-30)
+    gam = jnp.sqrt(gamma_sq(com_pos.y - osc.com_ref[1], com_vel.y, zeta0, q_y) + 1e-30)
     on_cycle = jnp.abs(gam * (q_y + 1.0) / osc.r - 1.0) < params.falls.regained_tol
     period = 2.0 * jnp.pi / (zeta0 * jnp.sqrt(q_y))
     recent = (out.last_touchdown >= 0.0) & (t_end - out.last_touchdown < period)

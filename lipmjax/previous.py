@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from lipmjax.vec import Vec2, Vec3
+
 
 def zmp_phase(zmp_y, com_vel_y, dy, zeta0, q_y):
     """eq. (11): p_Z = (y_Z - d_y) - i (q_y + 1) yd / (zeta sqrt(q_y)), as (re, im).
@@ -63,21 +65,20 @@ def lift_height(p_abs, theta, h, r, rho):
 def pd_track(foot_pos, foot_vel, target, kp, kd, dt):
     """eq. (21): xdd_F = -K_p (x_F - d_x_F) - K_d xd_F, by backward Euler over ``dt`` (pedi2).
 
-    ``kp`` may be per-axis (3,). Backward Euler of the linear lag is solved exactly:
+    Elementwise: Vec3 arguments (``kp`` may be a per-axis Vec3) or arrays. Backward Euler of the linear lag is solved exactly:
       v' = (v - dt K_p (x - x_d)) / (1 + dt K_d + dt^2 K_p),  x' = x + dt v'.
     """
     vel = (foot_vel - dt * kp * (foot_pos - target)) / (1.0 + dt * kd + dt**2 * kp)
     return foot_pos + dt * vel, vel
 
 
-def foot_reference(foot_pos, landing_xy, theta, lift):
+def foot_reference(landing_xy: Vec2, theta, lift):
     """The swing foot's PD target and per-axis stiffness scale.
 
     Vertically the target is d_z_F of eq. (16). Horizontally the landing position of
     eq. (18) is blended in as p + theta_L^2 (p_d - p) (pedi2), so the foot starts gently;
     with p the current foot position this is the full target with the stiffness scaled by
-    theta_L^2. Returns (target (3,), kp_scale (3,)).
+    theta_L^2. Returns (target, kp_scale), each a Vec3.
     """
-    target = jnp.concatenate([landing_xy, lift[None]])
-    scale = jnp.stack([theta**2, theta**2, jnp.ones_like(theta)])
-    return target, scale
+    blend = theta**2
+    return Vec3(landing_xy.x, landing_xy.y, lift), Vec3(blend, blend, jnp.ones_like(theta))

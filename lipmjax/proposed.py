@@ -8,6 +8,8 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from lipmjax.vec import Vec2
+
 
 def alpha(x):
     """eq. (34): the logistic function 1 / (1 + e^-x) (numerically stable form)."""
@@ -37,24 +39,27 @@ def horizontal_gain(phi, b, c, k_p):
     return k_p * (alpha(-b * phi) * (1.0 - c) + c)
 
 
-def horizontal_velocity(foot_xy, foot_vel_xy, dest_xy, phi, params):
+def horizontal_velocity(foot_xy: Vec2, foot_vel_xy: Vec2, dest_xy: Vec2, phi, params) -> Vec2:
     """eqs. (32)-(33) with properties 6 and 7, which the printed equations lack.
 
     Property 3: proportional to the error d_x_F - x_F. Property 6: on an axis where the
     foot moves away from its destination (it has passed it), the gain is multiplied by
     ``beyond_gain``. Property 7: the horizontal speed is bounded by ``v_xy_max``
-    (the vector is scaled down, keeping its direction). Returns (2,) [m/s].
+    (the vector is scaled down, keeping its direction). Returns a Vec2 [m/s].
     """
     err = dest_xy - foot_xy
-    beyond = foot_vel_xy * err < 0.0
     gain = horizontal_gain(phi, params.b, params.c, params.k_p)
-    v = gain * jnp.where(beyond, params.beyond_gain, 1.0) * err
-    speed = jnp.sqrt(v[0] ** 2 + v[1] ** 2 + 1e-30)
+
+    def axis(e, v):
+        return gain * jnp.where(v * e < 0.0, params.beyond_gain, 1.0) * e
+
+    v = Vec2(axis(err.x, foot_vel_xy.x), axis(err.y, foot_vel_xy.y))
+    speed = jnp.sqrt(v.norm_sq() + 1e-30)
     return v * jnp.minimum(1.0, params.v_xy_max / speed)
 
 
 def track_velocity(foot_pos, foot_vel, v_ref, k_d, dt):
     """eq. (36): xdd_F = -K_D (xd_F - d_v_F), by backward Euler over ``dt``:
-    v' = (v + dt K_D v_ref) / (1 + dt K_D),  x' = x + dt v'."""
+    v' = (v + dt K_D v_ref) / (1 + dt K_D),  x' = x + dt v'. Elementwise (Vec3 or arrays)."""
     vel = (foot_vel + dt * k_d * v_ref) / (1.0 + dt * k_d)
     return foot_pos + dt * vel, vel

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from lipmjax.vec import Vec2
+
 # [ticks] times this close to a tick boundary are on it: above the float32 rounding of
 # t / dt for t up to ~100 s (1e-7 relative), far below any physical push timing (1e-5 s).
 SNAP_TICKS = 1e-3
@@ -32,27 +34,28 @@ def overlap_fraction(push, tick, dt):
     return jnp.clip(end - start, 0.0, 1.0)
 
 
-def fixed_direction(push):
-    """Unit vector (2,) of a push given in degrees from +x toward +y."""
+def fixed_direction(push) -> Vec2:
+    """Unit vector of a push given in degrees from +x toward +y."""
     rad = jnp.deg2rad(push.direction)
-    return jnp.stack([jnp.cos(rad), jnp.sin(rad)])
+    return Vec2(jnp.cos(rad), jnp.sin(rad))
 
 
-def direction_at(push, held_dir, pivot_xy, swing_xy, tick, dt):
+def direction_at(push, held_dir: Vec2, pivot_xy: Vec2, swing_xy: Vec2, tick, dt) -> Vec2:
     """The push direction for tick ``tick``.
 
     ``toward_swing`` pushes are lateral, from the pivot foot toward the swing foot as they
     are in the tick that holds the onset; that direction is then held (``held_dir``).
     """
     at_onset = tick == jnp.floor(in_ticks(push.onset, dt))
-    lateral = jnp.where(swing_xy[1] >= pivot_xy[1], 1.0, -1.0)
-    toward = jnp.stack([jnp.zeros_like(lateral), lateral])
-    new = jnp.where(push.toward_swing, toward, fixed_direction(push))
-    return jnp.where(at_onset, new, held_dir)
+    lateral = jnp.where(swing_xy.y >= pivot_xy.y, 1.0, -1.0)
+    fixed = fixed_direction(push)
+    new = Vec2(jnp.where(push.toward_swing, 0.0, fixed.x),
+               jnp.where(push.toward_swing, lateral, fixed.y))
+    return Vec2(jnp.where(at_onset, new.x, held_dir.x), jnp.where(at_onset, new.y, held_dir.y))
 
 
-def force(push, direction, tick, dt):
-    """Average force (2,) [N] of tick ``tick``."""
+def force(push, direction: Vec2, tick, dt) -> Vec2:
+    """Average force [N] world of tick ``tick``."""
     return push.magnitude * overlap_fraction(push, tick, dt) * direction
 
 

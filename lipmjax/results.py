@@ -15,19 +15,18 @@ def trace_frame(trace) -> pd.DataFrame:
     a = lambda x: np.asarray(x)  # noqa: E731
     cmd = trace.command
     fp = a(trace.foot_pos)
-    cols = {
-        "t": a(trace.t),
-        "com_x": a(trace.com_pos)[:, 0], "com_y": a(trace.com_pos)[:, 1],
-        "com_vx": a(trace.com_vel)[:, 0], "com_vy": a(trace.com_vel)[:, 1],
-        "icp_x": a(cmd.icp)[:, 0], "icp_y": a(cmd.icp)[:, 1],
-        "zmp_des_x": a(cmd.zmp_des)[:, 0], "zmp_des_y": a(cmd.zmp_des)[:, 1],
-        "zmp_x": a(cmd.zmp)[:, 0], "zmp_y": a(cmd.zmp)[:, 1],
+    cols = {"t": a(trace.t)}
+    for name, v in [("com", trace.com_pos), ("com_v", trace.com_vel), ("icp", cmd.icp),
+                    ("zmp_des", cmd.zmp_des), ("zmp", cmd.zmp)]:
+        sep = "" if name.endswith("_v") else "_"
+        cols[f"{name}{sep}x"], cols[f"{name}{sep}y"] = a(v.x), a(v.y)
+    cols.update({
         "left_x": fp[:, 0, 0], "left_y": fp[:, 0, 1], "left_z": fp[:, 0, 2],
         "right_x": fp[:, 1, 0], "right_y": fp[:, 1, 1], "right_z": fp[:, 1, 2],
         "pivot": a(trace.pivot), "phi": a(cmd.phi), "theta": a(cmd.theta),
-        "force_x": a(trace.force)[:, 0], "force_y": a(trace.force)[:, 1],
+        "force_x": a(trace.force.x), "force_y": a(trace.force.y),
         "fell": a(trace.fell),
-    }
+    })
     return pd.DataFrame(cols)
 
 

@@ -12,37 +12,44 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from lipmjax import dynamics, push, support
+from lipmjax import dynamics, push, support, vec
 from lipmjax import outcome as outcome_lib
-from lipmjax.controller import Command, Feet, Method, control, nominal_feet
+from lipmjax.controller import Command, Feet, Method, Stance, control_stance, nominal_stance
 from lipmjax.outcome import Outcome
 from lipmjax.params import Params
 from lipmjax.struct import pytree_dataclass
+from lipmjax.vec import Vec2
 
-__all__ = ["Command", "Feet", "Method", "State", "Trace", "init", "rollout", "step"]
+__all__ = ["Command", "Feet", "Method", "Stance", "State", "Trace", "init", "rollout", "step"]
 
 
 @pytree_dataclass
 class State:
-    """Point-mass biped state between control ticks.
+    """Point-mass biped state between control ticks: one scalar leaf per component (under
+    ``vmap`` every leaf is a (batch,) array, so a tick fuses into few loops:
+    docs/performance.md).
 
     Attributes:
-      com_pos: (2,) [m] world, COM (x, y).
-      com_vel: (2,) [m/s] world, COM velocity.
-      zmp: (2,) [m] world, the ZMP applied during the last tick.
-      feet: the :class:`~lipmjax.controller.Feet` (sole positions, velocities, pivot).
-      push_dir: (2,) [-] world, unit direction of the push (fixed at its onset).
+      com_pos: Vec2 [m] world, COM (x, y).
+      com_vel: Vec2 [m/s] world, COM velocity.
+      stance: the :class:`~lipmjax.controller.Stance` (pivot sole, swing sole position and
+        velocity).
+      push_dir: Vec2 [-] world, unit direction of the push (fixed at its onset).
       tick: () int32, number of ticks done; time is tick * dt (no float accumulation).
       outcome: the :class:`~lipmjax.outcome.Outcome` accumulated so far.
     """
 
-    com_pos: jnp.ndarray
-    com_vel: jnp.ndarray
-    zmp: jnp.ndarray
-    feet: Feet
-    push_dir: jnp.ndarray
+    com_pos: Vec2
+    com_vel: Vec2
+    stance: Stance
+    push_dir: Vec2
     tick: jnp.ndarray
     outcome: Outcome
+
+    @property
+    def feet(self) -> Feet:
+        """The stance as (left, right) arrays."""
+        return self.stance.feet()
 
 
 @pytree_dataclass
@@ -51,83 +58,84 @@ class Trace:
 
     Attributes:
       t: () [s] time at the start of the tick.
-      com_pos, com_vel: (2,) [m], [m/s] world, at the start of the tick.
-      foot_pos: (2, 3) [m] world, feet at the start of the tick.
+      com_pos, com_vel: Vec2 [m], [m/s] world, at the start of the tick.
+      foot_pos: (2, 3) [m] world, feet (left, right) at the start of the tick.
       command: the controller's :class:`~lipmjax.controller.Command` of the tick (ICP,
         desired and applied ZMP, Phi, theta_L, support region, touchdown).
       pivot: () int32, pivot foot during the tick.
-      force: (2,) [N] world, push force during the tick.
+      force: Vec2 [N] world, push force during the tick.
       fell: () bool, fallen by the end of the tick.
     """
 
     t: jnp.ndarray
-    com_pos: jnp.ndarray
-    com_vel: jnp.ndarray
+    com_pos: Vec2
+    com_vel: Vec2
     foot_pos: jnp.ndarray
     command: Command
     pivot: jnp.ndarray
-    force: jnp.ndarray
+    force: Vec2
     fell: jnp.ndarray
 
 
 def init(params: Params) -> State:
     """Feet grounded at their nominal positions, COM at ``params.initial``."""
-    com_pos = jnp.asarray(params.initial.com_pos)
-    dtype = com_pos.dtype
+    com_pos = Vec2.of(params.initial.com_pos)
+    dtype = com_pos.x.dtype
     return State(
         com_pos=com_pos,
-        com_vel=jnp.asarray(params.initial.com_vel, dtype),
-        zmp=com_pos,
-        feet=nominal_feet(params, dtype),
+        com_vel=Vec2.of(params.initial.com_vel).astype(dtype),
+        stance=nominal_stance(params, dtype),
         push_dir=push.fixed_direction(params.push).astype(dtype),
         tick=jnp.array(0, jnp.int32),
         outcome=outcome_lib.init_outcome(dtype),
     )
 
 
-def step(params: Params, state: State, method: Method) -> tuple[State, Trace]:
-    """One control tick: controller -> push -> exact LIPM step -> outcome."""
+def step(params: Params, state: State, method: Method, record: bool = False):
+    """One control tick: controller -> push -> exact LIPM step -> outcome.
+
+    Returns (State, Trace or None); the trace (``record``) is built only when asked for.
+    """
     robot, dt = params.robot, params.dt
     zeta0 = dynamics.zeta(robot.g, robot.z0)
     tick = state.tick.astype(jnp.result_type(dt))
-    t0 = state.tick * dt
 
-    feet, cmd = control(params, method, state.com_pos, state.com_vel, state.feet)
+    stance, cmd = control_stance(params, method, state.com_pos, state.com_vel, state.stance)
 
-    # push, then the exact integration of eqs. (1)-(2) with the ZMP and force held
-    left_pivot = feet.pivot == support.LEFT
-    old = state.feet.foot_pos
+    # push (its direction rule sees the soles at the tick's start, labelled by this tick's
+    # pivot), then the exact integration of eqs. (1)-(2) with the ZMP and force held
+    old = state.stance
+    switched = stance.pivot != old.pivot
     push_dir = push.direction_at(params.push, state.push_dir,
-                                 jnp.where(left_pivot, old[0], old[1]),
-                                 jnp.where(left_pivot, old[1], old[0]), tick, dt)
+                                 vec.where(switched, old.swing_pos.xy, old.pivot_xy),
+                                 vec.where(switched, old.pivot_xy, old.swing_pos.xy), tick, dt)
     f = push.force(params.push, push_dir, tick, dt)
     com_pos, com_vel = dynamics.lipm_step(state.com_pos, state.com_vel, cmd.zmp, f, robot.mass,
                                           zeta0, dt)
 
     # outcome
-    t1 = (state.tick + 1) * dt
-    grounded = support.grounded(feet.foot_pos)
-    both = grounded[0] & grounded[1]
-    sat = cmd.zmp_des - cmd.zmp
+    swing_grounded = support.grounded(stance.swing_pos.z)
     out = outcome_lib.update(
         state.outcome,
-        t_next=t1,
-        code=outcome_lib.fall_check(com_pos, feet.foot_pos, robot),
+        t_next=(state.tick + 1) * dt,
+        code=outcome_lib.fall_check(com_pos, stance.pivot_xy, stance.swing_pos, robot),
         touchdown=cmd.touchdown,
-        saturated=sat[0] ** 2 + sat[1] ** 2 > outcome_lib.SATURATION_EPS**2,
+        saturated=(cmd.zmp_des - cmd.zmp).norm_sq() > outcome_lib.SATURATION_EPS**2,
         icp_out=support.distance(cmd.region, cmd.icp),
-        width=jnp.where(both, jnp.abs(feet.foot_pos[0, 1] - feet.foot_pos[1, 1]), 0.0),
+        width=jnp.where(swing_grounded, jnp.abs(stance.pivot_xy.y - stance.swing_pos.y), 0.0),
         impulse=f * dt,
         dt=dt,
     )
-    new = State(com_pos=com_pos, com_vel=com_vel, zmp=cmd.zmp, feet=feet, push_dir=push_dir,
+    new = State(com_pos=com_pos, com_vel=com_vel, stance=stance, push_dir=push_dir,
                 tick=state.tick + 1, outcome=out)
     # after a fall the state is frozen (failure is data; no NaN from a diverging COM)
-    new = jax.tree_util.tree_map(lambda old, nw: jnp.where(state.outcome.fell, old, nw), state, new)
+    new = vec.where(state.outcome.fell, state, new)
     new = new.replace(tick=state.tick + 1)
-    trace = Trace(t=t0, com_pos=state.com_pos, com_vel=state.com_vel,
-                  foot_pos=state.feet.foot_pos, command=cmd, pivot=feet.pivot, force=f,
-                  fell=new.outcome.fell)
+    trace = None
+    if record:
+        trace = Trace(t=state.tick * dt, com_pos=state.com_pos, com_vel=state.com_vel,
+                      foot_pos=state.stance.feet().foot_pos, command=cmd, pivot=stance.pivot,
+                      force=f, fell=new.outcome.fell)
     return new, trace
 
 
@@ -141,8 +149,7 @@ def rollout(params: Params, method: Method, n_steps: int, record: bool = False,
     """
 
     def body(state, _):
-        new, trace = step(params, state, method)
-        return new, (trace if record else None)
+        return step(params, state, method, record)
 
     state, trace = jax.lax.scan(body, init(params), None, length=n_steps, unroll=unroll)
     zeta0 = dynamics.zeta(params.robot.g, params.robot.z0)

@@ -16,6 +16,7 @@ from lipmjax.cli import main as cli_main
 from lipmjax.controller import Method
 from lipmjax.params import ParameterError, Params, as_arrays, set_by_name, validate
 from lipmjax.rollout import rollout
+from lipmjax.vec import Vec2
 
 P = Params()
 ZETA = math.sqrt(9.8 / 0.26)
@@ -31,6 +32,9 @@ CYCLE_AMPLITUDE_TOL = 0.02
 CYCLE_PERIOD_TOL = 0.02
 # float32 segment projection of points ~0.25 m: rounding of a few ulp
 PROJECTION_TOL32 = 1e-6
+# [m] the batched and the single-scenario programs are compiled separately: XLA may contract
+# a*b+c into one FMA in one and not the other (one float32 ulp per op, ~1e-8 m at 0.1 m)
+VMAP_LENGTH_TOL = 1e-6
 
 
 def _run(params, method, seconds, record=False):
@@ -80,7 +84,7 @@ def test_phi_strictly_decreases_with_fixed_zmp():
         def body(c, _):
             x, v = c
             x, v = dynamics.lipm_step(x, v, z, jnp.zeros(2), 5.531, ZETA, 0.002)
-            return (x, v), dynamics.potential(x, v, z, ZETA, 0.26)
+            return (x, v), dynamics.potential(Vec2.of(x), Vec2.of(v), Vec2.of(z), ZETA, 0.26)
         return jax.lax.scan(body, (x, v), None, length=100)[1]
 
     phi = np.asarray(jax.vmap(arc)(x0, v0, zmp), np.float64)
@@ -91,7 +95,8 @@ def test_icp_and_potential_definitions():
     c, v, z = jnp.array([0.02, -0.03]), jnp.array([0.1, 0.3]), jnp.array([0.01, 0.0])
     np.testing.assert_allclose(np.asarray(dynamics.icp(c, v, ZETA)), np.asarray(c + v / ZETA), rtol=1e-6)
     expect = -((0.02 - 0.01) * 0.1 + (-0.03) * 0.3) / (ZETA * 0.26**2)
-    assert float(dynamics.potential(c, v, z, ZETA, 0.26)) == pytest.approx(expect, rel=1e-5)
+    phi = dynamics.potential(Vec2.of(c), Vec2.of(v), Vec2.of(z), ZETA, 0.26)
+    assert float(phi) == pytest.approx(expect, rel=1e-5)
 
 
 # ------------------------------------------------------------------------ support
@@ -108,9 +113,9 @@ def test_saturation_is_the_nearest_point_of_the_hull():
         ca, cb = np.array(ca, float), np.array(cb, float)
         corners = np.concatenate([ca + signs * half, cb + signs * half])
         hull = ConvexHull(corners)
-        region = support.SupportRegion(jnp.array(ca), jnp.array(cb), jnp.array(half))
+        region = support.SupportRegion(Vec2.of(ca), Vec2.of(cb), Vec2.of(half))
         pts = rng.uniform(-0.25, 0.25, (400, 2))
-        proj = np.asarray(jax.vmap(lambda p: support.project(region, p))(jnp.array(pts)))
+        proj = support.project(region, Vec2.of(pts)).array()
         for p, q in zip(pts, proj):
             if np.all(hull.equations @ np.append(p, 1.0) <= 1e-12):
                 ref = p
@@ -128,9 +133,9 @@ def test_saturation_is_the_nearest_point_of_the_hull():
 def test_single_sole_saturation_is_the_per_axis_clamp():
     half = jnp.array([0.0495, 0.036])
     c = jnp.array([0.01, 0.042])
-    region = support.SupportRegion(c, c, half)
+    region = support.SupportRegion(Vec2.of(c), Vec2.of(c), Vec2.of(half))
     pts = jax.random.uniform(jax.random.PRNGKey(1), (500, 2), minval=-0.2, maxval=0.2)
-    proj = jax.vmap(lambda p: support.project(region, p))(pts)
+    proj = jax.vmap(lambda p: support.project(region, Vec2.of(p)).array())(pts)
     np.testing.assert_allclose(np.asarray(proj), np.asarray(jnp.clip(pts, c - half, c + half)), atol=1e-7)
 
 
@@ -142,10 +147,10 @@ def test_unpushed_stepping_settles_on_the_limit_cycle(method):
     _, out, tr = _run(P, method, 20.0, record=True)
     t = np.asarray(tr.t)
     late = t > 10.0
-    zmp_y = np.asarray(tr.command.zmp)[late, 1]
+    zmp_y = np.asarray(tr.command.zmp.y)[late]
     amp = 0.5 * (zmp_y.max() - zmp_y.min())
     assert abs(amp / R - 1) < CYCLE_AMPLITUDE_TOL
-    y = np.asarray(tr.com_pos)[:, 1]
+    y = np.asarray(tr.com_pos.y)
     up = t[1:][(y[:-1] < 0) & (y[1:] >= 0)]
     period = np.diff(up[up > 10]).mean()
     assert abs(period / PERIOD - 1) < CYCLE_PERIOD_TOL
@@ -193,15 +198,16 @@ def test_horizontal_gain_properties_3_to_7():
     assert k(1.0) == pytest.approx(prm.c * prm.k_p, rel=1e-3)
     assert k(-1.0) == pytest.approx(prm.k_p, rel=1e-3)
     # property 3: proportional to the error for a fixed Phi (below the speed bound)
-    v1 = proposed.horizontal_velocity(jnp.zeros(2), jnp.zeros(2), jnp.array([0.001, 0.0]), 0.0, prm)
-    v2 = proposed.horizontal_velocity(jnp.zeros(2), jnp.zeros(2), jnp.array([0.002, 0.0]), 0.0, prm)
-    assert float(v2[0]) == pytest.approx(2 * float(v1[0]), rel=1e-5)
+    zero = Vec2(0.0, 0.0)
+    v1 = proposed.horizontal_velocity(zero, zero, Vec2(0.001, 0.0), 0.0, prm)
+    v2 = proposed.horizontal_velocity(zero, zero, Vec2(0.002, 0.0), 0.0, prm)
+    assert float(v2.x) == pytest.approx(2 * float(v1.x), rel=1e-5)
     # property 6: moving away from the destination (passed it) raises the gain
-    away = proposed.horizontal_velocity(jnp.zeros(2), jnp.array([-0.1, 0.0]), jnp.array([0.001, 0.0]), 0.0, prm)
-    assert float(away[0]) == pytest.approx(prm.beyond_gain * float(v1[0]), rel=1e-5)
+    away = proposed.horizontal_velocity(zero, Vec2(-0.1, 0.0), Vec2(0.001, 0.0), 0.0, prm)
+    assert float(away.x) == pytest.approx(prm.beyond_gain * float(v1.x), rel=1e-5)
     # property 7: bounded
-    far = proposed.horizontal_velocity(jnp.zeros(2), jnp.zeros(2), jnp.array([10.0, 10.0]), -1.0, prm)
-    assert float(jnp.linalg.norm(far)) == pytest.approx(prm.v_xy_max, rel=1e-5)
+    far = proposed.horizontal_velocity(zero, zero, Vec2(10.0, 10.0), -1.0, prm)
+    assert float(jnp.sqrt(far.norm_sq())) == pytest.approx(prm.v_xy_max, rel=1e-5)
 
 
 # ----------------------------------------------------------------------- pushes
@@ -236,10 +242,10 @@ def test_delivered_impulse_between_ticks():
     """Onsets and durations between control ticks still deliver exactly magnitude x duration."""
     p = P.replace(push=P.push.replace(magnitude=13.0, duration=0.0737, onset=1.2345, direction=30.0))
     _, out, tr = _run(p, Method.PROPOSED, 3.0, record=True)
-    j = np.asarray(out.impulse)
+    j = np.asarray(out.impulse.array())
     assert np.linalg.norm(j) == pytest.approx(13.0 * 0.0737, rel=1e-5)
     np.testing.assert_allclose(j / np.linalg.norm(j), [math.cos(math.radians(30)), math.sin(math.radians(30))], atol=1e-5)
-    f = np.linalg.norm(np.asarray(tr.force), axis=1)
+    f = np.linalg.norm(np.asarray(tr.force.array()), axis=1)
     assert (f > 0).sum() == 8  # [1.2345, 1.3082] s touches the ticks starting 1.23 .. 1.30 s
 
 
@@ -249,7 +255,7 @@ def test_toward_swing_is_lateral_toward_the_swing_foot():
     k = int(round(2.0 / 0.01))
     pivot = int(np.asarray(tr.pivot)[k])
     feet = np.asarray(tr.foot_pos)[k]
-    f = np.asarray(tr.force)[k]
+    f = np.asarray(tr.force.array())[k]
     assert f[0] == 0.0 and np.sign(f[1]) == np.sign(feet[1 - pivot, 1] - feet[pivot, 1])
 
 
@@ -260,7 +266,7 @@ def test_fall_freezes_state_without_nan():
     leaves = jax.tree_util.tree_leaves(state)
     assert all(np.isfinite(np.asarray(x, np.float64)).all() for x in leaves)
     k = int(round(float(out.fall_time) / 0.01))
-    com = np.asarray(tr.com_pos)
+    com = np.asarray(tr.com_pos.array())
     np.testing.assert_array_equal(com[k + 1], com[-1])  # frozen after the fall
 
 
@@ -277,8 +283,10 @@ def test_vmapped_batch_equals_python_loop():
         single = jax.jit(one)
         for i, s in enumerate(scen):
             o = single(*(jnp.float32(v) for v in s))
-            for name in ("fell", "steps", "criterion", "fall_time", "zmp_sat_time", "peak_width"):
+            for name in ("fell", "steps", "criterion", "fall_time", "zmp_sat_time"):
                 assert np.asarray(getattr(o, name)) == np.asarray(getattr(batch, name))[i], (method, s, name)
+            np.testing.assert_allclose(np.asarray(o.peak_width), np.asarray(batch.peak_width)[i],
+                                       rtol=0, atol=VMAP_LENGTH_TOL, err_msg=f"{method} {s}")
 
 
 def test_new_values_do_not_recompile():
@@ -304,7 +312,7 @@ def test_gradients_are_finite():
         p = base.replace(proposed=base.proposed.replace(k_p=k_p),
                          push=base.push.replace(magnitude=magnitude, duration=jnp.float32(0.1), onset=jnp.float32(1.0)))
         state, _, _ = rollout(p, Method.PROPOSED, 200)
-        return state.com_pos[1]
+        return state.com_pos.y
 
     g = jax.grad(final_y, argnums=(0, 1))(jnp.float32(120.0), jnp.float32(10.0))
     assert all(np.isfinite(np.asarray(x)) for x in g)

@@ -24,6 +24,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from lipmjax import support  # noqa: E402
+from lipmjax.vec import Vec2
 from lipmjax.controller import Method  # noqa: E402
 from lipmjax.outcome import Criterion  # noqa: E402
 from lipmjax.params import Params, as_arrays  # noqa: E402
@@ -161,7 +162,7 @@ def test_stands_and_steps_in_place(stepping, method):
     assert not o.fell and o.criterion == Criterion.NONE
     assert o.steps >= 3
     assert np.all(tr.tilt < MAX_TILT)
-    assert np.all(np.isfinite(tr.qpos)) and np.all(np.isfinite(tr.zmp_meas))
+    assert np.all(np.isfinite(tr.qpos)) and np.all(np.isfinite(tr.zmp_meas.array()))
 
 
 @pytest.mark.timeout(300)
@@ -177,7 +178,7 @@ def test_measured_zmp_in_support_polygon(stepping, method):
     def phys_region(sole_pos, ld):
         a = jnp.where(ld[0], sole_pos[0, :2], sole_pos[1, :2])
         b = jnp.where(ld[1], sole_pos[1, :2], a)
-        return support.SupportRegion(c_a=a, c_b=b, sole_half=half)
+        return support.SupportRegion(c_a=Vec2.of(a), c_b=Vec2.of(b), sole_half=Vec2.of(half))
 
     phys = jax.vmap(mb.support_margin)(jax.vmap(phys_region)(tr.sole_pos, loaded), tr.zmp_meas)
     ctrl = jax.vmap(mb.support_margin)(tr.command.region, tr.zmp_meas)
@@ -216,7 +217,7 @@ def test_standing_replay_in_mujoco_c():
     err = 0.0
     for k in range(N_TICKS):
         err = max(err, np.abs(dc.qpos[:3] - np.asarray(tr.qpos[k, :3])).max())
-        dc.xfrc_applied[torso, :2] = np.asarray(tr.force[k], float)
+        dc.xfrc_applied[torso, :2] = np.asarray(tr.force.array()[k], float)
         for ctrl in np.asarray(tr.ctrl[k], float):
             dc.ctrl[:] = ctrl
             mujoco.mj_step(mc, dc)
@@ -234,7 +235,7 @@ def test_closed_loop_matches_mujoco_c(stepping, method):
     assert int(oc.steps) == int(o.steps)
     td, tdc = np.flatnonzero(tr.command.touchdown), np.flatnonzero(trc.command.touchdown)
     assert np.abs(td - tdc).max() <= TOUCHDOWN_TICKS
-    assert np.abs(tr.com_pos - trc.com_pos).max() < CLOSED_LOOP_TOL
+    assert np.abs((tr.com_pos - trc.com_pos).array()).max() < CLOSED_LOOP_TOL
 
 
 @pytest.mark.timeout(300)
@@ -252,7 +253,7 @@ def test_vmap_over_pushes_and_falls():
     state, o, tr = fn(batch)
     assert list(np.asarray(o.fell)) == [False, False, True]
     assert int(o.criterion[2]) in (Criterion.TORSO_LOW, Criterion.TILT, Criterion.BODY_CONTACT)
-    np.testing.assert_allclose(np.asarray(o.impulse[:, 1]) ** 2,
+    np.testing.assert_allclose(np.asarray(o.impulse.y) ** 2,
                                (np.asarray(mags) * 0.1) ** 2, rtol=1e-5)
     for i, mag in enumerate(mags):
         _, oi, _ = _rollout(_params(magnitude=mag, duration=0.1, onset=0.5, toward_swing=True),

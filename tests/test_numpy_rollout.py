@@ -69,7 +69,7 @@ def _jax_batch(method: Method, pushes: dict):
         p = base.replace(push=base.push.replace(magnitude=m, duration=d, onset=o, direction=a,
                                                 toward_swing=s))
         state, out, _ = rollout(p, method, N_TICKS)
-        return state.com_pos, out
+        return state.com_pos.array(), out
 
     args = [jnp.asarray(pushes[k], bool if k == "toward_swing" else jnp.float64)
             for k in ("magnitude", "duration", "onset", "direction", "toward_swing")]
@@ -94,6 +94,6 @@ def test_numpy_baseline_matches_jax(x64_module, method, name):
     err = np.abs(ref["com_pos"] - com).max()
     assert err < COM_TOL, f"final COM differs by {err:.3e} m"
     np.testing.assert_allclose(ref["peak_icp_out"], out.peak_icp_out, rtol=0, atol=COM_TOL)
-    np.testing.assert_allclose(ref["impulse"], out.impulse, rtol=0, atol=COM_TOL)
+    np.testing.assert_allclose(ref["impulse"], out.impulse.array(), rtol=0, atol=COM_TOL)
     # the batch is informative: some pushes are survived (and stepped through), some not
     assert 0 < ref["fell"].sum() < N_BATCH and ref["steps"].max() >= 4

@@ -59,13 +59,13 @@ def jax_rollouts():
 
     def run(params, method):
         state, out, trace = fns[method](as_arrays(params, jnp.float64))
-        assert trace.com_pos.dtype == jnp.float64
+        assert trace.com_pos.x.dtype == jnp.float64
         return {
-            "com_pos": np.concatenate([np.asarray(trace.com_pos), np.asarray(state.com_pos)[None]]),
-            "com_vel": np.concatenate([np.asarray(trace.com_vel), np.asarray(state.com_vel)[None]]),
+            "com_pos": np.concatenate([trace.com_pos.array(), state.com_pos.array()[None]]),
+            "com_vel": np.concatenate([trace.com_vel.array(), state.com_vel.array()[None]]),
             "foot_pos": np.concatenate([np.asarray(trace.foot_pos),
                                         np.asarray(state.feet.foot_pos)[None]]),
-            "zmp": np.asarray(trace.command.zmp),
+            "zmp": np.asarray(trace.command.zmp.array()),
             "pivot": np.asarray(trace.pivot),
             "steps": int(out.steps),
             "fell": bool(out.fell),
@@ -217,11 +217,12 @@ PUSH_EDGE = Push(magnitude=25.0, duration=0.1, onset=1.0, toward_swing=True)
 def test_sole_contains_its_own_edge(jax_rollouts):
     """The closed sole rectangle contains the point c + h that saturation produces."""
     from lipmjax import support
+    from lipmjax.vec import Vec2
 
     centre = jnp.array([0.0, 0.04721679343187635], jnp.float64)  # a landed foot, tick 115 of (b)
     half = jnp.asarray(Params().robot.sole_half, jnp.float64)
     edge = centre + jnp.array([0.0, 1.0]) * half  # (c + h) - c rounds to h + 6.9e-18
-    assert bool(support.in_sole(edge, centre, half))
+    assert bool(support.in_sole(Vec2.of(edge), Vec2.of(centre), Vec2.of(half)))
 
 
 def test_pivot_switch_on_sole_edge(jax_rollouts):

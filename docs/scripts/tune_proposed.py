@@ -15,7 +15,7 @@ def inplace(t):
     st, out, tr = rollout(cfg(t), Method.PROPOSED, 2000, record=True)
     late = tr.t > 10
     h = jnp.where(late, tr.foot_pos[:,:,2].max(1), 0).max()
-    amp = jnp.where(late, jnp.abs(tr.zmp[:,1]), 0).max()
+    amp = jnp.where(late, jnp.abs(tr.command.zmp.y), 0).max()
     return (~out.fell) & (h>=0.8*0.025) & (h<=1.05*0.025) & (jnp.abs(amp/0.042-1)<0.02) & (out.steps>=40), h
 def pushed(t, pp):
     p = cfg(t); p = p.replace(push=p.push.replace(magnitude=pp[0], duration=pp[1], onset=pp[2], toward_swing=jnp.array(True)))

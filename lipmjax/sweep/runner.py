@@ -186,7 +186,7 @@ def cycle_reference(cfg: SweepConfig, method_name: str, dtype) -> dict:
     _, _, trace = jax.jit(rollout, static_argnums=(1, 2, 3))(params, Method[method_name.upper()],
                                                              n, True)
     t = np.asarray(trace.t, np.float64)
-    y = np.asarray(trace.com_pos, np.float64)[:, 1] - float(np.asarray(params.oscillator.com_ref)[1])
+    y = np.asarray(trace.com_pos.y, np.float64) - float(np.asarray(params.oscillator.com_ref)[1])
     up = np.nonzero((y[:-1] < 0) & (y[1:] >= 0))[0]
     # linear interpolation of the crossing time inside the tick
     tc = t[up] + (t[up + 1] - t[up]) * (-y[up]) / (y[up + 1] - y[up])
