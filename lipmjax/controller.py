@@ -145,7 +145,8 @@ def _swing_tracking(method, params, zeta0, zmp, com_vel, phi, pivot_xy, swing_po
         s = -side  # +1 when the pivot is the left foot of the pair: mirror a right pivot
         y_lin = previous.inner_edge(pivot_xy.y, s, osc.com_ref[1], params.robot.sole_half[1])
         theta = previous.lift_phase(s * p_re, s * p_im, y_lin)
-        lift = previous.lift_height(jnp.sqrt(p_re**2 + p_im**2), theta, prev.h, osc.r, osc.rho[1])
+        lift = vec.materialize(  # its cosine would be recomputed in every consumer on CPU
+            previous.lift_height(jnp.sqrt(p_re**2 + p_im**2), theta, prev.h, osc.r, osc.rho[1]))
         target, scale = previous.foot_reference(land_xy, theta, lift)
         pos, vel = previous.pd_track(swing_pos, swing_vel, target, prev.kp * scale, prev.kd, dt)
         return pos, vel, theta
@@ -153,6 +154,8 @@ def _swing_tracking(method, params, zeta0, zmp, com_vel, phi, pivot_xy, swing_po
     v_z = proposed.vertical_velocity(swing_pos.z, phi, prop.h, prop.a, prop.v_max)
     v_xy = proposed.horizontal_velocity(swing_pos.xy, swing_vel.xy, land_xy, phi, prop)
     v_ref = Vec3(v_xy.x, v_xy.y, v_z)
+    import os
+    if os.environ.get("M3"): v_ref = vec.materialize(v_ref)
     pos, vel = proposed.track_velocity(swing_pos, swing_vel, v_ref, prop.k_d, dt)
     return pos, vel, jnp.zeros_like(phi)
 
@@ -190,7 +193,7 @@ def control_stance(params: Params, method: Method, com_pos: Vec2, com_vel: Vec2,
     # desired ZMP (eqs. 6-8), saturation onto the support region (eq. 5), pivot switching
     zmp_des = vec.per_axis(oscillator.desired_zmp, com_pos, com_vel, Vec2.of(osc.com_ref),
                            zeta0, Vec2.of(osc.q), Vec2.of(osc.rho), osc.k, osc.r)
-    zmp = support.project(region, zmp_des)
+    zmp = vec.materialize(support.project(region, zmp_des))  # read by most of the tick
     switch = support.switches_pivot(zmp, stance.swing_pos.xy, swing_grounded, sole_half)
     # after a switch the landed foot supports and the old pivot (grounded, at rest) swings
     pivot = jnp.where(switch, 1 - stance.pivot, stance.pivot)
@@ -205,6 +208,10 @@ def control_stance(params: Params, method: Method, com_pos: Vec2, com_vel: Vec2,
     phi = dynamics.potential(com_pos, com_vel, zmp, zeta0, robot.z0)
     nominal_y = osc.com_ref[1] + side * robot.foot_y
     land_xy = landing.landing_position(cap, pivot_xy, side, nominal_y, params.reach)
+    import os
+    if os.environ.get("M1"): phi, land_xy = vec.materialize((phi, land_xy))
+    if os.environ.get("M2"):
+        swing_pos, swing_vel, pivot_xy = vec.materialize((swing_pos, swing_vel, pivot_xy))
 
     # foot references and tracking of the swing foot; the floor
     new_pos, new_vel, theta = _swing_tracking(method, params, zeta0, zmp, com_vel, phi, pivot_xy,
@@ -212,7 +219,8 @@ def control_stance(params: Params, method: Method, com_pos: Vec2, com_vel: Vec2,
     may_lift = support.in_sole(zmp, pivot_xy, sole_half)
     new_pos, new_vel = floor_contact(swing_pos, new_pos, new_vel, swing_grounded, may_lift)
 
-    new = Stance(pivot=pivot, pivot_xy=pivot_xy, swing_pos=new_pos, swing_vel=new_vel)
+    new = vec.materialize(Stance(pivot=pivot, pivot_xy=pivot_xy, swing_pos=new_pos,
+                                 swing_vel=new_vel))
     cmd = Command(icp=cap, zmp_des=zmp_des, zmp=zmp, phi=phi, theta=theta, region=region,
                   touchdown=(~swing_grounded) & (new_pos.z <= 0.0))
     return new, cmd

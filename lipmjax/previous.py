@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from lipmjax import fastmath
 from lipmjax.vec import Vec2, Vec3
 
 
@@ -39,14 +40,14 @@ def lift_phase(p_re, p_im, y_lin):
     """
     mag2 = p_re**2 + p_im**2
     defined = mag2 > y_lin**2
-    # square roots and acos only where defined (finite gradients on the other branch too)
-    mag = jnp.sqrt(jnp.where(defined, mag2, 1.0))
+    # the square root only where defined (finite gradients on the other branch too)
     w = jnp.sqrt(jnp.where(defined, mag2 - y_lin**2, 1.0))  # |Im p_Lin|
     # p_Z * conj(p_Lin), with p_Lin = y_Lin - i w
     re = p_re * y_lin - p_im * w
     im = p_re * w + p_im * y_lin
-    arc = 2.0 * jnp.arccos(jnp.where(defined, y_lin / mag, 0.0))
-    theta = jnp.arctan2(im, re) / jnp.maximum(arc, 1e-12)
+    # acos(y_Lin / |p_Z|) = atan2(w, y_Lin); fastmath.atan2 vectorises on XLA CPU
+    arc = 2.0 * fastmath.atan2(jnp.where(defined, w, 1.0), jnp.where(defined, y_lin, 0.0))
+    theta = fastmath.atan2(im, re) / jnp.maximum(arc, 1e-12)
     return jnp.where(defined, jnp.clip(theta, 0.0, 1.0), 0.0)
 
 

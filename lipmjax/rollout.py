@@ -110,8 +110,8 @@ def step(params: Params, state: State, method: Method, record: bool = False):
                                  vec.where(switched, old.swing_pos.xy, old.pivot_xy),
                                  vec.where(switched, old.pivot_xy, old.swing_pos.xy), tick, dt)
     f = push.force(params.push, push_dir, tick, dt)
-    com_pos, com_vel = dynamics.lipm_step(state.com_pos, state.com_vel, cmd.zmp, f, robot.mass,
-                                          zeta0, dt)
+    com_pos, com_vel = vec.materialize(
+        dynamics.lipm_step(state.com_pos, state.com_vel, cmd.zmp, f, robot.mass, zeta0, dt))
 
     # outcome
     swing_grounded = support.grounded(stance.swing_pos.z)

@@ -139,3 +139,28 @@ def per_axis(fn, *args):
     n = len(dataclasses.fields(kind))
     calls = [fn(*(a.parts()[i] if isinstance(a, _Ops) else a for a in args)) for i in range(n)]
     return kind(*calls)
+
+
+def materialize(tree):
+    """``tree`` unchanged, but computed once per tick on XLA CPU: a fusion boundary.
+
+    XLA CPU fuses cheap elementwise producers into every consumer loop, so a value that many
+    outputs of a tick depend on (the saturated ZMP, the new stance, the new COM state) is
+    recomputed inside each of them: up to 3x the work of the tick (docs/performance.md). It
+    also drops ``optimization_barrier`` before fusion. A divide is an *expensive* op to XLA,
+    one it never duplicates, so dividing each float leaf by a 1 that XLA cannot fold,
+    ``where(x == x, 1, 2)`` (x == x is false only for NaN, which stays NaN), makes the value the
+    root of one loop whose result the consumers read. The value is exact (x / 1 == x). Only on
+    CPU (``lax.platform_dependent``); other backends fuse with their own cost model and get
+    ``tree`` as is.
+    """
+
+    def cpu(t):
+        def leaf(x):
+            if not jnp.issubdtype(x.dtype, jnp.floating):
+                return x
+            return x / jnp.where(x == x, 1.0, 2.0).astype(x.dtype)
+
+        return jax.tree_util.tree_map(leaf, t)
+
+    return jax.lax.platform_dependent(tree, cpu=cpu, default=lambda t: t)
