@@ -154,8 +154,6 @@ def _swing_tracking(method, params, zeta0, zmp, com_vel, phi, pivot_xy, swing_po
     v_z = proposed.vertical_velocity(swing_pos.z, phi, prop.h, prop.a, prop.v_max)
     v_xy = proposed.horizontal_velocity(swing_pos.xy, swing_vel.xy, land_xy, phi, prop)
     v_ref = Vec3(v_xy.x, v_xy.y, v_z)
-    import os
-    if os.environ.get("M3"): v_ref = vec.materialize(v_ref)
     pos, vel = proposed.track_velocity(swing_pos, swing_vel, v_ref, prop.k_d, dt)
     return pos, vel, jnp.zeros_like(phi)
 
@@ -208,10 +206,6 @@ def control_stance(params: Params, method: Method, com_pos: Vec2, com_vel: Vec2,
     phi = dynamics.potential(com_pos, com_vel, zmp, zeta0, robot.z0)
     nominal_y = osc.com_ref[1] + side * robot.foot_y
     land_xy = landing.landing_position(cap, pivot_xy, side, nominal_y, params.reach)
-    import os
-    if os.environ.get("M1"): phi, land_xy = vec.materialize((phi, land_xy))
-    if os.environ.get("M2"):
-        swing_pos, swing_vel, pivot_xy = vec.materialize((swing_pos, swing_vel, pivot_xy))
 
     # foot references and tracking of the swing foot; the floor
     new_pos, new_vel, theta = _swing_tracking(method, params, zeta0, zmp, com_vel, phi, pivot_xy,
