@@ -150,7 +150,8 @@ def materialize(tree):
     also drops ``optimization_barrier`` before fusion. A divide is an *expensive* op to XLA,
     one it never duplicates, so dividing each float leaf by a 1 that XLA cannot fold,
     ``where(x == x, 1, 2)`` (x == x is false only for NaN, which stays NaN), makes the value the
-    root of one loop whose result the consumers read. The value is exact (x / 1 == x). Only on
+    root of one loop whose result the consumers read. The value is exact (x / 1 == x; subnormals
+    flush to zero as in any XLA CPU arithmetic). Only on
     CPU (``lax.platform_dependent``); other backends fuse with their own cost model and get
     ``tree`` as is.
     """

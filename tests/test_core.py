@@ -350,3 +350,65 @@ def test_cli_rollout_json(capsys):
     for key in ("method", "fell", "fall_time", "steps", "impulse"):
         assert key in rec
     assert rec["method"] == "proposed" and rec["impulse"] == pytest.approx(2.0, rel=1e-5)
+
+
+# ------------------------------------------------------- numerics of the hot path
+
+# [ulp of the result] fastmath.atan2 against NumPy's float64 arctan2: the Cephes rational is
+# exact to 2.6e-18, so only the dtype's rounding of ~10 operations remains
+ATAN2_ULPS = 2.0
+
+
+@pytest.mark.parametrize("dtype", ["float32", "float64"])
+def test_fastmath_atan2_matches_numpy(dtype):
+    from lipmjax import fastmath
+
+    rng = np.random.default_rng(3)
+    n = 100_000
+    y = rng.normal(size=n) * 10.0 ** rng.uniform(-6, 3, n)
+    x = rng.normal(size=n) * 10.0 ** rng.uniform(-6, 3, n)
+    # axes, signed zeros, the 0.66 switch and the diagonal of the quadrant folding
+    y = np.concatenate([y, [0.0, -0.0, 0.0, -0.0, 1.0, -1.0, 0.66, 1.0, -2.0]])
+    x = np.concatenate([x, [0.0, 0.0, -0.0, -0.0, 0.0, 0.0, 1.0, 1.0, -2.0]])
+    old = jax.config.read("jax_enable_x64")
+    jax.config.update("jax_enable_x64", dtype == "float64")
+    try:
+        yd, xd = y.astype(dtype), x.astype(dtype)
+        got = np.asarray(jax.jit(fastmath.atan2)(jnp.asarray(yd), jnp.asarray(xd)))
+    finally:
+        jax.config.update("jax_enable_x64", old)
+    assert got.dtype == np.dtype(dtype)
+    ref = np.arctan2(yd.astype(np.float64), xd.astype(np.float64))
+    ulp = np.spacing(np.abs(ref).astype(dtype)).astype(np.float64)
+    assert np.max(np.abs(got - ref) / np.maximum(ulp, np.finfo(dtype).tiny)) <= ATAN2_ULPS
+    np.testing.assert_array_equal(np.signbit(got), np.signbit(ref))
+
+
+def test_materialize_is_the_identity():
+    """vec.materialize changes no value (NaN, infinities, signed zeros, the smallest normal
+    number, ints) nor gradient. (Subnormals flush to zero, as in any XLA CPU arithmetic.)"""
+    from lipmjax import vec
+
+    x = jnp.array([1.5, -0.0, 0.0, jnp.inf, -jnp.inf, jnp.nan, 1.1754944e-38], jnp.float32)
+    tree = (vec.Vec2(x, 2 * x), jnp.arange(7, dtype=jnp.int32))
+    out = jax.jit(vec.materialize)(tree)
+    for a, b in zip(jax.tree_util.tree_leaves(tree), jax.tree_util.tree_leaves(out)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+        assert a.dtype == b.dtype
+    np.testing.assert_array_equal(np.signbit(np.asarray(out[0].x)), np.signbit(np.asarray(x)))
+    g = jax.grad(lambda v: jnp.sum(vec.materialize(v) ** 2))(jnp.array([1.0, -2.0]))
+    np.testing.assert_allclose(np.asarray(g), [2.0, -4.0])
+
+
+def test_vec_arithmetic_is_componentwise():
+    from lipmjax.vec import Vec2, Vec3, per_axis
+
+    a, b = Vec2(1.0, 2.0), Vec2(3.0, -4.0)
+    assert (a + b).array().tolist() == [4.0, -2.0]
+    assert (2.0 * a - b / 2.0).array().tolist() == [0.5, 6.0]
+    assert float(a.dot(b)) == -5.0 and float(b.norm_sq()) == 25.0
+    assert (np.float32(2.0) * a).array().tolist() == [2.0, 4.0]  # NumPy scalars defer to Vec
+    assert per_axis(lambda u, v, k: u * v + k, a, b, 1.0).array().tolist() == [4.0, -7.0]
+    assert Vec3.of(jnp.arange(6.0).reshape(2, 3)).xy.array().tolist() == [[0.0, 1.0], [3.0, 4.0]]
+    with pytest.raises(TypeError):
+        a + Vec3(1.0, 2.0, 3.0)
