@@ -51,7 +51,14 @@ def bench_jax(method: str, batch: int, steps: int, repeats: int, unroll: int = 1
         # the metrics' work)
         return rollout(prm, Method[method.upper()], steps, unroll=unroll)[1]
 
-    fn = jax.jit(jax.vmap(one, in_axes=(axes,)))
+    # the scenario axis sharded over every local device (one per core with --cpu-devices), as
+    # the sweep runner does
+    mesh = jax.sharding.Mesh(np.array(jax.devices()), ("scenario",))
+    spec = {0: jax.sharding.PartitionSpec("scenario"), None: jax.sharding.PartitionSpec()}
+    shardings = jax.tree_util.tree_map(lambda a: jax.sharding.NamedSharding(mesh, spec[a]), axes,
+                                       is_leaf=lambda a: a is None)
+    params = jax.device_put(params, shardings)
+    fn = jax.jit(jax.vmap(one, in_axes=(axes,)), in_shardings=(shardings,))
     t0 = time.perf_counter()
     compiled = fn.lower(params).compile()
     compile_s = time.perf_counter() - t0
@@ -104,8 +111,15 @@ def main() -> int:
     ap.add_argument("--steps", type=int, default=400)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--unroll", type=int, nargs="+", default=[1], help="lax.scan unroll values")
+    ap.add_argument("--cpu-devices", type=int, default=0,
+                    help="XLA CPU devices to shard over (0: as JAX starts, one)")
     ap.add_argument("--out", help="JSON file for the results")
     args = ap.parse_args()
+    if args.cpu_devices:
+        import os
+
+        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_"
+                                   f"device_count={args.cpu_devices}").strip()
 
     import jax
 
