@@ -52,7 +52,7 @@ def main() -> int:
     shutil.rmtree(tmp, ignore_errors=True)
     tot, cnt = collections.Counter(), collections.Counter()
     for e in trace["traceEvents"]:
-        if e.get("ph") == "X":
+        if e.get("ph") == "X" and not e["name"].startswith("end:"):  # XLA CPU's end markers
             tot[e["name"]] += e["dur"]
             cnt[e["name"]] += 1
     per_step = {k: v for k, v in tot.items() if cnt[k] == args.steps}
