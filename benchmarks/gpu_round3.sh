@@ -2,6 +2,8 @@
 # Third device call: the point-mass hot path with one leaf per vector component (lipmjax.vec)
 # against the previous hot path (commit 52c9669, unpacked under _old/ for this call only) in
 # the same call, kernel profiles, and the gpu_large sweep. Writes what comes back into $OUT.
+# Before the call: mkdir -p _old && git archive 52c9669 lipmjax | tar -x -C _old (untracked,
+# not ignored, so it travels with the working tree; delete it afterwards).
 set -u
 export PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/log.txt"
