@@ -27,7 +27,7 @@ def _atan_unit(t):
     mid = t > _ATAN_SMALL
     u = jnp.where(mid, (t - 1.0) / (t + 1.0), t)
     z = u * u
-    p = z * 0.0 + _ATAN_P[0]
+    p = jnp.full_like(z, _ATAN_P[0])
     for c in _ATAN_P[1:]:
         p = p * z + c
     q = z + _ATAN_Q[0]
