@@ -566,21 +566,11 @@ def measured_zmp(f_sum, m_sum, fallback):
 
 def support_margin(region: support.SupportRegion, point: Vec2):
     """Signed distance [m] of ``point`` to the boundary of the support region: positive
-    inside (the exact distance to the nearest of the hexagon's six sides, :mod:`support`),
-    negative outside (minus the distance to the region)."""
-    a, b, h = region.c_a, region.c_b, region.sole_half
-    d = b - a
-    norm = jnp.sqrt(d.norm_sq() + 1e-30)
-    safe = norm > 1e-9
-    inv = 1.0 / jnp.where(safe, norm, 1.0)
-    nx, ny = jnp.where(safe, -d.y * inv, 1.0), jnp.where(safe, d.x * inv, 0.0)
-    rel = point - a
-    band = jnp.abs(nx) * h.x + jnp.abs(ny) * h.y - jnp.abs(nx * rel.x + ny * rel.y)
-    box = [point.x - (jnp.minimum(a.x, b.x) - h.x), jnp.maximum(a.x, b.x) + h.x - point.x,
-           point.y - (jnp.minimum(a.y, b.y) - h.y), jnp.maximum(a.y, b.y) + h.y - point.y]
-    inside = jnp.minimum(jnp.minimum(jnp.minimum(box[0], box[1]), jnp.minimum(box[2], box[3])),
-                         band)
-    return jnp.where(support.contains(region, point), inside, -support.distance(region, point))
+    inside (the distance to the nearest of the hexagon's six sides,
+    :func:`lipmjax.support.inside_margin`), negative outside (minus the distance to the
+    region)."""
+    inside = support.inside_margin(region, point)
+    return jnp.where(inside >= 0.0, inside, -support.distance(region, point))
 
 
 # ---------------------------------------------------------------------------------------

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from lipmjax import vec
 from lipmjax.vec import Vec2
 
 # [ticks] times this close to a tick boundary are on it: above the float32 rounding of
@@ -49,9 +50,8 @@ def direction_at(push, held_dir: Vec2, pivot_xy: Vec2, swing_xy: Vec2, tick, dt)
     at_onset = tick == jnp.floor(in_ticks(push.onset, dt))
     lateral = jnp.where(swing_xy.y >= pivot_xy.y, 1.0, -1.0)
     fixed = fixed_direction(push)
-    new = Vec2(jnp.where(push.toward_swing, 0.0, fixed.x),
-               jnp.where(push.toward_swing, lateral, fixed.y))
-    return Vec2(jnp.where(at_onset, new.x, held_dir.x), jnp.where(at_onset, new.y, held_dir.y))
+    new = vec.where(push.toward_swing, Vec2(jnp.zeros_like(lateral), lateral), fixed)
+    return vec.where(at_onset, new, held_dir)
 
 
 def force(push, direction: Vec2, tick, dt) -> Vec2:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from lipmjax import vec
 from lipmjax.struct import pytree_dataclass
 from lipmjax.vec import Vec2
 
@@ -48,8 +49,7 @@ def grounded(z):
 
 def support_region(pivot_xy: Vec2, other_xy: Vec2, other_grounded, sole_half: Vec2):
     """eq. (4): S = hull of the grounded soles. The pivot is always grounded."""
-    c_b = Vec2(jnp.where(other_grounded, other_xy.x, pivot_xy.x),
-               jnp.where(other_grounded, other_xy.y, pivot_xy.y))
+    c_b = vec.where(other_grounded, other_xy, pivot_xy)
     return SupportRegion(c_a=pivot_xy, c_b=c_b, sole_half=sole_half)
 
 
@@ -60,20 +60,28 @@ def in_sole(point: Vec2, centre: Vec2, sole_half: Vec2):
             & (jnp.abs(point.y - centre.y) <= sole_half.y + EDGE_EPS))
 
 
-def contains(region: SupportRegion, point: Vec2):
-    """Whether ``point`` lies in the support region (closed), via its six half-planes: the
-    bounding box of both soles and the band |n . (p - c_a)| <= |n_x| h_x + |n_y| h_y."""
+def inside_margin(region: SupportRegion, point: Vec2):
+    """Distance [m] from ``point`` to the nearest of the region's six half-plane boundaries:
+    the bounding box of both soles and the band |n . (p - c_a)| <= |n_x| h_x + |n_y| h_y
+    (n the unit normal of c_b - c_a). Non-negative exactly when the point is in the region."""
     a, b, h = region.c_a, region.c_b, region.sole_half
-    box_x = (point.x >= jnp.minimum(a.x, b.x) - h.x) & (point.x <= jnp.maximum(a.x, b.x) + h.x)
-    box_y = (point.y >= jnp.minimum(a.y, b.y) - h.y) & (point.y <= jnp.maximum(a.y, b.y) + h.y)
     d = b - a
     d2 = d.norm_sq()
     safe = d2 > 1e-18
     inv = 1.0 / jnp.sqrt(jnp.where(safe, d2, 1.0))  # no sqrt(0): its gradient is infinite
     nx, ny = jnp.where(safe, -d.y * inv, 1.0), jnp.where(safe, d.x * inv, 0.0)
     rel = point - a
-    band = jnp.abs(nx * rel.x + ny * rel.y) <= jnp.abs(nx) * h.x + jnp.abs(ny) * h.y
-    return box_x & box_y & band
+    band = jnp.abs(nx) * h.x + jnp.abs(ny) * h.y - jnp.abs(nx * rel.x + ny * rel.y)
+    box_x = jnp.minimum(point.x - (jnp.minimum(a.x, b.x) - h.x),
+                        jnp.maximum(a.x, b.x) + h.x - point.x)
+    box_y = jnp.minimum(point.y - (jnp.minimum(a.y, b.y) - h.y),
+                        jnp.maximum(a.y, b.y) + h.y - point.y)
+    return jnp.minimum(jnp.minimum(box_x, box_y), band)
+
+
+def contains(region: SupportRegion, point: Vec2):
+    """Whether ``point`` lies in the support region (closed), via its six half-planes."""
+    return inside_margin(region, point) >= 0.0
 
 
 def _nearest_in_sole(point: Vec2, centre: Vec2, sole_half: Vec2) -> Vec2:
@@ -109,7 +117,7 @@ def _nearest_on_boundary(region: SupportRegion, point: Vec2):
             best, best_d2 = q, d2
         else:
             closer = d2 < best_d2
-            best = Vec2(jnp.where(closer, q.x, best.x), jnp.where(closer, q.y, best.y))
+            best = vec.where(closer, q, best)
             best_d2 = jnp.minimum(d2, best_d2)
     return best, best_d2
 
@@ -118,7 +126,7 @@ def project(region: SupportRegion, point: Vec2) -> Vec2:
     """eq. (5) in 2-D: the nearest point of the support region to ``point`` (itself inside)."""
     nearest, _ = _nearest_on_boundary(region, point)
     inside = contains(region, point)
-    return Vec2(jnp.where(inside, point.x, nearest.x), jnp.where(inside, point.y, nearest.y))
+    return vec.where(inside, point, nearest)
 
 
 def distance(region: SupportRegion, point: Vec2):
