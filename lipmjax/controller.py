@@ -122,8 +122,8 @@ def nominal_stance(params: Params, dtype) -> Stance:
     """Both soles on the floor at (0, +-foot_y); pivot on the side of the initial COM."""
     fy = jnp.asarray(params.robot.foot_y, dtype)
     zero = jnp.zeros_like(fy)
-    com_y = jnp.asarray(params.initial.com_pos, dtype)[1]
-    left = com_y >= params.oscillator.com_ref[1]
+    com_y = Vec2.of(params.initial.com_pos).y
+    left = com_y >= Vec2.of(params.oscillator.com_ref).y
     side = jnp.where(left, 1.0, -1.0).astype(dtype)  # +1: the pivot is the left foot
     return Stance(pivot=jnp.where(left, support.LEFT, support.RIGHT).astype(jnp.int32),
                   pivot_xy=Vec2(zero, side * fy), swing_pos=Vec3(zero, -side * fy, zero),
@@ -141,12 +141,14 @@ def _swing_tracking(method, params, zeta0, zmp, com_vel, phi, pivot_xy, swing_po
     dt = params.dt
     if method == Method.PREVIOUS:
         osc, prev = params.oscillator, params.previous
-        p_re, p_im = previous.zmp_phase(zmp.y, com_vel.y, osc.com_ref[1], zeta0, osc.q[1])
+        # the lateral (y) components of the oscillator's and the sole's parameter vectors
+        ref_y, q_y, rho_y = Vec2.of(osc.com_ref).y, Vec2.of(osc.q).y, Vec2.of(osc.rho).y
+        p_re, p_im = previous.zmp_phase(zmp.y, com_vel.y, ref_y, zeta0, q_y)
         s = -side  # +1 when the pivot is the left foot of the pair: mirror a right pivot
-        y_lin = previous.inner_edge(pivot_xy.y, s, osc.com_ref[1], params.robot.sole_half[1])
+        y_lin = previous.inner_edge(pivot_xy.y, s, ref_y, Vec2.of(params.robot.sole_half).y)
         theta = previous.lift_phase(s * p_re, s * p_im, y_lin)
         lift = vec.materialize(  # its cosine would be recomputed in every consumer on CPU
-            previous.lift_height(jnp.sqrt(p_re**2 + p_im**2), theta, prev.h, osc.r, osc.rho[1]))
+            previous.lift_height(jnp.sqrt(p_re**2 + p_im**2), theta, prev.h, osc.r, rho_y))
         target, scale = previous.foot_reference(land_xy, theta, lift)
         pos, vel = previous.pd_track(swing_pos, swing_vel, target, prev.kp * scale, prev.kd, dt)
         return pos, vel, theta
@@ -204,7 +206,7 @@ def control_stance(params: Params, method: Method, com_pos: Vec2, com_vel: Vec2,
 
     # potential (eq. 30) with the ZMP held; landing position (eq. 18)
     phi = dynamics.potential(com_pos, com_vel, zmp, zeta0, robot.z0)
-    nominal_y = osc.com_ref[1] + side * robot.foot_y
+    nominal_y = Vec2.of(osc.com_ref).y + side * robot.foot_y
     land_xy = landing.landing_position(cap, pivot_xy, side, nominal_y, params.reach)
 
     # foot references and tracking of the swing foot; the floor

@@ -90,8 +90,9 @@ def fall_check(com_pos: Vec2, pivot_xy: Vec2, swing_pos: Vec3, robot):
     reach2 = robot.com_reach**2
     reach_ok = ((pivot_xy - com_pos).norm_sq() <= reach2) | (
         support.grounded(swing_pos.z) & ((swing_pos.xy - com_pos).norm_sq() <= reach2))
-    overlap = ((jnp.abs(pivot_xy.x - swing_pos.x) < 2.0 * robot.sole_half[0])
-               & (jnp.abs(pivot_xy.y - swing_pos.y) < 2.0 * robot.sole_half[1]))
+    sole_half = Vec2.of(robot.sole_half)
+    overlap = ((jnp.abs(pivot_xy.x - swing_pos.x) < 2.0 * sole_half.x)
+               & (jnp.abs(pivot_xy.y - swing_pos.y) < 2.0 * sole_half.y))
     return jnp.where(
         ~reach_ok, Criterion.COM_REACH, jnp.where(overlap, Criterion.FOOT_OVERLAP, Criterion.NONE)
     ).astype(jnp.int32)
@@ -117,8 +118,8 @@ def finalize(out: Outcome, com_pos: Vec2, com_vel: Vec2, t_end, params, zeta0) -
     """Set ``regained``: not fallen, the lateral state back within ``regained_tol`` of the
     limit cycle radius r / (q + 1) (rho = 1), and a touchdown within the last period."""
     osc = params.oscillator
-    q_y = osc.q[1]
-    gam = jnp.sqrt(gamma_sq(com_pos.y - osc.com_ref[1], com_vel.y, zeta0, q_y) + 1e-30)
+    q_y = Vec2.of(osc.q).y
+    gam = jnp.sqrt(gamma_sq(com_pos.y - Vec2.of(osc.com_ref).y, com_vel.y, zeta0, q_y) + 1e-30)
     on_cycle = jnp.abs(gam * (q_y + 1.0) / osc.r - 1.0) < params.falls.regained_tol
     period = 2.0 * jnp.pi / (zeta0 * jnp.sqrt(q_y))
     recent = (out.last_touchdown >= 0.0) & (t_end - out.last_touchdown < period)

@@ -24,7 +24,9 @@ SNAP_TICKS = 1e-3
 def in_ticks(t, dt):
     """Time ``t`` [s] in ticks, snapped onto a tick boundary within ``SNAP_TICKS``."""
     k = t / dt
-    nearest = jnp.round(k)
+    # floor(k + 1/2) rather than round (Triton has no round; docs/performance.md): they differ
+    # only at half-way k, which is 0.5 ticks from either boundary and so never snapped
+    nearest = jnp.floor(k + 0.5)
     return jnp.where(jnp.abs(k - nearest) < SNAP_TICKS, nearest, k)
 
 

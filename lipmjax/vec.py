@@ -13,10 +13,13 @@ whose last axis is (x, y); ``.array()`` stacks the components back onto a last a
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import dataclasses
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from lipmjax.struct import pytree_dataclass
 
@@ -95,8 +98,13 @@ class Vec2(_Ops):
 
     @classmethod
     def of(cls, a) -> "Vec2":
-        """From an array whose last axis holds (x, y)."""
-        a = jnp.asarray(a)
+        """From an array whose last axis holds (x, y); a Vec2 is returned as is. A NumPy array
+        is split with NumPy (its components stay literals when traced, as a GPU kernel needs:
+        :mod:`lipmjax.kernel`)."""
+        if isinstance(a, Vec2):
+            return a
+        if not isinstance(a, np.ndarray):
+            a = jnp.asarray(a)
         return cls(a[..., 0], a[..., 1])
 
 
@@ -114,8 +122,12 @@ class Vec3(_Ops):
 
     @classmethod
     def of(cls, a) -> "Vec3":
-        """From an array whose last axis holds (x, y, z)."""
-        a = jnp.asarray(a)
+        """From an array whose last axis holds (x, y, z); a Vec3 is returned as is (NumPy as
+        for :meth:`Vec2.of`)."""
+        if isinstance(a, Vec3):
+            return a
+        if not isinstance(a, np.ndarray):
+            a = jnp.asarray(a)
         return cls(a[..., 0], a[..., 1], a[..., 2])
 
     @property
@@ -141,6 +153,20 @@ def per_axis(fn, *args):
     return kind(*calls)
 
 
+_IN_KERNEL = contextvars.ContextVar("lipmjax_in_kernel", default=False)
+
+
+@contextlib.contextmanager
+def in_kernel():
+    """Trace-time context: the code traced inside is the body of one GPU kernel
+    (:mod:`lipmjax.kernel`), so :func:`materialize` is the identity."""
+    token = _IN_KERNEL.set(True)
+    try:
+        yield
+    finally:
+        _IN_KERNEL.reset(token)
+
+
 def materialize(tree):
     """``tree`` unchanged, but computed once per tick on XLA CPU: a fusion boundary.
 
@@ -153,8 +179,11 @@ def materialize(tree):
     root of one loop whose result the consumers read. The value is exact (x / 1 == x; subnormals
     flush to zero as in any XLA CPU arithmetic). Only on
     CPU (``lax.platform_dependent``); other backends fuse with their own cost model and get
-    ``tree`` as is.
+    ``tree`` as is, and so does code traced inside a GPU kernel (:func:`in_kernel`), where the
+    platform is not a runtime choice.
     """
+    if _IN_KERNEL.get():
+        return tree
 
     def cpu(t):
         def leaf(x):
