@@ -20,7 +20,8 @@ from lipmjax.params import Params
 from lipmjax.struct import pytree_dataclass
 from lipmjax.vec import Vec2
 
-__all__ = ["Command", "Feet", "Method", "Stance", "State", "Trace", "init", "rollout", "step"]
+__all__ = ["ENGINES", "Command", "Feet", "Method", "Stance", "State", "Trace", "batched_rollout",
+           "finish", "init", "rollout", "step"]
 
 
 @pytree_dataclass
@@ -152,7 +153,44 @@ def rollout(params: Params, method: Method, n_steps: int, record: bool = False,
         return step(params, state, method, record)
 
     state, trace = jax.lax.scan(body, init(params), None, length=n_steps, unroll=unroll)
+    state, out = finish(params, state)
+    return state, out, trace
+
+
+def finish(params: Params, state: State):
+    """The end of a rollout: the outcome's ``regained`` from the final state (eq. (6)'s
+    energy of the lateral oscillation). Returns (State with that outcome, Outcome)."""
     zeta0 = dynamics.zeta(params.robot.g, params.robot.z0)
     out = outcome_lib.finalize(state.outcome, state.com_pos, state.com_vel,
                                state.tick * params.dt, params, zeta0)
-    return state.replace(outcome=out), out, trace
+    return state.replace(outcome=out), out
+
+
+ENGINES = ("xla", "triton")
+
+
+def batched_rollout(params: Params, in_axes, method: Method, n_steps: int,
+                    engine: str = "xla", interpret: bool = False, block: int | None = None,
+                    num_warps: int | None = None):
+    """:func:`rollout` of every scenario of ``params`` (batched where ``in_axes`` is 0, as for
+    ``jax.vmap``), without a trace. Returns (final State, Outcome), batched.
+
+    ``engine``: ``"xla"`` is ``vmap(rollout)`` (a ``lax.scan``; any backend); ``"triton"`` runs
+    the same :func:`step` for all ticks in one GPU kernel (:mod:`lipmjax.kernel`; CUDA only,
+    or Pallas' interpret mode on CPU with ``interpret``; ``block`` and ``num_warps`` are its
+    knobs, default :data:`lipmjax.kernel.DEFAULT_BLOCK` / ``DEFAULT_WARPS``). Both give the same
+    labels; floats may differ in the last bits (operation order). Static: everything but params.
+    """
+    if engine == "xla":
+        state, out, _ = jax.vmap(lambda p: rollout(p, method, n_steps), in_axes=(in_axes,))(params)
+        return state, out
+    if engine != "triton":
+        raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+    from lipmjax import kernel
+
+    state0 = jax.vmap(init, in_axes=(in_axes,))(params)
+    final = kernel.scan_blocks(lambda p, s: step(p, s, method)[0], params, in_axes, state0,
+                               n_steps, interpret=interpret,
+                               block=block or kernel.DEFAULT_BLOCK,
+                               num_warps=num_warps or kernel.DEFAULT_WARPS)
+    return jax.vmap(finish, in_axes=(in_axes, 0))(params, final)

@@ -1,0 +1,134 @@
+"""The one-kernel rollout engine (lipmjax.kernel, engine "triton"): the generic block scan
+against a Python loop, the rollout against the XLA engine in Pallas' interpret mode on CPU,
+and the step's Triton lowering for CUDA (done on CPU: no GPU needed to lower)."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from lipmjax import kernel
+from lipmjax.controller import Method
+from lipmjax.params import Params, as_arrays
+from lipmjax.rollout import batched_rollout
+from lipmjax.struct import pytree_dataclass
+from lipmjax.vec import Vec2
+
+
+@pytree_dataclass
+class _P:
+    a: jnp.ndarray      # per scenario
+    b: jnp.ndarray      # shared
+    v: jnp.ndarray      # (2,) shared vector
+    flag: jnp.ndarray   # per-scenario bool
+
+
+@pytree_dataclass
+class _S:
+    x: Vec2
+    k: jnp.ndarray      # int32 counter
+    hit: jnp.ndarray    # bool latch
+
+
+def _toy_step(p: _P, s: _S) -> _S:
+    v = Vec2.of(p.v)
+    x = Vec2(p.a * s.x.x + p.b, jnp.where(p.flag, s.x.y + v.y, s.x.y - v.x))
+    return _S(x=x, k=s.k + 1, hit=s.hit | (x.x > 1.0))
+
+
+def _toy(n):
+    rng = np.random.default_rng(3)
+    p = _P(a=jnp.asarray(rng.uniform(0.5, 1.2, n), jnp.float32), b=jnp.float32(0.1),
+           v=jnp.asarray([0.25, 0.5], jnp.float32), flag=jnp.asarray(rng.random(n) < 0.5))
+    axes = _P(a=0, b=None, v=None, flag=0)
+    s0 = _S(x=Vec2(jnp.zeros(n, jnp.float32), jnp.ones(n, jnp.float32)),
+            k=jnp.zeros(n, jnp.int32), hit=jnp.zeros(n, bool))
+    return p, axes, s0
+
+
+@pytest.mark.parametrize("n", [1, 37, 128])
+def test_scan_blocks_matches_a_python_loop(n):
+    """Per-scenario and shared leaves, a shared (2,) vector, int and bool state, and a batch
+    that is not a multiple of the block (padded, then cut)."""
+    p, axes, s0 = _toy(n)
+    got = kernel.scan_blocks(_toy_step, p, axes, s0, 25, block=32, interpret=True)
+    want = s0
+    for _ in range(25):
+        want = jax.vmap(_toy_step, in_axes=(axes, 0))(p, want)
+    for g, w in zip(jax.tree_util.tree_leaves(got), jax.tree_util.tree_leaves(want)):
+        assert g.shape == w.shape and g.dtype == w.dtype
+        np.testing.assert_allclose(np.asarray(g), np.asarray(w), rtol=1e-6, atol=1e-6)
+    assert int(got.k[0]) == 25
+    if n > 1:  # the latch is data: set for some scenarios, not for others
+        assert bool(np.any(got.hit)) and not bool(np.all(got.hit))
+
+
+def test_scan_blocks_rejects_bad_arguments():
+    p, axes, s0 = _toy(8)
+    with pytest.raises(ValueError, match="block must be a power of two, got 48"):
+        kernel.scan_blocks(_toy_step, p, axes, s0, 3, block=48, interpret=True)
+    bad = p.replace(v=jnp.zeros((2, 2), jnp.float32))
+    with pytest.raises(ValueError, match=r"per-scenario shape \(2, 2\)"):
+        kernel.scan_blocks(_toy_step, bad, axes, s0, 3, interpret=True)
+
+
+def _pushes(n, seed=0):
+    """Lateral pushes around both methods' fall boundaries, with jittered initial COMs."""
+    rng = np.random.default_rng(seed)
+    base = as_arrays(Params(), jnp.float32)
+    push = base.push.replace(
+        magnitude=jnp.asarray(rng.uniform(0, 60, n), jnp.float32),
+        duration=jnp.asarray(rng.uniform(0.02, 0.3, n), jnp.float32),
+        onset=jnp.asarray(rng.uniform(1.0, 2.0, n), jnp.float32),
+        direction=jnp.full(n, 90.0, jnp.float32), toward_swing=jnp.ones(n, bool))
+    com0 = np.asarray(base.initial.com_pos) + 1e-4 * rng.standard_normal((n, 2))
+    params = base.replace(push=push, initial=base.initial.replace(
+        com_pos=jnp.asarray(com0, jnp.float32)))
+    axes = jax.tree_util.tree_map(lambda _: None, base)
+    axes = axes.replace(push=jax.tree_util.tree_map(lambda _: 0, push),
+                        initial=axes.initial.replace(com_pos=0))
+    return params, axes
+
+
+@pytest.mark.parametrize("method", list(Method))
+def test_triton_engine_equals_xla_engine(method):
+    """Same outcome labels for every scenario; float metrics equal up to operation order."""
+    params, axes = _pushes(96)
+    n_steps = 500
+
+    def run(engine):
+        fn = jax.jit(lambda p: batched_rollout(p, axes, method, n_steps, engine,
+                                               interpret=True, block=32)[1])
+        return jax.tree_util.tree_map(np.asarray, fn(params))
+
+    a, b = run("xla"), run("triton")
+    assert 0.2 < a.fell.mean() < 0.8  # both sides of the boundary are exercised
+    for name in ("fell", "criterion", "steps", "fall_time", "last_touchdown", "regained",
+                 "zmp_sat_time"):
+        np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
+    np.testing.assert_allclose(b.peak_width, a.peak_width, atol=1e-5)
+    np.testing.assert_allclose(b.peak_icp_out, a.peak_icp_out, atol=1e-3)
+    np.testing.assert_allclose(b.impulse.array(), a.impulse.array(), rtol=1e-5, atol=1e-4)
+
+
+def _triton_lowering_available() -> bool:
+    try:
+        from jax._src.lib import triton  # noqa: F401
+        from jax.experimental.pallas import triton as _  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+@pytest.mark.skipif(not _triton_lowering_available(),
+                    reason="this jaxlib has no Triton dialect to lower Pallas kernels with")
+@pytest.mark.parametrize("method", list(Method))
+def test_step_lowers_to_triton_for_cuda(method):
+    """The step stays within what the Triton backend lowers (no round, no platform_index, no
+    vector-valued arrays, no scalar-literal selects): lowered for CUDA on this CPU."""
+    params, axes = _pushes(1000)
+    fn = jax.jit(lambda p: batched_rollout(p, axes, method, 400, "triton")[1])
+    text = fn.trace(params).lower(lowering_platforms=("cuda",)).as_text()
+    assert "lipmjax_rollout" in text  # the Pallas kernel's custom call is in the module
