@@ -75,6 +75,7 @@ def test_small_sweep_writes_consistent_outputs(small_run):
                 "compile_s", "run_s", "scenarios_per_s"):
         assert key in manifest, key
     assert manifest["versions"]["jax"] and manifest["versions"]["python"]
+    assert manifest["engine"] == "xla"  # 'auto' on CPU
     summary = pd.read_csv(out / "summary.csv")
     overall = summary[summary["scope"] == "overall"].set_index("method")
     for m in ("previous", "proposed"):
@@ -146,6 +147,9 @@ BAD = [
     ("[params]\n'robot.mass' = -2.0", "'robot.mass' = -2: must be > 0"),
     ("magnitude = { start = 0.0, stop = inf, num = 3 }", "axes.magnitude"),
     ("[axes]\nmagntude = [1.0]", "did you mean 'magnitude'"),
+    ("engine = 'cuda'", "sweep.engine = 'cuda'"),
+    ("engine = 'triton'", "sweep.engine = 'triton': runs on CUDA GPUs only"),  # tests: CPU
+    ("backend = 'mjx'\nengine = 'triton'", "engine 'triton' runs the point-mass backend only"),
 ]
 
 

@@ -51,6 +51,10 @@ class SweepSection(_Strict):
     name: str = Field(min_length=1)
     methods: list[Literal["previous", "proposed"]] = Field(min_length=1)
     backend: Literal["point_mass", "mjx"] = "point_mass"
+    engine: Literal["auto", "xla", "triton"] = Field(
+        "auto", description="point-mass rollout engine (lipmjax.rollout.batched_rollout): "
+        "'xla' vmap(lax.scan) anywhere, 'triton' one kernel per chunk on CUDA GPUs, 'auto' "
+        "triton on CUDA GPUs and xla elsewhere")
     horizon: float = Field(gt=0.0, description="simulated time per scenario [s]")
     output: str = Field(min_length=1)
     seed: int = Field(0, ge=0)
@@ -65,6 +69,13 @@ class SweepSection(_Strict):
         if len(set(v)) != len(v):
             raise ValueError(f"methods {v} lists a method twice")
         return v
+
+    @model_validator(mode="after")
+    def _engine(self):
+        if self.engine == "triton" and self.backend != "point_mass":
+            raise ValueError(f"engine 'triton' runs the point-mass backend only, not backend "
+                             f"'{self.backend}' (use engine 'auto' or 'xla')")
+        return self
 
 
 class Jitter(_Strict):
@@ -125,7 +136,7 @@ class SweepConfig(_Strict):
     def hash(self) -> str:
         """Hash of everything that determines the results (not the output folder)."""
         d = self.as_dict()
-        d["sweep"] = {k: v for k, v in d["sweep"].items() if k not in ("output", "chunk_size")}
+        d["sweep"] = {k: v for k, v in d["sweep"].items() if k not in ("output", "chunk_size", "engine")}
         d.pop("plot")
         blob = json.dumps(d, sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:16]

@@ -40,6 +40,7 @@ class DevicePlan:
     chunk_size: int
     process_index: int = 0
     process_count: int = 1
+    engine: str = "xla"  # the resolved sweep.engine: "xla" or "triton"
 
 
 # ---------------------------------------------------------------------------- devices
@@ -65,7 +66,24 @@ def plan_devices(cfg: SweepConfig, device_ids: list[int] | None, n_rows: int) ->
     per_proc = math.ceil(n_rows / max(jax.process_count(), 1))
     chunk = min(chunk, max(per_proc, 1))
     chunk = int(math.ceil(chunk / n_dev) * n_dev)  # a multiple of the device count
-    return DevicePlan(devices, chunk, jax.process_index(), jax.process_count())
+    return DevicePlan(devices, chunk, jax.process_index(), jax.process_count(),
+                      resolve_engine(cfg, devices))
+
+
+def resolve_engine(cfg: SweepConfig, devices) -> str:
+    """``sweep.engine`` for these devices: ``auto`` is triton on CUDA GPUs (point-mass backend),
+    xla elsewhere; ``triton`` anywhere but on CUDA GPUs is an error (before any work)."""
+    cuda = all(d.platform in ("gpu", "cuda")
+               and "rocm" not in str(getattr(d.client, "platform_version", "")).lower()
+               for d in devices)
+    engine = cfg.sweep.engine
+    if engine == "auto":
+        return "triton" if cuda and cfg.sweep.backend == "point_mass" else "xla"
+    if engine == "triton" and not cuda:
+        raise ConfigError(f"sweep.engine = 'triton': runs on CUDA GPUs only, and this run's "
+                          f"devices are {devices[0].platform} ({devices[0].device_kind}); use "
+                          "'auto' or 'xla'")
+    return engine
 
 
 # Device memory per in-flight scenario (scan carry, vmapped temporaries, outputs), with a wide
@@ -151,18 +169,32 @@ def make_chunk_fn(cfg: SweepConfig, method_name: str, n_steps: int, in_axes, pla
     method = Method[method_name.upper()]
     rollout = backend_rollout(cfg.sweep.backend)
 
+    def impulse(params):
+        return push_lib.delivered_impulse(params.push, n_steps * params.dt)
+
     def one(params):
         _, out, _ = rollout(params, method, n_steps)
-        impulse = push_lib.delivered_impulse(params.push, n_steps * params.dt)
-        return out, impulse
+        return out, impulse(params)
 
     mesh = Mesh(np.array(plan.devices), ("scenarios",))
     batched = NamedSharding(mesh, PartitionSpec("scenarios"))
     replicated = NamedSharding(mesh, PartitionSpec())
     shardings = jax.tree_util.tree_map(lambda a: replicated if a is None else batched, in_axes,
                                        is_leaf=lambda x: x is None)
-    fn = jax.jit(jax.vmap(one, in_axes=(in_axes,)), in_shardings=(shardings,),
-                 out_shardings=batched)
+    if plan.engine == "xla":
+        fn = jax.vmap(one, in_axes=(in_axes,))
+    else:
+        from lipmjax.rollout import batched_rollout
+
+        def kernel_chunk(params):
+            # each device runs its shard of the chunk as one kernel (lipmjax.kernel)
+            _, out = batched_rollout(params, in_axes, method, n_steps, plan.engine)
+            return out, jax.vmap(impulse, in_axes=(in_axes,))(params)
+
+        specs = jax.tree_util.tree_map(lambda s: s.spec, shardings)
+        fn = jax.shard_map(kernel_chunk, mesh=mesh, in_specs=(specs,),
+                           out_specs=PartitionSpec("scenarios"))
+    fn = jax.jit(fn, in_shardings=(shardings,), out_shardings=batched)
     return fn, shardings
 
 
@@ -412,6 +444,7 @@ def build_manifest(cfg, plan, timing, cycles, n_grid, done_before, results) -> d
         "rows_resumed": done_before,
         "rows_computed": computed,
         "chunk_size": plan.chunk_size,
+        "engine": plan.engine,
         "compile_s": {m: t.get("compile_s") for m, t in timing.items()},
         "run_s": run_s,
         "scenarios_per_s": computed / run_s if run_s else None,
