@@ -30,13 +30,14 @@ def _pushes(batch: int, seed: int = 0) -> dict:
     }
 
 
-def bench_jax(method: str, batch: int, steps: int, repeats: int, unroll: int = 1) -> dict:
+def bench_jax(method: str, batch: int, steps: int, repeats: int, unroll: int = 1,
+              engine: str = "xla", block: int | None = None, warps: int | None = None) -> dict:
     import jax
     import jax.numpy as jnp
 
     from lipmjax.controller import Method
     from lipmjax.params import Params, as_arrays
-    from lipmjax.rollout import rollout
+    from lipmjax.rollout import batched_rollout, rollout
 
     base = as_arrays(Params())
     p = _pushes(batch)
@@ -58,7 +59,14 @@ def bench_jax(method: str, batch: int, steps: int, repeats: int, unroll: int = 1
     shardings = jax.tree_util.tree_map(lambda a: jax.sharding.NamedSharding(mesh, spec[a]), axes,
                                        is_leaf=lambda a: a is None)
     params = jax.device_put(params, shardings)
-    fn = jax.jit(jax.vmap(one, in_axes=(axes,)), in_shardings=(shardings,))
+    if engine == "xla":
+        fn = jax.jit(jax.vmap(one, in_axes=(axes,)), in_shardings=(shardings,))
+    else:  # the whole rollout in one kernel per device (lipmjax.kernel), as the runner does
+        specs = jax.tree_util.tree_map(lambda a: spec[a], axes, is_leaf=lambda a: a is None)
+        fn = jax.jit(jax.shard_map(
+            lambda prm: batched_rollout(prm, axes, Method[method.upper()], steps, engine,
+                                        block=block, num_warps=warps)[1],
+            mesh=mesh, in_specs=(specs,), out_specs=spec[0]), in_shardings=(shardings,))
     t0 = time.perf_counter()
     compiled = fn.lower(params).compile()
     compile_s = time.perf_counter() - t0
@@ -75,7 +83,8 @@ def bench_jax(method: str, batch: int, steps: int, repeats: int, unroll: int = 1
         mem = dev.memory_stats().get("peak_bytes_in_use")
     except Exception:  # noqa: BLE001
         pass
-    return {"impl": "jax", "method": method, "batch": batch, "steps": steps, "unroll": unroll,
+    return {"impl": "jax", "engine": engine, "block": block, "warps": warps,
+            "method": method, "batch": batch, "steps": steps, "unroll": unroll,
             "compile_s": compile_s, "run_s": run_s, "run_s_all": times,
             "scenario_steps_per_s": batch * steps / run_s, "device_peak_bytes": mem,
             "host_maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
@@ -111,6 +120,12 @@ def main() -> int:
     ap.add_argument("--steps", type=int, default=400)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--unroll", type=int, nargs="+", default=[1], help="lax.scan unroll values")
+    ap.add_argument("--engines", nargs="+", default=["xla"], choices=["xla", "triton"],
+                    help="rollout engines (lipmjax.rollout.batched_rollout); triton: CUDA only")
+    ap.add_argument("--blocks", type=int, nargs="+", default=[0],
+                    help="triton engine: scenarios per program (0: lipmjax.kernel's default)")
+    ap.add_argument("--warps", type=int, nargs="+", default=[0],
+                    help="triton engine: warps per program (0: lipmjax.kernel's default)")
     ap.add_argument("--cpu-devices", type=int, default=0,
                     help="XLA CPU devices to shard over (0: as JAX starts, one)")
     ap.add_argument("--out", help="JSON file for the results")
@@ -126,9 +141,12 @@ def main() -> int:
     rows = []
     for method in args.methods:
         for b in args.batches:
-            for u in args.unroll:
-                rows.append(bench_jax(method, b, args.steps, args.repeats, u))
-                print(json.dumps(rows[-1]), flush=True)
+            for engine in args.engines:
+                knobs = ([(u, None, None) for u in args.unroll] if engine == "xla" else
+                         [(1, bl or None, w or None) for bl in args.blocks for w in args.warps])
+                for u, bl, w in knobs:
+                    rows.append(bench_jax(method, b, args.steps, args.repeats, u, engine, bl, w))
+                    print(json.dumps(rows[-1]), flush=True)
         for b in args.numpy_batches:
             rows.append(bench_numpy(method, b, args.steps))
             print(json.dumps(rows[-1]), flush=True)
@@ -137,11 +155,15 @@ def main() -> int:
             "machine": platform.node(), "processor": platform.processor(),
             "device": f"{dev.platform}: {dev.device_kind} x{len(jax.devices())}",
             "versions": versions(), "rows": rows}
-    print("\n| impl | method | batch | steps | unroll | compile [s] | run [s] | scenario-steps/s |")
+    print("\n| impl | method | batch | steps | unroll / block x warps | compile [s] | run [s] "
+          "| scenario-steps/s |")
     print("|---|---|---|---|---|---|---|---|")
     for r in rows:
         c = f"{r['compile_s']:.2f}" if "compile_s" in r else "-"
-        print(f"| {r['impl']} | {r['method']} | {r['batch']:,} | {r['steps']} | {r.get('unroll', '-')} | "
+        impl = r["impl"] if r["impl"] == "numpy" else f"jax {r['engine']}"
+        knob = (f"{r['block'] or 'default'} x {r['warps'] or 'default'}"
+                if r.get("engine") == "triton" else r.get("unroll", "-"))
+        print(f"| {impl} | {r['method']} | {r['batch']:,} | {r['steps']} | {knob} | "
               f"{c} | {r['run_s']:.3f} | {r['scenario_steps_per_s']:.3g} |")
     if args.out:
         Path(args.out).write_text(json.dumps(info, indent=1))
