@@ -66,7 +66,8 @@ def bench_jax(method: str, batch: int, steps: int, repeats: int, unroll: int = 1
         fn = jax.jit(jax.shard_map(
             lambda prm: batched_rollout(prm, axes, Method[method.upper()], steps, engine,
                                         block=block, num_warps=warps)[1],
-            mesh=mesh, in_specs=(specs,), out_specs=spec[0]), in_shardings=(shardings,))
+            mesh=mesh, in_specs=(specs,), out_specs=spec[0], check_vma=False),
+            in_shardings=(shardings,))
     t0 = time.perf_counter()
     compiled = fn.lower(params).compile()
     compile_s = time.perf_counter() - t0

@@ -193,7 +193,7 @@ def make_chunk_fn(cfg: SweepConfig, method_name: str, n_steps: int, in_axes, pla
 
         specs = jax.tree_util.tree_map(lambda s: s.spec, shardings)
         fn = jax.shard_map(kernel_chunk, mesh=mesh, in_specs=(specs,),
-                           out_specs=PartitionSpec("scenarios"))
+                           out_specs=PartitionSpec("scenarios"), check_vma=False)
     fn = jax.jit(fn, in_shardings=(shardings,), out_shardings=batched)
     return fn, shardings
 
