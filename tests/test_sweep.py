@@ -12,6 +12,7 @@ import textwrap
 import time
 from pathlib import Path
 
+import jax
 import numpy as np
 import pandas as pd
 import pytest
@@ -308,3 +309,31 @@ def test_gap_table_categories_and_agreement(small_run, tmp_path):
     summary = write_gap(out, rdir, tmp_path / "gap", log=lambda *_: None)
     assert summary["all"]["agree"] == pytest.approx(1 - flip.mean())
     assert (tmp_path / "gap" / "gap_duration_magnitude.png").exists()
+
+
+def test_runner_kernel_engine_chunk_equals_xla_chunk(tmp_path, monkeypatch):
+    """The runner's chunk function with engine 'triton' (shard_map of the one-kernel rollout;
+    Pallas' interpret mode here, on CPU) gives the XLA chunk's labels and impulses."""
+    import dataclasses
+    import functools
+
+    import lipmjax.rollout as rollout_mod
+    from lipmjax.sweep import runner
+    from lipmjax.sweep.grid import resolve_onsets, scenario_grid
+
+    monkeypatch.setattr(rollout_mod, "batched_rollout",
+                        functools.partial(rollout_mod.batched_rollout, interpret=True))
+    cfg = load_config(_config(tmp_path), {"sweep.horizon": 2.5})
+    table = resolve_onsets(scenario_grid(cfg), 0.0, 0.0, cfg.sweep.horizon)
+    plan = runner.plan_devices(cfg, None, len(table))
+    params, in_axes = runner.batched_params(cfg, runner._leaf_columns(table, cfg), np.float32)
+    n_steps = int(round(cfg.sweep.horizon / float(cfg.base_params().dt)))
+    got = {}
+    for engine in ("xla", "triton"):
+        fn, shardings = runner.make_chunk_fn(cfg, "proposed", n_steps, in_axes,
+                                             dataclasses.replace(plan, engine=engine))
+        out, impulse = fn(jax.device_put(params, shardings))
+        got[engine] = (np.asarray(out.fell), np.asarray(out.steps), np.asarray(impulse))
+    assert 0 < got["xla"][0].mean() < 1
+    for a, b in zip(got["xla"], got["triton"]):
+        np.testing.assert_allclose(b, a, rtol=1e-6)
