@@ -337,3 +337,21 @@ def test_runner_kernel_engine_chunk_equals_xla_chunk(tmp_path, monkeypatch):
     assert 0 < got["xla"][0].mean() < 1
     for a, b in zip(got["xla"], got["triton"]):
         np.testing.assert_allclose(b, a, rtol=1e-6)
+
+
+def test_auto_engine_falls_back_to_xla_when_the_kernel_does_not_compile(tmp_path, monkeypatch,
+                                                                        capsys):
+    """engine 'auto' resolved to triton where Triton cannot compile (here: a CPU, where Pallas
+    only interprets) runs xla, says so on stderr and in the manifest; same table."""
+    from lipmjax.sweep import runner
+
+    cfg = _config(tmp_path)
+    assert _sweep(cfg, tmp_path / "ref") == 0
+    monkeypatch.setattr(runner, "resolve_engine", lambda cfg, devices: "triton")
+    assert _sweep(cfg, tmp_path / "auto") == 0
+    assert "the triton engine did not compile" in capsys.readouterr().err
+    manifest = json.loads((tmp_path / "auto" / "manifest.json").read_text())
+    assert manifest["engine"] == "xla"
+    assert all("engine_fallback" in t for t in manifest["timing"].values())
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "ref" / "results.parquet"),
+                                  pd.read_parquet(tmp_path / "auto" / "results.parquet"))

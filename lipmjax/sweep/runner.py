@@ -322,6 +322,27 @@ def run_sweep(cfg: SweepConfig, out: Path, device_ids: list[int] | None = None,
     return manifest
 
 
+def _compile_chunk(cfg, method, n_steps, in_axes, plan, params, info):
+    """Compile the chunk function; returns (compiled, shardings, engine). With ``engine =
+    "auto"`` a kernel engine that fails to compile (a GPU or jaxlib whose Triton cannot build
+    it) falls back to xla, with a warning on stderr and the reason in the manifest's timing."""
+    fn, shardings = make_chunk_fn(cfg, method, n_steps, in_axes, plan)
+    try:
+        return fn.lower(params).compile(), shardings, plan.engine
+    except Exception as err:  # noqa: BLE001 - any compiler failure; re-raised unless auto
+        if not (plan.engine == "triton" and cfg.sweep.engine == "auto"):
+            raise
+        reason = f"{type(err).__name__}: {str(err).strip().splitlines()[0][:300]}"
+        print(f"lipmjax: warning: method {method}: the triton engine did not compile "
+              f"({reason}); running the xla engine", file=sys.stderr)
+        info["engine_fallback"] = reason
+    import dataclasses
+
+    fn, shardings = make_chunk_fn(cfg, method, n_steps, in_axes,
+                                  dataclasses.replace(plan, engine="xla"))
+    return fn.lower(params).compile(), shardings, "xla"
+
+
 def _run_method(cfg, method, table, todo, n_steps, dtype, plan, parts, bar) -> dict:
     import jax
 
@@ -346,9 +367,9 @@ def _run_method(cfg, method, table, todo, n_steps, dtype, plan, parts, bar) -> d
         padded = pd.concat([rows, rows.iloc[[-1] * pad]]) if pad else rows
         params, in_axes = batched_params(cfg, _leaf_columns(padded, cfg), dtype)
         if compiled is None:
-            fn, shardings = make_chunk_fn(cfg, method, n_steps, in_axes, plan)
             t0 = time.perf_counter()
-            compiled = fn.lower(params).compile()
+            compiled, shardings, info["engine"] = _compile_chunk(cfg, method, n_steps, in_axes,
+                                                                 plan, params, info)
             info["compile_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         params = jax.device_put(params, shardings)
@@ -444,7 +465,9 @@ def build_manifest(cfg, plan, timing, cycles, n_grid, done_before, results) -> d
         "rows_resumed": done_before,
         "rows_computed": computed,
         "chunk_size": plan.chunk_size,
-        "engine": plan.engine,
+        # the engine that ran (per method in timing; "auto" may have fallen back to xla)
+        "engine": "+".join(sorted({t.get("engine", plan.engine) for t in timing.values()}
+                                  or {plan.engine})),
         "compile_s": {m: t.get("compile_s") for m, t in timing.items()},
         "run_s": run_s,
         "scenarios_per_s": computed / run_s if run_s else None,
