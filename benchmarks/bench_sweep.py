@@ -37,7 +37,7 @@ def bench_jax(method: str, batch: int, steps: int, repeats: int, unroll: int = 1
 
     from lipmjax.controller import Method
     from lipmjax.params import Params, as_arrays
-    from lipmjax.rollout import batched_rollout, rollout
+    from lipmjax.rollout import batched_rollout, default_block, rollout
 
     base = as_arrays(Params())
     p = _pushes(batch)
@@ -59,9 +59,11 @@ def bench_jax(method: str, batch: int, steps: int, repeats: int, unroll: int = 1
     shardings = jax.tree_util.tree_map(lambda a: jax.sharding.NamedSharding(mesh, spec[a]), axes,
                                        is_leaf=lambda a: a is None)
     params = jax.device_put(params, shardings)
-    if engine == "xla":
+    if engine == "xla" and unroll != 1:  # the plain vmap of lax.scan(unroll=k), no blocks
+        block = None
         fn = jax.jit(jax.vmap(one, in_axes=(axes,)), in_shardings=(shardings,))
-    else:  # the whole rollout in one kernel per device (lipmjax.kernel), as the runner does
+    else:  # per device, as the sweep runner does: one kernel (triton) or blocks (xla)
+        block = None if block == -1 else (block or default_block(engine, jax.devices()[0].platform))
         specs = jax.tree_util.tree_map(lambda a: spec[a], axes, is_leaf=lambda a: a is None)
         fn = jax.jit(jax.shard_map(
             lambda prm: batched_rollout(prm, axes, Method[method.upper()], steps, engine,
@@ -120,11 +122,14 @@ def main() -> int:
     ap.add_argument("--methods", nargs="+", default=["previous", "proposed"])
     ap.add_argument("--steps", type=int, default=400)
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--unroll", type=int, nargs="+", default=[1], help="lax.scan unroll values")
+    ap.add_argument("--unroll", type=int, nargs="+", default=[1],
+                    help="xla engine: lax.scan unroll values (k > 1: one vmap, no blocks)")
     ap.add_argument("--engines", nargs="+", default=["xla"], choices=["xla", "triton"],
                     help="rollout engines (lipmjax.rollout.batched_rollout); triton: CUDA only")
     ap.add_argument("--blocks", type=int, nargs="+", default=[0],
-                    help="triton engine: scenarios per program (0: lipmjax.kernel's default)")
+                    help="scenarios per block: per Triton program, or per lax.map step of the xla "
+                         "engine (0: lipmjax.rollout.default_block for the platform; -1: xla "
+                         "without blocks, one vmap)")
     ap.add_argument("--warps", type=int, nargs="+", default=[0],
                     help="triton engine: warps per program (0: lipmjax.kernel's default)")
     ap.add_argument("--cpu-devices", type=int, default=0,
@@ -143,8 +148,9 @@ def main() -> int:
     for method in args.methods:
         for b in args.batches:
             for engine in args.engines:
-                knobs = ([(u, None, None) for u in args.unroll] if engine == "xla" else
-                         [(1, bl or None, w or None) for bl in args.blocks for w in args.warps])
+                knobs = ([(u, bl, None) for u in args.unroll for bl in args.blocks]
+                         if engine == "xla" else
+                         [(1, bl, w or None) for bl in args.blocks for w in args.warps])
                 for u, bl, w in knobs:
                     rows.append(bench_jax(method, b, args.steps, args.repeats, u, engine, bl, w))
                     print(json.dumps(rows[-1]), flush=True)
@@ -156,14 +162,17 @@ def main() -> int:
             "machine": platform.node(), "processor": platform.processor(),
             "device": f"{dev.platform}: {dev.device_kind} x{len(jax.devices())}",
             "versions": versions(), "rows": rows}
-    print("\n| impl | method | batch | steps | unroll / block x warps | compile [s] | run [s] "
+    print("\n| impl | method | batch | steps | unroll, block (x warps) | compile [s] | run [s] "
           "| scenario-steps/s |")
     print("|---|---|---|---|---|---|---|---|")
     for r in rows:
         c = f"{r['compile_s']:.2f}" if "compile_s" in r else "-"
         impl = r["impl"] if r["impl"] == "numpy" else f"jax {r['engine']}"
-        knob = (f"{r['block'] or 'default'} x {r['warps'] or 'default'}"
-                if r.get("engine") == "triton" else r.get("unroll", "-"))
+        knob = "-"
+        if r["impl"] != "numpy":
+            knob = f"{r['unroll']}, {r['block'] or 'none'}"
+            if r["engine"] == "triton":
+                knob = f"{r['block']} x {r['warps'] or 'default'}"
         print(f"| {impl} | {r['method']} | {r['batch']:,} | {r['steps']} | {knob} | "
               f"{c} | {r['run_s']:.3f} | {r['scenario_steps_per_s']:.3g} |")
     if args.out:

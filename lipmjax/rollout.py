@@ -20,8 +20,8 @@ from lipmjax.params import Params
 from lipmjax.struct import pytree_dataclass
 from lipmjax.vec import Vec2
 
-__all__ = ["ENGINES", "Command", "Feet", "Method", "Stance", "State", "Trace", "batched_rollout",
-           "finish", "init", "rollout", "step"]
+__all__ = ["ENGINES", "XLA_CPU_BLOCK", "Command", "Feet", "Method", "Stance", "State", "Trace",
+           "batched_rollout", "default_block", "finish", "init", "map_blocks", "rollout", "step"]
 
 
 @pytree_dataclass
@@ -168,29 +168,81 @@ def finish(params: Params, state: State):
 
 ENGINES = ("xla", "triton")
 
+# Scenarios per lax.map step of the XLA engine on CPU: a block's carried state (~30 values per
+# scenario) then stays in the core's cache across the ticks. At 65,536 scenarios per device,
+# block 2048-4096 ran 1.6-2x faster than one vmap over all of them (docs/performance.md).
+# GPUs want the whole batch at once (None).
+XLA_CPU_BLOCK = 4096
+
+
+def default_block(engine: str, platform: str) -> int | None:
+    """The engine's block size for a device platform ("cpu", "gpu", ...): scenarios per Triton
+    program, or per ``lax.map`` step of the XLA engine (None: one vmap over the batch)."""
+    if engine == "triton":
+        from lipmjax import kernel
+
+        return kernel.DEFAULT_BLOCK
+    return XLA_CPU_BLOCK if platform == "cpu" else None
+
+
+def map_blocks(fn, params, in_axes, block: int | None):
+    """``fn(params)`` (a function of a batch returning batched leaves) over consecutive blocks
+    of ``block`` scenarios, one ``lax.map`` step each (the last block padded by repeating the
+    last scenario, then cut). ``block`` None, or a batch of at most ``block``: ``fn(params)``."""
+    leaves, treedef = jax.tree_util.tree_flatten(params)
+    axes = treedef.flatten_up_to(in_axes)
+    batched = [leaf for leaf, a in zip(leaves, axes) if a == 0]
+    if not batched:
+        raise ValueError("map_blocks: no leaf is batched (in_axes has no 0)")
+    n = batched[0].shape[0]
+    if block is None or n <= block:
+        return fn(params)
+    n_blocks = -(-n // block)
+    pad = n_blocks * block - n
+
+    def split(leaf):
+        leaf = jnp.pad(leaf, [(0, pad)] + [(0, 0)] * (leaf.ndim - 1), mode="edge")
+        return leaf.reshape((n_blocks, block) + leaf.shape[1:])
+
+    def one_block(cols):
+        it = iter(cols)
+        full = [next(it) if a == 0 else leaf for leaf, a in zip(leaves, axes)]
+        return fn(jax.tree_util.tree_unflatten(treedef, full))
+
+    out = jax.lax.map(one_block, [split(leaf) for leaf in batched])
+    return jax.tree_util.tree_map(lambda o: o.reshape((n_blocks * block,) + o.shape[2:])[:n], out)
+
 
 def batched_rollout(params: Params, in_axes, method: Method, n_steps: int,
-                    engine: str = "xla", interpret: bool = False, block: int | None = None,
+                    engine: str = "xla", interpret: bool = False, block: int | str | None = "auto",
                     num_warps: int | None = None):
     """:func:`rollout` of every scenario of ``params`` (batched where ``in_axes`` is 0, as for
     ``jax.vmap``), without a trace. Returns (final State, Outcome), batched.
 
-    ``engine``: ``"xla"`` is ``vmap(rollout)`` (a ``lax.scan``; any backend); ``"triton"`` runs
-    the same :func:`step` for all ticks in one GPU kernel (:mod:`lipmjax.kernel`; CUDA only,
-    or Pallas' interpret mode on CPU with ``interpret``; ``block`` and ``num_warps`` are its
-    knobs, default :data:`lipmjax.kernel.DEFAULT_BLOCK` / ``DEFAULT_WARPS``). Both give the same
-    labels; floats may differ in the last bits (operation order). Static: everything but params.
+    ``engine``: ``"xla"`` is ``vmap(rollout)`` (a ``lax.scan``; any backend), over blocks of
+    ``block`` scenarios one after the other (:func:`map_blocks`; cache-sized on CPU);
+    ``"triton"`` runs the same :func:`step` for all ticks in one GPU kernel
+    (:mod:`lipmjax.kernel`; CUDA only, or Pallas' interpret mode on CPU with ``interpret``),
+    ``block`` scenarios and ``num_warps`` warps per program. ``block="auto"``:
+    :func:`default_block` for JAX's default backend (pass it explicitly when the devices differ).
+    Both engines give the same labels; floats may differ in the last bits (operation order).
+    Static: everything but params. Under ``jit`` on several devices call it inside
+    ``jax.shard_map`` (per device), as the sweep runner does.
     """
-    if engine == "xla":
-        state, out, _ = jax.vmap(lambda p: rollout(p, method, n_steps), in_axes=(in_axes,))(params)
-        return state, out
-    if engine != "triton":
+    if engine not in ENGINES:
         raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+    if block == "auto":
+        block = default_block(engine, jax.default_backend())
+    if engine == "xla":
+        def vmapped(p):
+            state, out, _ = jax.vmap(lambda q: rollout(q, method, n_steps), in_axes=(in_axes,))(p)
+            return state, out
+
+        return map_blocks(vmapped, params, in_axes, block)
     from lipmjax import kernel
 
     state0 = jax.vmap(init, in_axes=(in_axes,))(params)
     final = kernel.scan_blocks(lambda p, s: step(p, s, method)[0], params, in_axes, state0,
-                               n_steps, interpret=interpret,
-                               block=block or kernel.DEFAULT_BLOCK,
+                               n_steps, interpret=interpret, block=block or kernel.DEFAULT_BLOCK,
                                num_warps=num_warps or kernel.DEFAULT_WARPS)
     return jax.vmap(finish, in_axes=(in_axes, 0))(params, final)

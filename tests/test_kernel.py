@@ -132,3 +132,40 @@ def test_step_lowers_to_triton_for_cuda(method):
     fn = jax.jit(lambda p: batched_rollout(p, axes, method, 400, "triton")[1])
     text = fn.trace(params).lower(lowering_platforms=("cuda",)).as_text()
     assert "lipmjax_rollout" in text  # the Pallas kernel's custom call is in the module
+
+
+def test_map_blocks_equals_one_vmap():
+    """Blocks of a batch one after the other (the XLA engine's cache blocking on CPU): the same
+    values for a batch that is a multiple of the block, one that is not, and one below it;
+    shared leaves (in_axes None) reach every block."""
+    from lipmjax.rollout import map_blocks
+
+    p, axes, s0 = _toy(70)
+    tree = (p, s0)
+    tree_axes = (axes, jax.tree_util.tree_map(lambda _: 0, s0))
+
+    def fn(t):
+        return jax.vmap(_toy_step, in_axes=(axes, 0))(*t)
+
+    want = fn(tree)
+    for block in (None, 7, 16, 70, 128):
+        got = map_blocks(fn, tree, tree_axes, block)
+        for g, w in zip(jax.tree_util.tree_leaves(got), jax.tree_util.tree_leaves(want)):
+            assert g.shape == w.shape
+            np.testing.assert_array_equal(np.asarray(g), np.asarray(w))
+    with pytest.raises(ValueError, match="no leaf is batched"):
+        map_blocks(fn, p, jax.tree_util.tree_map(lambda _: None, p), 8)
+
+
+def test_blocked_xla_engine_equals_one_vmap():
+    params, axes = _pushes(70, seed=1)
+
+    def run(block):
+        fn = jax.jit(lambda p: batched_rollout(p, axes, Method.PROPOSED, 400, "xla",
+                                               block=block)[1])
+        return jax.tree_util.tree_map(np.asarray, fn(params))
+
+    a, b = run(None), run(32)
+    for name in ("fell", "criterion", "steps", "fall_time", "regained"):
+        np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
+    np.testing.assert_allclose(b.peak_icp_out, a.peak_icp_out, atol=1e-4)

@@ -181,18 +181,21 @@ def make_chunk_fn(cfg: SweepConfig, method_name: str, n_steps: int, in_axes, pla
     replicated = NamedSharding(mesh, PartitionSpec())
     shardings = jax.tree_util.tree_map(lambda a: replicated if a is None else batched, in_axes,
                                        is_leaf=lambda x: x is None)
-    if plan.engine == "xla":
+    if cfg.sweep.backend == "mjx":
         fn = jax.vmap(one, in_axes=(in_axes,))
     else:
-        from lipmjax.rollout import batched_rollout
+        from lipmjax.rollout import batched_rollout, default_block
 
-        def kernel_chunk(params):
-            # each device runs its shard of the chunk as one kernel (lipmjax.kernel)
-            _, out = batched_rollout(params, in_axes, method, n_steps, plan.engine)
+        block = default_block(plan.engine, plan.devices[0].platform)
+
+        def local_chunk(params):
+            # each device runs its shard of the chunk: one kernel (triton) or a lax.map over
+            # cache-sized blocks (xla on CPU; one vmap on GPUs)
+            _, out = batched_rollout(params, in_axes, method, n_steps, plan.engine, block=block)
             return out, jax.vmap(impulse, in_axes=(in_axes,))(params)
 
         specs = jax.tree_util.tree_map(lambda s: s.spec, shardings)
-        fn = jax.shard_map(kernel_chunk, mesh=mesh, in_specs=(specs,),
+        fn = jax.shard_map(local_chunk, mesh=mesh, in_specs=(specs,),
                            out_specs=PartitionSpec("scenarios"), check_vma=False)
     fn = jax.jit(fn, in_shardings=(shardings,), out_shardings=batched)
     return fn, shardings
