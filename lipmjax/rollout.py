@@ -187,8 +187,10 @@ def default_block(engine: str, platform: str) -> int | None:
 
 def map_blocks(fn, params, in_axes, block: int | None):
     """``fn(params)`` (a function of a batch returning batched leaves) over consecutive blocks
-    of ``block`` scenarios, one ``lax.map`` step each (the last block padded by repeating the
-    last scenario, then cut). ``block`` None, or a batch of at most ``block``: ``fn(params)``."""
+    of about ``block`` scenarios, one ``lax.map`` step each: ceil(n / block) blocks of equal
+    size (from 256 on a multiple of 16, a SIMD width), padded by repeating the last scenario and
+    then cut (fewer than 16 padded scenarios per block).
+    ``block`` None, or a batch of at most ``block``: ``fn(params)``."""
     leaves, treedef = jax.tree_util.tree_flatten(params)
     axes = treedef.flatten_up_to(in_axes)
     batched = [leaf for leaf, a in zip(leaves, axes) if a == 0]
@@ -198,6 +200,9 @@ def map_blocks(fn, params, in_axes, block: int | None):
     if block is None or n <= block:
         return fn(params)
     n_blocks = -(-n // block)
+    block = -(-n // n_blocks)
+    if block >= 256:
+        block = -(-block // 16) * 16
     pad = n_blocks * block - n
 
     def split(leaf):
