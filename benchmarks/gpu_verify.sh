@@ -6,7 +6,6 @@ export PYTHONUNBUFFERED=1
 L="$OUT/log.txt"
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$L"
 python3 -c "import jax, jaxlib; print('jax', jax.__version__, 'jaxlib', jaxlib.__version__, jax.devices())" | tee -a "$L"
-git log -1 --format='commit %H %s' 2>/dev/null | tee -a "$L"
 timeout 90 python3 benchmarks/check_engines.py --batch 100000 --steps 600 2>&1 | grep -v '^WARNING' | tee -a "$L"
 timeout 150 python3 benchmarks/bench_sweep.py --engines triton xla --batches 1000000 4000000 \
     --numpy-batches --steps 400 --out "$OUT/bench.json" 2>&1 | grep -v '^{' | grep -v '^WARNING' | tee -a "$L"
