@@ -17,13 +17,13 @@ import sys
 import numpy as np
 
 
-def compare(method: str, batch: int, steps: int, interpret: bool, seed: int = 0) -> dict:
+def lateral_pushes(batch: int, seed: int = 0):
+    """(params, in_axes): random lateral toward-swing pushes around both methods' fall
+    boundaries (0-60 N, 0.02-0.3 s, onset 1-2 s) and initial COMs jittered by 0.1 mm."""
     import jax
     import jax.numpy as jnp
 
-    from lipmjax.controller import Method
     from lipmjax.params import Params, as_arrays
-    from lipmjax.rollout import batched_rollout
 
     rng = np.random.default_rng(seed)
     base = as_arrays(Params(), jnp.float32)
@@ -38,10 +38,24 @@ def compare(method: str, batch: int, steps: int, interpret: bool, seed: int = 0)
     axes = jax.tree_util.tree_map(lambda _: None, base)
     axes = axes.replace(push=jax.tree_util.tree_map(lambda _: 0, push),
                         initial=axes.initial.replace(com_pos=0))
+    return params, axes
+
+
+def compare(method: str, batch: int, steps: int, interpret: bool, seed: int = 0,
+            block: int | None = None) -> dict:
+    """Both engines on :func:`lateral_pushes`; returns the agreement summary and, under
+    ``"outcomes"``, the two Outcomes (NumPy) for closer checks."""
+    import jax
+
+    from lipmjax.controller import Method
+    from lipmjax.rollout import batched_rollout
+
+    params, axes = lateral_pushes(batch, seed)
 
     def run(engine):
+        kw = {} if block is None else {"block": block}
         fn = jax.jit(lambda p: batched_rollout(p, axes, Method[method.upper()], steps, engine,
-                                               interpret=interpret)[1])
+                                               interpret=interpret, **kw)[1])
         return jax.tree_util.tree_map(np.asarray, fn(params))
 
     a, b = run("xla"), run("triton")
@@ -55,7 +69,7 @@ def compare(method: str, batch: int, steps: int, interpret: bool, seed: int = 0)
     return {"method": method, "batch": batch, "steps": steps,
             "device": str(jax.devices()[0].device_kind), "labels_agree": float(labels.mean()),
             "n_disagree": int((~labels).sum()), "fell_fraction": float(a.fell.mean()),
-            "max_abs_diff": diffs}
+            "max_abs_diff": diffs, "outcomes": (a, b)}
 
 
 def main() -> int:
@@ -66,7 +80,9 @@ def main() -> int:
     ap.add_argument("--interpret", action="store_true", help="Pallas interpret mode (CPU)")
     args = ap.parse_args()
     for m in args.methods:
-        print(json.dumps(compare(m, args.batch, args.steps, args.interpret)), flush=True)
+        res = compare(m, args.batch, args.steps, args.interpret)
+        res.pop("outcomes")
+        print(json.dumps(res), flush=True)
     return 0
 
 

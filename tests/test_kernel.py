@@ -4,6 +4,9 @@ and the step's Triton lowering for CUDA (done on CPU: no GPU needed to lower).""
 
 from __future__ import annotations
 
+import importlib.util
+from pathlib import Path
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -11,10 +14,14 @@ import pytest
 
 from lipmjax import kernel
 from lipmjax.controller import Method
-from lipmjax.params import Params, as_arrays
 from lipmjax.rollout import batched_rollout
 from lipmjax.struct import pytree_dataclass
 from lipmjax.vec import Vec2
+
+_PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "check_engines.py"
+_spec = importlib.util.spec_from_file_location("check_engines", _PATH)
+check_engines = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(check_engines)
 
 
 @pytree_dataclass
@@ -74,36 +81,13 @@ def test_scan_blocks_rejects_bad_arguments():
         kernel.scan_blocks(_toy_step, bad, axes, s0, 3, interpret=True)
 
 
-def _pushes(n, seed=0):
-    """Lateral pushes around both methods' fall boundaries, with jittered initial COMs."""
-    rng = np.random.default_rng(seed)
-    base = as_arrays(Params(), jnp.float32)
-    push = base.push.replace(
-        magnitude=jnp.asarray(rng.uniform(0, 60, n), jnp.float32),
-        duration=jnp.asarray(rng.uniform(0.02, 0.3, n), jnp.float32),
-        onset=jnp.asarray(rng.uniform(1.0, 2.0, n), jnp.float32),
-        direction=jnp.full(n, 90.0, jnp.float32), toward_swing=jnp.ones(n, bool))
-    com0 = np.asarray(base.initial.com_pos) + 1e-4 * rng.standard_normal((n, 2))
-    params = base.replace(push=push, initial=base.initial.replace(
-        com_pos=jnp.asarray(com0, jnp.float32)))
-    axes = jax.tree_util.tree_map(lambda _: None, base)
-    axes = axes.replace(push=jax.tree_util.tree_map(lambda _: 0, push),
-                        initial=axes.initial.replace(com_pos=0))
-    return params, axes
-
-
 @pytest.mark.parametrize("method", list(Method))
 def test_triton_engine_equals_xla_engine(method):
-    """Same outcome labels for every scenario; float metrics equal up to operation order."""
-    params, axes = _pushes(96)
-    n_steps = 500
-
-    def run(engine):
-        fn = jax.jit(lambda p: batched_rollout(p, axes, method, n_steps, engine,
-                                               interpret=True, block=32)[1])
-        return jax.tree_util.tree_map(np.asarray, fn(params))
-
-    a, b = run("xla"), run("triton")
+    """Same outcome labels for every scenario; float metrics equal up to operation order
+    (benchmarks/check_engines.py, the check that runs on GPUs, here in interpret mode)."""
+    res = check_engines.compare(method.name.lower(), 96, 500, interpret=True, block=32)
+    a, b = res["outcomes"]
+    assert res["labels_agree"] == 1.0 and res["n_disagree"] == 0
     assert 0.2 < a.fell.mean() < 0.8  # both sides of the boundary are exercised
     for name in ("fell", "criterion", "steps", "fall_time", "last_touchdown", "regained",
                  "zmp_sat_time"):
@@ -128,7 +112,7 @@ def _triton_lowering_available() -> bool:
 def test_step_lowers_to_triton_for_cuda(method):
     """The step stays within what the Triton backend lowers (no round, no platform_index, no
     vector-valued arrays, no scalar-literal selects): lowered for CUDA on this CPU."""
-    params, axes = _pushes(1000)
+    params, axes = check_engines.lateral_pushes(1000)
     fn = jax.jit(lambda p: batched_rollout(p, axes, method, 400, "triton")[1])
     text = fn.trace(params).lower(lowering_platforms=("cuda",)).as_text()
     assert "lipmjax_rollout" in text  # the Pallas kernel's custom call is in the module
@@ -158,7 +142,7 @@ def test_map_blocks_equals_one_vmap():
 
 
 def test_blocked_xla_engine_equals_one_vmap():
-    params, axes = _pushes(70, seed=1)
+    params, axes = check_engines.lateral_pushes(70, seed=1)
 
     def run(block):
         fn = jax.jit(lambda p: batched_rollout(p, axes, Method.PROPOSED, 400, "xla",
