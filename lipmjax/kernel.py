@@ -17,7 +17,9 @@ needed: tests/test_kernel.py):
   * only primitives Triton lowers (no ``round``, no ``platform_index``:
     :func:`lipmjax.vec.materialize` is the identity inside :func:`lipmjax.vec.in_kernel`);
   * no scalar-only selects: every value, shared parameters included, is broadcast to the
-    block (jaxlib 0.10's Triton lowering mistypes ``where(scalar, literal, literal)``).
+    block (jaxlib 0.10's Triton lowering mistypes ``where(scalar, literal, literal)``);
+  * float32 only: in float64 the lowering of ``clip`` mixes in f32 constants (jaxlib 0.10), so
+    float64 is refused (the sweep runner's ``engine = "auto"`` uses xla for float64 sweeps).
 
 The parameters shared by every scenario travel as one small vector (a kernel input, not a
 compile-time constant, so one compiled kernel serves any parameter values). On CPU the same
@@ -117,6 +119,11 @@ def scan_blocks(step: Callable, params, in_axes, state0, n_steps: int, *,
     """
     if block <= 0 or block & (block - 1):
         raise ValueError(f"kernel.scan_blocks: block must be a power of two, got {block}")
+    dtypes = {leaf.dtype for leaf in jax.tree_util.tree_leaves((params, state0))}
+    if jnp.dtype("float64") in dtypes and not interpret:
+        raise ValueError("kernel.scan_blocks: float64 leaves; the Triton lowering of this "
+                         "step is float32 only (jaxlib 0.10's clamp mixes f32 constants into "
+                         "f64 code): use the xla engine for float64")
     p_leaves, p_tree = jax.tree_util.tree_flatten(params)
     p_axes = p_tree.flatten_up_to(in_axes)
     s_leaves, s_tree = jax.tree_util.tree_flatten(state0)

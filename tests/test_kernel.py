@@ -97,6 +97,13 @@ def test_triton_engine_equals_xla_engine(method):
     np.testing.assert_allclose(b.impulse.array(), a.impulse.array(), rtol=1e-5, atol=1e-4)
 
 
+def test_scan_blocks_refuses_float64_outside_interpret_mode(x64):
+    p, axes, s0 = _toy(8)
+    p = p.replace(a=p.a.astype(jnp.float64))
+    with pytest.raises(ValueError, match="float64 leaves; the Triton lowering"):
+        kernel.scan_blocks(_toy_step, p, axes, s0, 3)
+
+
 def _triton_lowering_available() -> bool:
     try:
         from jax._src.lib import triton  # noqa: F401

@@ -151,6 +151,7 @@ BAD = [
     ("engine = 'cuda'", "sweep.engine = 'cuda'"),
     ("engine = 'triton'", "sweep.engine = 'triton': runs on CUDA GPUs only"),  # tests: CPU
     ("backend = 'mjx'\nengine = 'triton'", "engine 'triton' runs the point-mass backend only"),
+    ("x64 = true\nengine = 'triton'", "engine 'triton' runs float32 only, and x64 = true"),
 ]
 
 

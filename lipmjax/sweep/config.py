@@ -53,8 +53,8 @@ class SweepSection(_Strict):
     backend: Literal["point_mass", "mjx"] = "point_mass"
     engine: Literal["auto", "xla", "triton"] = Field(
         "auto", description="point-mass rollout engine (lipmjax.rollout.batched_rollout): "
-        "'xla' vmap(lax.scan) anywhere, 'triton' one kernel per chunk on CUDA GPUs, 'auto' "
-        "triton on CUDA GPUs and xla elsewhere")
+        "'xla' vmap(lax.scan) anywhere, 'triton' one kernel per chunk on CUDA GPUs (float32), "
+        "'auto' triton on CUDA GPUs for float32 sweeps and xla otherwise")
     horizon: float = Field(gt=0.0, description="simulated time per scenario [s]")
     output: str = Field(min_length=1)
     seed: int = Field(0, ge=0)
@@ -75,6 +75,9 @@ class SweepSection(_Strict):
         if self.engine == "triton" and self.backend != "point_mass":
             raise ValueError(f"engine 'triton' runs the point-mass backend only, not backend "
                              f"'{self.backend}' (use engine 'auto' or 'xla')")
+        if self.engine == "triton" and self.x64:
+            raise ValueError("engine 'triton' runs float32 only, and x64 = true (use engine "
+                             "'auto' or 'xla'; 'auto' runs float64 sweeps with xla)")
         return self
 
 

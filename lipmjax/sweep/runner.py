@@ -71,14 +71,16 @@ def plan_devices(cfg: SweepConfig, device_ids: list[int] | None, n_rows: int) ->
 
 
 def resolve_engine(cfg: SweepConfig, devices) -> str:
-    """``sweep.engine`` for these devices: ``auto`` is triton on CUDA GPUs (point-mass backend),
-    xla elsewhere; ``triton`` anywhere but on CUDA GPUs is an error (before any work)."""
+    """``sweep.engine`` for these devices: ``auto`` is triton on CUDA GPUs (point-mass backend,
+    float32), xla otherwise; ``triton`` anywhere but on CUDA GPUs is an error (before any
+    work)."""
     cuda = all(d.platform in ("gpu", "cuda")
                and "rocm" not in str(getattr(d.client, "platform_version", "")).lower()
                for d in devices)
     engine = cfg.sweep.engine
     if engine == "auto":
-        return "triton" if cuda and cfg.sweep.backend == "point_mass" else "xla"
+        kernel_ok = cfg.sweep.backend == "point_mass" and not cfg.sweep.x64
+        return "triton" if cuda and kernel_ok else "xla"
     if engine == "triton" and not cuda:
         raise ConfigError(f"sweep.engine = 'triton': runs on CUDA GPUs only, and this run's "
                           f"devices are {devices[0].platform} ({devices[0].device_kind}); use "
