@@ -73,6 +73,11 @@ AXIS_LABELS = {
 }
 
 
+# maps with more cells than this are drawn as one image inside the PDF (savefig's dpi) instead of
+# one vector patch per cell: the gpu_large maps (16,384 cells) took 5.6 s to write as vectors
+RASTER_CELLS = 4096
+
+
 def _edges(values: np.ndarray) -> np.ndarray:
     v = np.asarray(values, float)
     if len(v) == 1:
@@ -150,7 +155,7 @@ def plot_fall_maps(df: pd.DataFrame, x: str, y: str, methods: list[str], title: 
         xs, ys, frac = no_fall_grid(df[df["method"] == method], x, y)
         grids[method] = (xs, ys, frac)
         mesh = ax.pcolormesh(_edges(xs), _edges(ys), frac, cmap="RdYlGn", vmin=0, vmax=1,
-                             shading="flat")
+                             shading="flat", rasterized=frac.size > RASTER_CELLS)
         if frac.shape[0] > 1 and frac.shape[1] > 1 and np.nanmin(frac) < 0.5 < np.nanmax(frac):
             ax.contour(xs, ys, frac, levels=[0.5], colors="k", linewidths=1.5)
         _finish_map(fig, ax, mesh, x, y, xs, ys, bound,
@@ -160,7 +165,7 @@ def plot_fall_maps(df: pd.DataFrame, x: str, y: str, methods: list[str], title: 
         (xs, ys, fa), (_, _, fb) = grids[methods[0]], grids[methods[1]]
         diff = fb - fa
         mesh = ax.pcolormesh(_edges(xs), _edges(ys), diff, cmap="PuOr", vmin=-1, vmax=1,
-                             shading="flat")
+                             shading="flat", rasterized=diff.size > RASTER_CELLS)
         _finish_map(fig, ax, mesh, x, y, xs, ys, bound,
                     f"{methods[1]} - {methods[0]}\n(+: only {methods[1]} recovers)",
                     "difference in no-fall fraction")
@@ -214,7 +219,7 @@ def plot_gap(df: pd.DataFrame, x: str, y: str, methods: list[str], categories: d
         mode = d.groupby([y, x])["category"].agg(lambda s: s.value_counts().idxmax()).unstack(x)
         xs, ys = mode.columns.to_numpy(float), mode.index.to_numpy(float)
         ax.pcolormesh(_edges(xs), _edges(ys), mode.to_numpy(float), cmap=ListedColormap(colors),
-                      vmin=-0.5, vmax=3.5, shading="flat")
+                      vmin=-0.5, vmax=3.5, shading="flat", rasterized=mode.size > RASTER_CELLS)
         ax.set_title(f"{method}: labels agree on {d['agree'].mean():.1%}")
         ax.set_xlabel(AXIS_LABELS.get(x, x))
         ax.set_ylabel(AXIS_LABELS.get(y, y))

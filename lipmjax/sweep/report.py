@@ -28,19 +28,25 @@ def summary_table(df: pd.DataFrame, methods: list[str]) -> pd.DataFrame:
     fraction, the largest recovered impulse and the smallest impulse that fell (scope 'cell');
     a smallest-fall below the largest-recovered marks a non-monotonic boundary."""
     onset = "onset_phase" if "onset_phase" in df else "onset"
-    rows = []
+    parts = []
     for m in methods:
         d = df[df["method"] == m]
-        rows.append({"scope": "overall", "method": m, "duration": np.nan, onset: np.nan,
-                     "no_fall_fraction": float((~d["fell"]).mean()),
-                     "largest_recovered_impulse": d.loc[~d["fell"], "impulse"].max(),
-                     "smallest_fallen_impulse": d.loc[d["fell"], "impulse"].min()})
-        for (dur, ons), g in d.groupby(["duration", onset]):
-            rows.append({"scope": "cell", "method": m, "duration": dur, onset: ons,
-                         "no_fall_fraction": float((~g["fell"]).mean()),
-                         "largest_recovered_impulse": g.loc[~g["fell"], "impulse"].max(),
-                         "smallest_fallen_impulse": g.loc[g["fell"], "impulse"].min()})
-    return pd.DataFrame(rows)
+        fell = d["fell"].to_numpy(bool)
+        d = pd.DataFrame({"duration": d["duration"].to_numpy(), onset: d[onset].to_numpy(),
+                          "no_fall": ~fell, "recovered": d["impulse"].where(~fell).to_numpy(),
+                          "fallen": d["impulse"].where(fell).to_numpy()})
+        parts.append(pd.DataFrame([{
+            "scope": "overall", "method": m, "duration": np.nan, onset: np.nan,
+            "no_fall_fraction": float(d["no_fall"].mean()),
+            "largest_recovered_impulse": d["recovered"].max(),
+            "smallest_fallen_impulse": d["fallen"].min()}]))
+        cells = d.groupby(["duration", onset], sort=True).agg(
+            no_fall_fraction=("no_fall", "mean"), largest_recovered_impulse=("recovered", "max"),
+            smallest_fallen_impulse=("fallen", "min")).reset_index()
+        cells.insert(0, "scope", "cell")
+        cells.insert(1, "method", m)
+        parts.append(cells)
+    return pd.concat(parts, ignore_index=True)
 
 
 def overall_text(summary: pd.DataFrame, methods: list[str]) -> str:
