@@ -16,8 +16,8 @@ import pandas as pd
 
 from lipmjax.sweep.config import SweepConfig
 from lipmjax.sweep.grid import resolve_onsets, scenario_grid
-from lipmjax.sweep.runner import (_leaf_columns, _write_atomic, batched_params, cycle_reference,
-                                  make_chunk_fn, plan_devices)
+from lipmjax.sweep.runner import (_compile_chunk, _leaf_columns, _write_atomic, batched_params,
+                                  cycle_reference, plan_devices)
 
 
 def boundary_cells(cfg: SweepConfig) -> pd.DataFrame:
@@ -53,8 +53,8 @@ def bisect_method(cfg: SweepConfig, method: str, cells: pd.DataFrame, device_ids
         rows = table.assign(magnitude=mag)
         rows = pd.concat([rows, rows.iloc[[-1] * (size - n)]]) if size > n else rows
         params, in_axes = batched_params(cfg, _leaf_columns(rows, cfg), dtype)
-        if compiled is None:
-            fn, shard = make_chunk_fn(cfg, method, n_steps, in_axes, plan)
+        if compiled is None:  # as the sweep compiles it (engine auto may fall back to xla)
+            fn, shard, _ = _compile_chunk(cfg, method, n_steps, in_axes, plan, params, {})
             compiled = (fn, shard)
         fn, shard = compiled
         out, _ = fn(jax.device_put(params, shard))
