@@ -19,7 +19,6 @@ import dataclasses
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from lipmjax.struct import pytree_dataclass
 
@@ -98,13 +97,11 @@ class Vec2(_Ops):
 
     @classmethod
     def of(cls, a) -> "Vec2":
-        """From an array whose last axis holds (x, y); a Vec2 is returned as is. A NumPy array
-        is split with NumPy (its components stay literals when traced, as a GPU kernel needs:
-        :mod:`lipmjax.kernel`)."""
+        """From an array whose last axis holds (x, y); a Vec2 is returned as is (inside a GPU
+        kernel a (2,) parameter arrives as its components: :mod:`lipmjax.kernel`)."""
         if isinstance(a, Vec2):
             return a
-        if not isinstance(a, np.ndarray):
-            a = jnp.asarray(a)
+        a = jnp.asarray(a)
         return cls(a[..., 0], a[..., 1])
 
 
@@ -122,12 +119,10 @@ class Vec3(_Ops):
 
     @classmethod
     def of(cls, a) -> "Vec3":
-        """From an array whose last axis holds (x, y, z); a Vec3 is returned as is (NumPy as
-        for :meth:`Vec2.of`)."""
+        """From an array whose last axis holds (x, y, z); a Vec3 is returned as is."""
         if isinstance(a, Vec3):
             return a
-        if not isinstance(a, np.ndarray):
-            a = jnp.asarray(a)
+        a = jnp.asarray(a)
         return cls(a[..., 0], a[..., 1], a[..., 2])
 
     @property

@@ -139,7 +139,9 @@ class SweepConfig(_Strict):
     def hash(self) -> str:
         """Hash of everything that determines the results (not the output folder)."""
         d = self.as_dict()
-        d["sweep"] = {k: v for k, v in d["sweep"].items() if k not in ("output", "chunk_size", "engine")}
+        # execution details that do not change the results' labels
+        ignored = ("output", "chunk_size", "engine")
+        d["sweep"] = {k: v for k, v in d["sweep"].items() if k not in ignored}
         d.pop("plot")
         blob = json.dumps(d, sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
