@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from lipmjax import oscillator
 from lipmjax.outcome import SATURATION_EPS, Criterion
 from lipmjax.push import SNAP_TICKS
 from lipmjax.support import EDGE_EPS
@@ -117,6 +118,9 @@ def numpy_rollout(params, method: str, n_steps: int, pushes: dict, dtype=np.floa
     """
     if method not in ("previous", "proposed"):
         raise ValueError(f"method must be 'previous' or 'proposed', got {method!r}")
+    if int(np.asarray(params.landing.target)) != 0 or bool(np.asarray(params.reference.recenter)):
+        raise NotImplementedError("the NumPy baseline runs the paper's rules only "
+                                  "(landing.target = 'icp', reference.recenter = false)")
     dtype = np.dtype(dtype)
     f = lambda x: np.asarray(x, dtype)  # noqa: E731 - a scalar / vector leaf in dtype
     previous = method == "previous"
@@ -166,6 +170,8 @@ def numpy_rollout(params, method: str, n_steps: int, pushes: dict, dtype=np.floa
     criterion = np.zeros(B, np.int32)
     steps = np.zeros(B, np.int32)
     last_td = np.full(B, -1.0, dtype)
+    swing_peak = np.zeros(B, dtype)
+    step_lift = f(params.falls.step_lift)
     sat_time = np.zeros(B, dtype)
     peak_icp = np.zeros(B, dtype)
     peak_width = np.zeros(B, dtype)
@@ -235,7 +241,9 @@ def numpy_rollout(params, method: str, n_steps: int, pushes: dict, dtype=np.floa
             re = m_re * y_lin - m_im * w
             im = m_re * w + m_im * y_lin
             arc = 2.0 * np.arccos(np.where(defined, y_lin / absp, 0.0))
-            theta = np.clip(np.arctan2(im, re) / np.maximum(arc, 1e-12), 0.0, 1.0)
+            ang = np.arctan2(im, re)
+            ang = np.where(ang <= arc - 2.0 * np.pi, ang + 2.0 * np.pi, ang)  # arcs over pi
+            theta = np.clip(ang / np.maximum(arc, 1e-12), 0.0, 1.0)
             theta = np.where(defined, theta, 0.0)
             dz = lift_gain * np.sqrt(mag2) * (1.0 - np.cos(2.0 * np.pi * theta))
             target = np.concatenate([land, dz[:, None]], axis=1)
@@ -291,7 +299,8 @@ def numpy_rollout(params, method: str, n_steps: int, pushes: dict, dtype=np.floa
         rel = new_feet[:, :, :2] - new_com[:, None, :]
         within = rel[..., 0] ** 2 + rel[..., 1] ** 2 <= com_reach**2
         reach_ok = np.any(g_new & within, axis=1)
-        overlap = np.all(np.abs(new_feet[:, 0, :2] - new_feet[:, 1, :2]) < 2.0 * half, axis=1)
+        overlap = g_new[:, 0] & g_new[:, 1] & np.all(
+            np.abs(new_feet[:, 0, :2] - new_feet[:, 1, :2]) < 2.0 * half, axis=1)
         code = np.where(~reach_ok, int(Criterion.COM_REACH),
                         np.where(overlap, int(Criterion.FOOT_OVERLAP), int(Criterion.NONE)))
         falls_now = code != Criterion.NONE
@@ -312,8 +321,11 @@ def numpy_rollout(params, method: str, n_steps: int, pushes: dict, dtype=np.floa
         now = live & falls_now
         fall_time = np.where(now, t1, fall_time)
         criterion = np.where(now, code, criterion).astype(np.int32)
-        steps = steps + (live & touchdown)
-        last_td = np.where(live & touchdown, t1, last_td)
+        step = live & touchdown & (swing_peak >= step_lift)
+        steps = steps + step
+        last_td = np.where(step, t1, last_td)
+        swing_peak = np.where(live, np.where(touchdown, 0.0, np.maximum(swing_peak,
+                                                                      new_pos[:, 2])), swing_peak)
         sat_time = sat_time + np.where(live & saturated, dt, 0.0)
         peak_icp = np.where(live, np.maximum(peak_icp, icp_out), peak_icp)
         peak_width = np.where(live, np.maximum(peak_width, width), peak_width)
@@ -323,9 +335,14 @@ def numpy_rollout(params, method: str, n_steps: int, pushes: dict, dtype=np.floa
     # regained (model.md, end of "One control tick"; lipmjax/outcome.py finalize)
     t_end = dtype.type(n_steps) * dt
     gam = np.sqrt((com[:, 1] - dy) ** 2 + vel[:, 1] ** 2 / (zeta**2 * q_y) + 1e-30)
-    on_cycle = np.abs(gam * (q_y + 1.0) / r - 1.0) < f(params.falls.regained_tol)
+    tol = f(params.falls.regained_tol)
+    radius = oscillator.limit_cycle_radius(float(q_y), float(rho[1]), float(k_osc), float(r))
     period = 2.0 * np.pi / (zeta * np.sqrt(q_y))
     recent = (last_td >= 0.0) & (t_end - last_td < period)
+    if radius > 0.0:
+        back = (np.abs(gam / radius - 1.0) < tol) & recent
+    else:  # no limit cycle (a regulator): regained = at rest
+        back = gam * (q_y + 1.0) / r < tol
 
     return {
         "fell": fell,
@@ -340,7 +357,7 @@ def numpy_rollout(params, method: str, n_steps: int, pushes: dict, dtype=np.floa
         "peak_icp_out": peak_icp,
         "peak_width": peak_width,
         "impulse": impulse,
-        "regained": ~fell & on_cycle & recent,
+        "regained": ~fell & back,
     }
 
 

@@ -1,7 +1,17 @@
 """Capturability limits of the LIPM with an instantaneous step (Koolen et al., IJRR 2012,
-"Capturability-based analysis and control of legged locomotion, Part 1"), as NOTES.md states
-them, and the push impulse they allow. No controller with these limits can recover a push that
-moves the ICP beyond d_inf from the stance foot: the bound is drawn on every impulse map.
+"Capturability-based analysis and control of legged locomotion, Part 1"; docs/paper.md,
+"Limits no controller can beat") and the push impulse they allow.
+
+No controller with these limits can recover an impulsive push that moves the ICP beyond d_inf
+from the stance ankle. Where the ICP starts matters: while stepping in place it lies between
+the feet, i.e. already on the swing side of the stance (pivot) ankle, so a push toward the
+swing foot starts from an ICP (foot_y - A) to (foot_y + A) toward the push (A the ICP's
+lateral amplitude on the cycle), depending on the onset. The bound therefore belongs to each
+onset: :func:`onset_offsets` reads the pre-push ICP off the unpushed cycle of a method and
+:func:`impulse_bounds` turns it into the N-step and any-step impulse limits.
+:func:`lateral_bound` gives the most permissive one over the cycle (valid at every onset).
+
+Host-side NumPy (the sweep runner computes the unpushed cycle; the report draws the bounds).
 """
 
 from __future__ import annotations
@@ -10,8 +20,16 @@ import math
 
 import numpy as np
 
+from lipmjax.oscillator import limit_cycle_radius
 
-def capture_distances(r_max: float, l_max: float, t_min: float, zeta0: float, n_max: int = 3):
+# the quickest step (lift, swing, land) the bound assumes by default [s]: about the swing
+# foot's PD rise-and-fall time (docs/paper.md)
+T_MIN = 0.1
+N_STEPS = 3  # the N-step limits reported besides the any-step one
+
+
+def capture_distances(r_max: float, l_max: float, t_min: float, zeta0: float,
+                      n_max: int = N_STEPS):
     """N-step capture limits on the ICP distance from the stance ankle [m].
 
     d_0 = r_max; d_N = (l_max + d_{N-1} - r_max) e + r_max with e = exp(-zeta t_min);
@@ -24,37 +42,70 @@ def capture_distances(r_max: float, l_max: float, t_min: float, zeta0: float, n_
     return d, r_max + l_max * e / (1.0 - e)
 
 
-def impulse_bound(distance: float, icp_offset: float, mass: float, zeta0: float) -> float:
+def impulse_bound(distance, icp_offset, mass: float, zeta0: float):
     """Largest impulse [N s] whose ICP shift J / (m zeta) keeps the ICP within ``distance``
-    of the stance ankle, from an ICP ``icp_offset`` [m] away from it (toward the push)."""
-    return max(distance - icp_offset, 0.0) * mass * zeta0
+    of the stance ankle, from an ICP ``icp_offset`` [m] away from it (toward the push).
+    Elementwise over arrays of offsets."""
+    return np.maximum(np.asarray(distance) - np.asarray(icp_offset), 0.0) * mass * zeta0
 
 
-def lateral_bound(params, t_min: float = 0.1, icp_offset: float | None = None) -> dict:
-    """The lateral (toward-swing) bounds for a robot parameter set, with their assumptions.
-
-    r_max = the sole's lateral half width (the ZMP's reach from the ankle), l_max =
-    ``reach.width_max`` (the widest lateral step from the pivot), t_min = the quickest step
-    (0.1 s by default: about the swing foot's PD rise-and-fall time). ``icp_offset`` is the
-    pre-push ICP distance from the stance ankle toward the push; by default the smallest one on
-    the in-place cycle, which gives the most permissive (still valid) bound.
-    """
+def _limits(params, t_min: float) -> dict:
     robot = params.robot
     zeta0 = math.sqrt(float(robot.g) / float(robot.z0))
     r_max = float(np.asarray(robot.sole_half)[1])
     l_max = float(params.reach.width_max)
     d, d_inf = capture_distances(r_max, l_max, t_min, zeta0)
+    return {"r_max": r_max, "l_max": l_max, "t_min": t_min, "zeta0": zeta0,
+            "mass": float(robot.mass), "d": d, "d_inf": d_inf}
+
+
+def impulse_bounds(params, icp_offset, t_min: float = T_MIN) -> dict:
+    """The lateral impulse limits for pre-push ICP offsets ``icp_offset`` [m] (scalar or
+    array: the ICP's distance from the stance ankle toward the push, :func:`onset_offsets`).
+
+    r_max = the sole's lateral half width (the ZMP's reach from the ankle), l_max =
+    ``reach.width_max`` (the widest lateral step from the pivot), t_min the quickest step.
+    Returns the assumptions and ``impulse_{N}step`` for N = 1..N_STEPS and ``impulse_inf``
+    (arrays shaped like ``icp_offset``, or floats for a scalar).
+    """
+    lim = _limits(params, t_min)
+    off = np.asarray(icp_offset, np.float64)
+    out = {k: lim[k] for k in ("r_max", "l_max", "t_min", "d", "d_inf")}
+    out["icp_offset"] = off if off.ndim else float(off)
+    for n in range(1, N_STEPS + 1):
+        j = impulse_bound(lim["d"][n], off, lim["mass"], lim["zeta0"])
+        out[f"impulse_{n}step"] = j if off.ndim else float(j)
+    j = impulse_bound(lim["d_inf"], off, lim["mass"], lim["zeta0"])
+    out["impulse_inf"] = j if off.ndim else float(j)
+    return out
+
+
+def cycle_icp_amplitude(params) -> float:
+    """Lateral ICP amplitude A [m] about d_y on the oscillator's limit cycle: gamma* sqrt(1+q)
+    (the ICP dev + vel/zeta = gamma (cos wt - sqrt(q) sin wt) on the cycle of eq. (9))."""
+    osc = params.oscillator
+    q = float(np.asarray(osc.q)[1])
+    gam = limit_cycle_radius(q, float(np.asarray(osc.rho)[1]), float(osc.k), float(osc.r))
+    return gam * math.sqrt(1.0 + q)
+
+
+def lateral_bound(params, t_min: float = T_MIN, icp_offset: float | None = None) -> dict:
+    """The lateral (toward-swing) bounds for a robot parameter set, with their assumptions.
+
+    ``icp_offset`` is the pre-push ICP distance from the stance ankle toward the push; by
+    default the smallest one on the in-place limit cycle, foot_y - A: the ICP swings A about
+    d_y between the feet, so toward the swing foot it starts at least foot_y - A from the
+    stance ankle. That gives the most permissive bound, valid at every onset; the bound of one
+    onset comes from :func:`onset_offsets`.
+    """
     if icp_offset is None:
-        # On the rho = 1 cycle the ICP swings +-r/(q+1) sqrt(1+q) about d_y; the stance ankle is
-        # at d_y +- foot_y, so toward the swing side the ICP is at least foot_y - that amplitude
-        # *behind* the ankle: a negative offset.
-        q = float(np.asarray(params.oscillator.q)[1])
-        amp = float(params.oscillator.r) / (q + 1.0) * math.sqrt(1.0 + q)
-        icp_offset = -(float(robot.foot_y) + amp)
-    mass = float(robot.mass)
-    return {
-        "r_max": r_max, "l_max": l_max, "t_min": t_min, "icp_offset": icp_offset,
-        "d": d, "d_inf": d_inf,
-        "impulse_1step": impulse_bound(d[1], icp_offset, mass, zeta0),
-        "impulse_inf": impulse_bound(d_inf, icp_offset, mass, zeta0),
-    }
+        icp_offset = float(params.robot.foot_y) - cycle_icp_amplitude(params)
+    return impulse_bounds(params, icp_offset, t_min)
+
+
+def onset_offsets(icp_y, pivot_y, swing_y) -> np.ndarray:
+    """The pre-push ICP offset [m] toward a toward-swing push: (ICP - pivot ankle) projected on
+    the push direction, from the pivot toward the swing foot. Arguments: the unpushed cycle's
+    ICP, pivot sole and swing sole lateral positions at the onsets' ticks (arrays)."""
+    direction = np.where(np.asarray(swing_y) >= np.asarray(pivot_y), 1.0, -1.0)
+    return (np.asarray(icp_y, np.float64) - np.asarray(pivot_y, np.float64)) * direction

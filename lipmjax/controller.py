@@ -1,9 +1,9 @@
 """The stepping controller shared by every backend (point-mass LIPM and MJX rigid body).
 
-One control tick, in the paper's order (STYLE.md rule 1):
+One control tick, in the paper's order (CONTRIBUTING.md, "the shape of the code"):
 
-  observe (eqs. 19-20) -> desired ZMP (eqs. 6-8) -> saturate (eq. 5) -> pivot switching
-  -> potential / phase (eq. 30 | eqs. 11-15) -> landing position (eq. 18)
+  observe (eqs. 19-20) -> reference (d_x, d_y) -> desired ZMP (eqs. 6-8) -> saturate (eq. 5)
+  -> pivot switching -> potential / phase (eq. 30 | eqs. 11-15) -> landing position (eq. 18)
   -> foot references (eqs. 31-35 | eqs. 16-17) -> foot tracking (eq. 36 | eq. 21)
   -> floor contact.
 
@@ -105,6 +105,8 @@ class Command:
       zmp: Vec2 [m] world, the saturated desired ZMP of eq. (5), to be realised this tick.
       phi: () [-] LIPM potential of eq. (30) with this ZMP held.
       theta: () [-] ZMP phase theta_L of eq. (15) (previous method; 0 for proposed).
+      landing: Vec2 [m] world, the swing foot's destination (eq. 18 or pedi2's rule).
+      reference: Vec2 [m] world, the oscillator's referential COM (d_x, d_y) this tick.
       region: the support region used for saturation (grounded soles at the tick's start).
       touchdown: () bool, the swing foot touched the floor during this tick.
     """
@@ -114,6 +116,8 @@ class Command:
     zmp: Vec2
     phi: jnp.ndarray
     theta: jnp.ndarray
+    landing: Vec2
+    reference: Vec2
     region: support.SupportRegion
     touchdown: jnp.ndarray
 
@@ -135,14 +139,14 @@ def nominal_feet(params: Params, dtype) -> Feet:
     return nominal_stance(params, dtype).feet()
 
 
-def _swing_tracking(method, params, zeta0, zmp, com_vel, phi, pivot_xy, swing_pos, swing_vel,
-                    land_xy, side):
+def _swing_tracking(method, params, zeta0, zmp, com_vel, phi, ref, pivot_xy, swing_pos,
+                    swing_vel, land_xy, side):
     """Foot references and tracking of one method; returns (pos, vel, theta)."""
     dt = params.dt
     if method == Method.PREVIOUS:
         osc, prev = params.oscillator, params.previous
-        # the lateral (y) components of the oscillator's and the sole's parameter vectors
-        ref_y, q_y, rho_y = Vec2.of(osc.com_ref).y, Vec2.of(osc.q).y, Vec2.of(osc.rho).y
+        # the lateral (y) components of the reference and the oscillator's parameter vectors
+        ref_y, q_y, rho_y = ref.y, Vec2.of(osc.q).y, Vec2.of(osc.rho).y
         p_re, p_im = previous.zmp_phase(zmp.y, com_vel.y, ref_y, zeta0, q_y)
         s = -side  # +1 when the pivot is the left foot of the pair: mirror a right pivot
         y_lin = previous.inner_edge(pivot_xy.y, s, ref_y, Vec2.of(params.robot.sole_half).y)
@@ -190,9 +194,14 @@ def control_stance(params: Params, method: Method, com_pos: Vec2, com_vel: Vec2,
     region = support.support_region(stance.pivot_xy, stance.swing_pos.xy, swing_grounded,
                                     sole_half)
 
+    # the oscillator's reference: fixed, or re-centred on the feet (pedi2)
+    ref = oscillator.reference(Vec2.of(osc.com_ref), params.reference.recenter, com_pos,
+                               0.5 * (stance.pivot_xy.y + stance.swing_pos.y))
+
     # desired ZMP (eqs. 6-8), saturation onto the support region (eq. 5), pivot switching
-    zmp_des = vec.per_axis(oscillator.desired_zmp, com_pos, com_vel, Vec2.of(osc.com_ref),
-                           zeta0, Vec2.of(osc.q), Vec2.of(osc.rho), osc.k, osc.r)
+    q = Vec2.of(osc.q)
+    zmp_des = vec.per_axis(oscillator.desired_zmp, com_pos, com_vel, ref, zeta0, q,
+                           Vec2.of(osc.rho), osc.k, osc.r)
     zmp = vec.materialize(support.project(region, zmp_des))  # read by most of the tick
     switch = support.switches_pivot(zmp, stance.swing_pos.xy, swing_grounded, sole_half)
     # after a switch the landed foot supports and the old pivot (grounded, at rest) swings
@@ -204,21 +213,23 @@ def control_stance(params: Params, method: Method, com_pos: Vec2, com_vel: Vec2,
     swing_grounded = switch | swing_grounded
     side = jnp.where(swing_pos.y >= pivot_xy.y, 1.0, -1.0)  # +1: swing on the pivot's left
 
-    # potential (eq. 30) with the ZMP held; landing position (eq. 18)
+    # potential (eq. 30) with the ZMP held; landing position (eq. 18, or pedi2's rule)
     phi = dynamics.potential(com_pos, com_vel, zmp, zeta0, robot.z0)
-    nominal_y = Vec2.of(osc.com_ref).y + side * robot.foot_y
-    land_xy = landing.landing_position(cap, pivot_xy, side, nominal_y, params.reach)
+    nominal_y = ref.y + side * robot.foot_y
+    reg_zmp = vec.per_axis(oscillator.regulator_zmp, com_pos, com_vel, ref, zeta0, q)
+    land_xy = landing.landing_position(params.landing.target, cap, reg_zmp, pivot_xy, side,
+                                       nominal_y, params.reach)
 
     # foot references and tracking of the swing foot; the floor
-    new_pos, new_vel, theta = _swing_tracking(method, params, zeta0, zmp, com_vel, phi, pivot_xy,
-                                              swing_pos, swing_vel, land_xy, side)
+    new_pos, new_vel, theta = _swing_tracking(method, params, zeta0, zmp, com_vel, phi, ref,
+                                              pivot_xy, swing_pos, swing_vel, land_xy, side)
     may_lift = support.in_sole(zmp, pivot_xy, sole_half)
     new_pos, new_vel = floor_contact(swing_pos, new_pos, new_vel, swing_grounded, may_lift)
 
     new = vec.materialize(Stance(pivot=pivot, pivot_xy=pivot_xy, swing_pos=new_pos,
                                  swing_vel=new_vel))
-    cmd = Command(icp=cap, zmp_des=zmp_des, zmp=zmp, phi=phi, theta=theta, region=region,
-                  touchdown=(~swing_grounded) & (new_pos.z <= 0.0))
+    cmd = Command(icp=cap, zmp_des=zmp_des, zmp=zmp, phi=phi, theta=theta, landing=land_xy,
+                  reference=ref, region=region, touchdown=(~swing_grounded) & (new_pos.z <= 0.0))
     return new, cmd
 
 

@@ -397,26 +397,17 @@ def loci_frames(params: Params, magnitude: float, duration: float, onset: float 
     for method in (Method.PROPOSED, Method.PREVIOUS):
         _, _, trace = run(arrays, method, n_steps, True)
         df = trace_frame(trace)
-        land = landing_targets(arrays, trace)
+        land = landing_targets(trace)
         df["land_x"], df["land_y"] = land[:, 0], land[:, 1]
         frames[method.name.lower()] = df
     return frames
 
 
-def landing_targets(params, trace) -> np.ndarray:
-    """eq. (18) per tick of a recorded trace: the swing foot's landing position (T, 2) [m],
-    by :func:`lipmjax.landing.landing_position` on the trace's ICP, pivot and feet."""
-    from lipmjax import landing
-
-    def one(icp, foot_pos, pivot):
-        pivot_pos = jnp.where(pivot == 0, foot_pos[0], foot_pos[1])
-        swing_pos = jnp.where(pivot == 0, foot_pos[1], foot_pos[0])
-        side = jnp.where(swing_pos[1] >= pivot_pos[1], 1.0, -1.0)
-        nominal_y = params.oscillator.com_ref[1] + side * params.robot.foot_y
-        return landing.landing_position(icp, Vec2.of(pivot_pos[:2]), side, nominal_y,
-                                        params.reach).array()
-
-    return np.asarray(jax.vmap(one)(trace.command.icp, trace.foot_pos, trace.pivot), float)
+def landing_targets(trace) -> np.ndarray:
+    """The swing foot's landing position (T, 2) [m] per tick of a recorded trace (eq. 18, or
+    pedi2's rule under ``landing.target``), as the controller computed it."""
+    land = trace.command.landing
+    return np.stack([np.asarray(land.x, float), np.asarray(land.y, float)], -1)
 
 
 def swing_paths(df: pd.DataFrame, h: float) -> pd.DataFrame:
@@ -983,14 +974,14 @@ def figs10_11(params: Params, scan: pd.DataFrame, choice: dict) -> tuple[list[Fi
 
 def push_maps(params: Params, quick: bool, work: Path) -> tuple[list[Figure], pd.DataFrame]:
     """Push-recovery maps of both methods from a small sweep (lipmjax.sweep)."""
-    from lipmjax import capture
+    from lipmjax.sweep import report
 
     cfg = push_map_config(quick)
     t0 = time.perf_counter()
     df = run_push_map(cfg, work / "push_map_sweep")
     elapsed = time.perf_counter() - t0
     manifest = json.loads((work / "push_map_sweep" / "manifest.json").read_text())
-    bound = capture.lateral_bound(params)
+    bound = report.map_bounds(manifest, df)
     methods = cfg["sweep"]["methods"]
     axes = cfg["axes"]
     n = manifest["scenarios_per_method"]
@@ -1004,6 +995,9 @@ def push_maps(params: Params, quick: bool, work: Path) -> tuple[list[Figure], pd
                 parts.append(f"{k} {v}")
         return "; ".join(parts)
 
+    lat, per = bound["lateral"], bound["per_method"].values()
+    one = (min(b["one_min"] for b in per), max(b["one_max"] for b in per))
+    inf = (min(b["inf_min"] for b in per), max(b["inf_max"] for b in per))
     common = [
         f"Sweep '{cfg['sweep']['name']}' (lipmjax.sweep, point-mass backend, float32): {n} "
         f"toward-swing pushes per method ({axis_text()}), horizon {MAP_HORIZON:g} s; "
@@ -1012,10 +1006,11 @@ def push_maps(params: Params, quick: bool, work: Path) -> tuple[list[Figure], pd
         "(cycles: " + ", ".join(f"{m} {c['period']:.3f} s from {c['cycle_start']:.2f} s"
                                 for m, c in manifest["cycles"].items()) + ").",
         "Colour: no-fall fraction of the scenarios in each cell; black: its 0.5 contour; right: "
-        "the difference proposed - previous. Capture limits (NOTES.md, Koolen et al. 2012): "
-        f"r_max = {bound['r_max']:.3f} m, l_max = {bound['l_max']:.3f} m, t_min = "
-        f"{bound['t_min']:g} s give 1-step {bound['impulse_1step']:.2f} N s and any-step "
-        f"{bound['impulse_inf']:.2f} N s, beyond the plotted impulses when they do not show.",
+        "the difference proposed - previous. Capture limits (docs/paper.md, Koolen et al. "
+        f"2012): r_max = {lat['r_max']:.3f} m, l_max = {lat['l_max']:.3f} m, t_min = "
+        f"{lat['t_min']:g} s, from the pre-push ICP of the unpushed cycle at each onset: "
+        f"1-step {one[0]:.2f}..{one[1]:.2f} N s and any-step {inf[0]:.2f}..{inf[1]:.2f} N s over "
+        "the onsets (curves on the onset map; most / least permissive lines on the other).",
         f"Sweep time {elapsed:.1f} s (including compilation).",
     ]
     figs = []
@@ -1025,7 +1020,8 @@ def push_maps(params: Params, quick: bool, work: Path) -> tuple[list[Figure], pd
     dur = 0.1
     sub = plotting.select(df, {"duration": dur})
     title = f"Push-recovery maps: no-fall over onset phase x impulse at duration {dur:g} s"
-    fig = plotting.plot_fall_maps(sub, "onset_phase", "impulse", methods, title, bound)
+    fig = plotting.plot_fall_maps(sub, "onset_phase", "impulse", methods, title, bound,
+                                  duration=dur)
     figs.append(Figure("push_maps_onset", fig, "\n".join([title, "", *common])))
     return figs, df
 

@@ -41,7 +41,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from lipmjax import dynamics, push, support
+from lipmjax import dynamics, oscillator, push, support
 from lipmjax import outcome as outcome_lib
 from lipmjax.controller import Command, Feet, Method, control, nominal_feet
 from lipmjax.outcome import Criterion, Outcome
@@ -696,6 +696,8 @@ def finish(params: Params, state: MjxState, pl: Plan, data, meas: Measured, f_su
         t_next=(state.tick + 1) * dt,
         code=fall_check(meas, finite, mparams),
         touchdown=cmd.touchdown,
+        swing_z=jnp.maximum(feet.foot_pos[0, 2], feet.foot_pos[1, 2]),  # the pivot's is 0
+        step_lift=params.falls.step_lift,
         saturated=(cmd.zmp_des - cmd.zmp).norm_sq() > outcome_lib.SATURATION_EPS**2,
         icp_out=support.distance(cmd.region, cmd.icp),
         width=jnp.where(grounded[0] & grounded[1],
@@ -765,8 +767,11 @@ def _finalize(params: Params, state: MjxState, mparams: MjxParams) -> MjxState:
     on; the measured COM's lateral amplitude is 5-10 % below the reference's, docs/mjx.md)."""
     zeta0 = dynamics.zeta(params.robot.g, params.robot.z0)
     _, _, com, vel = _controller_input(params, state, mparams)
-    out = outcome_lib.finalize(state.outcome, Vec2.of(com), Vec2.of(vel), state.tick * params.dt,
-                               params, zeta0)
+    ref = oscillator.reference(Vec2.of(params.oscillator.com_ref), params.reference.recenter,
+                               Vec2.of(com), 0.5 * (state.feet.foot_pos[0, 1]
+                                                    + state.feet.foot_pos[1, 1]))
+    out = outcome_lib.finalize(state.outcome, Vec2.of(com), Vec2.of(vel), ref.y,
+                               state.tick * params.dt, params, zeta0)
     return state.replace(outcome=out)
 
 

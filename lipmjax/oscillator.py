@@ -10,6 +10,8 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
+from lipmjax.vec import Vec2
+
 
 def gamma_sq(dev, vel, zeta0, q):
     """eq. (8) squared: gamma^2 = dev^2 + vel^2 / (zeta^2 q), dev = x - d_x [m^2].
@@ -41,14 +43,38 @@ def desired_zmp(com_pos, com_vel, com_ref, zeta0, q, rho, k, r):
     return com_ref + (q + 1.0) * (dev + f * com_vel / zeta0)
 
 
+def regulator_zmp(com_pos, com_vel, com_ref, zeta0, q):
+    """eq. (6) with rho = 0 (f = 1), the stability-maximised regulator's desired ZMP:
+    d_x + (q + 1)(x - d_x + xd / zeta). Elementwise, like :func:`desired_zmp`. pedi2 lands the
+    swing foot here (``landing.target = "regulator_zmp"``)."""
+    return com_ref + (q + 1.0) * (com_pos - com_ref + com_vel / zeta0)
+
+
+def reference(com_ref: Vec2, recenter, com_pos: Vec2, feet_mid_y) -> Vec2:
+    """The referential COM (d_x, d_y) of eq. (6) this tick: ``com_ref``, or with ``recenter``
+    (pedi2's reference update, docs/paper.md) d_x = the COM's x and d_y = ``feet_mid_y``, the
+    midpoint of the two soles' lateral positions."""
+    return Vec2(jnp.where(recenter, com_pos.x, com_ref.x),
+                jnp.where(recenter, feet_mid_y, com_ref.y))
+
+
+def cycle_radius(q, rho, k, r):
+    """The limit-cycle radius gamma* of eq. (9), f(gamma*) = 0, traced (any rho, k):
+    r / (q + 1) sqrt(1 + ln(rho) / k) for rho > e^-k, 0 (no cycle: a regulator) otherwise.
+    The host-side twin is :func:`limit_cycle_radius`."""
+    has_cycle = rho > jnp.exp(-k)
+    arg = 1.0 + jnp.log(jnp.where(has_cycle, rho, 1.0)) / k
+    return jnp.where(has_cycle, r / (q + 1.0) * jnp.sqrt(jnp.maximum(arg, 0.0)), 0.0)
+
+
 # --- Closed forms used by tests and figures (host-side, NumPy) -------------------------
 
 
 def limit_cycle_radius(q: float, rho: float, k: float, r: float) -> float:
     """Radius gamma* of the limit cycle f(gamma*) = 0 of eq. (9, S2) [m]; 0 if none.
 
-    gamma* = r / (q + 1) sqrt(1 + ln(rho) / k) for e^-k < rho (NOTES.md: the printed
-    eq. (10) differs for rho != 1; this is the f(gamma) = 0 derivation).
+    gamma* = r / (q + 1) sqrt(1 + ln(rho) / k) for e^-k < rho (docs/paper.md: the
+    printed eq. (10) differs for rho != 1; this is the f(gamma) = 0 derivation).
     """
     if rho <= np.exp(-k):
         return 0.0

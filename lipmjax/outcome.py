@@ -1,4 +1,4 @@
-"""Outcome stage: fall criteria and metrics, as data (STYLE.md rule 5).
+"""Outcome stage: fall criteria and metrics, as data (failure is data: CONTRIBUTING.md).
 
 A rollout never raises per scenario. It returns an :class:`Outcome` (fell or not, when, which
 criterion fired, steps, peak ICP distance outside the support region, ZMP saturation time,
@@ -12,7 +12,7 @@ import enum
 import jax.numpy as jnp
 
 from lipmjax import support
-from lipmjax.oscillator import gamma_sq
+from lipmjax.oscillator import cycle_radius, gamma_sq
 from lipmjax.struct import pytree_dataclass
 from lipmjax.vec import Vec2, Vec3
 
@@ -26,7 +26,7 @@ class Criterion(enum.IntEnum):
 
     NONE = 0
     COM_REACH = 1  # COM farther from every grounded sole than the legs reach
-    FOOT_OVERLAP = 2  # the soles overlap: the legs would collide
+    FOOT_OVERLAP = 2  # both soles on the floor and overlapping: the legs collide
     # MJX rigid-body backend (docs/falls.md, "MJX backend")
     TORSO_LOW = 3  # the pelvis is below MjxParams.torso_min_z
     TILT = 4  # the torso is tilted beyond MjxParams.tilt_max
@@ -42,8 +42,11 @@ class Outcome:
       fell: () bool, a fall criterion fired.
       fall_time: () [s] time of the fall, -1 if none.
       criterion: () int32, the :class:`Criterion` that fired first.
-      steps: () int32, touchdowns of the swing foot.
-      last_touchdown: () [s] time of the last touchdown, -1 if none.
+      steps: () int32, steps: touchdowns of the swing foot after a lift above
+        ``falls.step_lift``.
+      last_touchdown: () [s] time of the last step, -1 if none.
+      swing_peak: () [m] highest swing-sole height since it last left the floor (0 while
+        grounded); decides whether the next touchdown is a step.
       zmp_sat_time: () [s] time during which the desired ZMP lay outside the support region.
       peak_icp_out: () [m] largest distance of the ICP outside the support region.
       peak_width: () [m] largest lateral distance between the sole centres in double support.
@@ -57,6 +60,7 @@ class Outcome:
     criterion: jnp.ndarray
     steps: jnp.ndarray
     last_touchdown: jnp.ndarray
+    swing_peak: jnp.ndarray
     zmp_sat_time: jnp.ndarray
     peak_icp_out: jnp.ndarray
     peak_width: jnp.ndarray
@@ -72,6 +76,7 @@ def init_outcome(dtype) -> Outcome:
         criterion=jnp.array(Criterion.NONE, jnp.int32),
         steps=jnp.array(0, jnp.int32),
         last_touchdown=-jnp.ones((), dtype),
+        swing_peak=zero,
         zmp_sat_time=zero,
         peak_icp_out=zero,
         peak_width=zero,
@@ -85,28 +90,36 @@ def fall_check(com_pos: Vec2, pivot_xy: Vec2, swing_pos: Vec3, robot):
     :class:`Criterion` code.
 
     COM_REACH: the COM is farther than ``robot.com_reach`` from every grounded sole centre
-    (the pivot is always grounded). FOOT_OVERLAP: the two sole rectangles overlap.
+    (the pivot is always grounded). FOOT_OVERLAP: the swing sole is on the floor (z <= 0)
+    and its rectangle overlaps the pivot's: the legs collide. A swing foot passing above the
+    other sole is no collision of this model (the soles have no thickness; docs/falls.md).
     """
     reach2 = robot.com_reach**2
     reach_ok = ((pivot_xy - com_pos).norm_sq() <= reach2) | (
         support.grounded(swing_pos.z) & ((swing_pos.xy - com_pos).norm_sq() <= reach2))
     sole_half = Vec2.of(robot.sole_half)
-    overlap = ((jnp.abs(pivot_xy.x - swing_pos.x) < 2.0 * sole_half.x)
+    overlap = (support.grounded(swing_pos.z)
+               & (jnp.abs(pivot_xy.x - swing_pos.x) < 2.0 * sole_half.x)
                & (jnp.abs(pivot_xy.y - swing_pos.y) < 2.0 * sole_half.y))
     return jnp.where(
         ~reach_ok, Criterion.COM_REACH, jnp.where(overlap, Criterion.FOOT_OVERLAP, Criterion.NONE)
     ).astype(jnp.int32)
 
 
-def update(out: Outcome, *, t_next, code, touchdown, saturated, icp_out, width, impulse, dt):
-    """Accumulate one tick's metrics; ``t_next`` is the time at the end of the tick."""
+def update(out: Outcome, *, t_next, code, touchdown, swing_z, step_lift, saturated, icp_out,
+           width, impulse, dt):
+    """Accumulate one tick's metrics; ``t_next`` is the time at the end of the tick,
+    ``swing_z`` [m] the swing sole's height then, ``touchdown`` whether it landed in the tick.
+    A touchdown is a step if the sole rose above ``step_lift`` since it left the floor."""
     falls_now = (~out.fell) & (code != Criterion.NONE)
+    step = touchdown & (out.swing_peak >= step_lift)
     return out.replace(
         fell=out.fell | falls_now,
         fall_time=jnp.where(falls_now, t_next, out.fall_time),
         criterion=jnp.where(falls_now, code, out.criterion),
-        steps=out.steps + touchdown.astype(jnp.int32),
-        last_touchdown=jnp.where(touchdown, t_next, out.last_touchdown),
+        steps=out.steps + step.astype(jnp.int32),
+        last_touchdown=jnp.where(step, t_next, out.last_touchdown),
+        swing_peak=jnp.where(touchdown, 0.0, jnp.maximum(out.swing_peak, swing_z)),
         zmp_sat_time=out.zmp_sat_time + jnp.where(saturated, dt, 0.0),
         peak_icp_out=jnp.maximum(out.peak_icp_out, icp_out),
         peak_width=jnp.maximum(out.peak_width, width),
@@ -114,14 +127,25 @@ def update(out: Outcome, *, t_next, code, touchdown, saturated, icp_out, width, 
     )
 
 
-def finalize(out: Outcome, com_pos: Vec2, com_vel: Vec2, t_end, params, zeta0) -> Outcome:
-    """Set ``regained``: not fallen, the lateral state back within ``regained_tol`` of the
-    limit cycle radius r / (q + 1) (rho = 1), and a touchdown within the last period."""
+def finalize(out: Outcome, com_pos: Vec2, com_vel: Vec2, ref_y, t_end, params,
+             zeta0) -> Outcome:
+    """Set ``regained``: not fallen and back on the lateral oscillator's limit cycle.
+
+    The radius gamma of eq. (8) about the reference ``ref_y`` [m] must be within
+    ``regained_tol`` (relative) of the cycle radius gamma* of eq. (9) for the oscillator's own
+    rho and k (:func:`lipmjax.oscillator.cycle_radius`), with a step within the last cycle
+    period. Where rho gives no cycle (rho <= e^-k: a regulator, no stepping), regained means
+    at rest: gamma (q + 1) / r below ``regained_tol``."""
     osc = params.oscillator
-    q_y = Vec2.of(osc.q).y
-    gam = jnp.sqrt(gamma_sq(com_pos.y - Vec2.of(osc.com_ref).y, com_vel.y, zeta0, q_y) + 1e-30)
-    on_cycle = jnp.abs(gam * (q_y + 1.0) / osc.r - 1.0) < params.falls.regained_tol
+    q_y, rho_y = Vec2.of(osc.q).y, Vec2.of(osc.rho).y
+    gam = jnp.sqrt(gamma_sq(com_pos.y - ref_y, com_vel.y, zeta0, q_y) + 1e-30)
+    radius = cycle_radius(q_y, rho_y, osc.k, osc.r)
+    tol = params.falls.regained_tol
+    has_cycle = radius > 0.0
+    on_cycle = jnp.abs(gam / jnp.where(has_cycle, radius, 1.0) - 1.0) < tol
     period = 2.0 * jnp.pi / (zeta0 * jnp.sqrt(q_y))
     recent = (out.last_touchdown >= 0.0) & (t_end - out.last_touchdown < period)
-    return out.replace(regained=(~out.fell) & on_cycle & recent)
+    at_rest = gam * (q_y + 1.0) / osc.r < tol
+    back = jnp.where(has_cycle, on_cycle & recent, at_rest)
+    return out.replace(regained=(~out.fell) & back)
 

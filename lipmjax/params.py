@@ -1,17 +1,21 @@
 """Parameters of the point-mass biped and both stepping controllers.
 
-Every numeric field is a traced leaf (STYLE.md rule 2): a sweep may batch any of them with
-``vmap`` and changing a value never recompiles. Defaults are the robot "mighty" as read in
-``docs/model.md`` (public numbers from ``shared/paper/NOTES.md``) and the gains tuned in
-``docs/tuning.md``.
+Every numeric field is a traced leaf (docs/paper.md, CONTRIBUTING.md "static vs traced"): a
+sweep may batch any of them with ``vmap`` and changing a value never recompiles. Defaults are
+the robot "mighty" as read in ``docs/paper.md`` (public numbers and their sources) and the gains
+tuned in ``docs/tuning.md``.
 
-Parameters are validated on the host by :func:`validate` before any work starts; invalid
-values raise :class:`ParameterError` naming the dotted field, the value and what is allowed.
+Each field declares its unit and its allowed values in its own metadata (:func:`real`,
+:func:`flag`, :func:`choice`); :func:`validate` and the dotted names (``proposed.k_p``) derive
+from the tree. Parameters are validated on the host by :func:`validate` before any work starts;
+invalid values raise :class:`ParameterError` naming the dotted field, the value and what is
+allowed.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import enum
 import math
 from typing import Any, Iterator
 
@@ -19,14 +23,44 @@ import numpy as np
 
 from lipmjax.struct import pytree_dataclass
 
+_INF = math.inf
 
-def _vec(*values: float):
-    return dataclasses.field(default_factory=lambda: np.asarray(values, dtype=np.float64))
+
+def real(default: float | tuple = 0.0, unit: str = "-", low: float = -_INF, high: float = _INF,
+         low_open: bool = False, high_open: bool = False) -> Any:
+    """A real-valued traced leaf: its unit and allowed interval (open or closed ends; infinite
+    ends are always open). A tuple default is a vector leaf (one array of that length)."""
+    meta = {"kind": "real", "unit": unit, "range": (low, not low_open and low > -_INF,
+                                                   high, not high_open and high < _INF)}
+    if isinstance(default, tuple):
+        values = default
+        return dataclasses.field(default_factory=lambda: np.asarray(values, np.float64),
+                                 metadata=meta)
+    return dataclasses.field(default=default, metadata=meta)
+
+
+def flag(default: bool = False) -> Any:
+    """A boolean traced leaf (a sweep axis of true / false)."""
+    return dataclasses.field(default=default, metadata={"kind": "flag", "unit": "bool"})
+
+
+def choice(enum_cls: type[enum.IntEnum], default: enum.IntEnum) -> Any:
+    """A categorical traced leaf: an int32 code of ``enum_cls``; configs and the CLI name its
+    members in lower case (``landing.target = "regulator_zmp"``)."""
+    return dataclasses.field(default=int(default),
+                             metadata={"kind": "choice", "unit": "choice", "enum": enum_cls})
+
+
+class LandingTarget(enum.IntEnum):
+    """Where the swing foot is sent (``landing.target``)."""
+
+    ICP = 0  # eq. (18): sat(ICP, F_R), the paper's rule
+    REGULATOR_ZMP = 1  # pedi2: the rho = 0 regulator's ZMP, laterally at least nominal
 
 
 @pytree_dataclass
 class Robot:
-    """The point-mass robot (mighty's numbers, NOTES.md).
+    """The point-mass robot (mighty's numbers, docs/paper.md).
 
     Attributes:
       mass: () [kg] total mass, on which push forces act (F / m in the LIPM, eq. 1 + push).
@@ -39,12 +73,12 @@ class Robot:
         (the ``com_reach`` fall criterion, docs/falls.md).
     """
 
-    mass: Any = 5.531
-    z0: Any = 0.26
-    g: Any = 9.8
-    sole_half: Any = _vec(0.0495, 0.036)
-    foot_y: Any = 0.042
-    com_reach: Any = 0.169
+    mass: Any = real(5.531, "kg", low=0.0, low_open=True)
+    z0: Any = real(0.26, "m", low=0.0, low_open=True)
+    g: Any = real(9.8, "m/s^2", low=0.0, low_open=True)
+    sole_half: Any = real((0.0495, 0.036), "m", low=0.0, low_open=True)
+    foot_y: Any = real(0.042, "m", low=0.0, low_open=True)
+    com_reach: Any = real(0.169, "m", low=0.0, low_open=True)
 
 
 @pytree_dataclass
@@ -57,14 +91,28 @@ class Oscillator:
         1 the harmonic limit cycle (lateral default, stepping in place).
       k: () [-] k of eq. (7).
       r: () [m] nominal half distance between the feet (eq. 7), the ZMP swing amplitude.
-      com_ref: (2,) [m] world, the referential COM position (d_x, d_y) of eq. (6).
+      com_ref: (2,) [m] world, the referential COM position (d_x, d_y) of eq. (6) (unless
+        ``reference.recenter``).
     """
 
-    q: Any = _vec(1.5, 1.5)
-    rho: Any = _vec(0.0, 1.0)
-    k: Any = 1.0
-    r: Any = 0.042
-    com_ref: Any = _vec(0.0, 0.0)
+    q: Any = real((1.5, 1.5), low=0.0, low_open=True)
+    rho: Any = real((0.0, 1.0), low=0.0)
+    k: Any = real(1.0, low=0.0, low_open=True)
+    r: Any = real(0.042, "m", low=0.0, low_open=True)
+    com_ref: Any = real((0.0, 0.0), "m")
+
+
+@pytree_dataclass
+class Reference:
+    """How the oscillator's referential COM (d_x, d_y) of eq. (6) is set.
+
+    Attributes:
+      recenter: () bool. False (the paper's reading, default): ``oscillator.com_ref``, fixed.
+        True (pedi2, docs/paper.md): every tick d_y is the midpoint of the two soles and d_x the
+        COM's own x, so a push that widens the stance moves the oscillation's centre for good.
+    """
+
+    recenter: Any = flag(False)
 
 
 @pytree_dataclass
@@ -80,9 +128,24 @@ class Reach:
       length: () [m] fore-aft half range about the pivot foot (pedi2: +-0.2 m).
     """
 
-    width_min: Any = 0.084
-    width_max: Any = 0.242
-    length: Any = 0.2
+    width_min: Any = real(0.084, "m", low=0.0)
+    width_max: Any = real(0.242, "m", low=0.0, low_open=True)
+    length: Any = real(0.2, "m", low=0.0)
+
+
+@pytree_dataclass
+class Landing:
+    """The landing rule of the swing foot, both methods (docs/model.md, step 6).
+
+    Attributes:
+      target: () int32 :class:`LandingTarget`. ``icp`` (default): eq. (18), sat(ICP, F_R).
+        ``regulator_zmp`` (pedi2): the desired ZMP of the rho = 0 regulator, eq. (6) with
+        f = 1, x_d + (q + 1)(x - x_d + xd / zeta) per axis; laterally at least the nominal
+        foot position d_y +- foot_y; no reachable range (the legs' reach still ends a rollout
+        through the ``com_reach`` fall criterion).
+    """
+
+    target: Any = choice(LandingTarget, LandingTarget.ICP)
 
 
 @pytree_dataclass
@@ -95,9 +158,9 @@ class Previous:
       kd: () [1/s] damping K_d of eq. (21), every axis (pedi2: 50).
     """
 
-    h: Any = 0.025
-    kp: Any = 3000.0
-    kd: Any = 50.0
+    h: Any = real(0.025, "m", low=0.0, low_open=True)
+    kp: Any = real(3000.0, "1/s^2", low=0.0, low_open=True)
+    kd: Any = real(50.0, "1/s", low=0.0)
 
 
 @pytree_dataclass
@@ -108,7 +171,9 @@ class Proposed:
 
     Attributes:
       h: () [m] upper bound of the lifting height (the paper: 0.025 m).
-      v_max: () [m/s] maximum vertical velocity of eq. (31).
+      v_max: () [m/s] the scale of eq. (31)'s vertical velocity, v_max tanh(min(Phi, ...)):
+        with Phi of order 0.004 on the cycle it acts as a gain on Phi, not as a speed limit
+        (docs/tuning.md).
       a: () [1/m] height gain of eq. (31): slows the rise within about 1/a * Phi of h.
       b: () [-] potential gain b of eqs. (32)-(33).
       c: () [-] lowest fraction c of the horizontal gain, eqs. (32)-(33); in [0, 1].
@@ -119,15 +184,15 @@ class Proposed:
       k_d: () [1/s] velocity tracking gain K_D of eq. (36), every axis.
     """
 
-    h: Any = 0.025
-    v_max: Any = 100.0
-    a: Any = 0.2
-    b: Any = 100.0
-    c: Any = 0.3
-    k_p: Any = 120.0
-    beyond_gain: Any = 2.0
-    v_xy_max: Any = 1.5
-    k_d: Any = 100.0
+    h: Any = real(0.025, "m", low=0.0, low_open=True)
+    v_max: Any = real(100.0, "m/s", low=0.0, low_open=True)
+    a: Any = real(0.2, "1/m", low=0.0, low_open=True)
+    b: Any = real(100.0, low=0.0)
+    c: Any = real(0.3, low=0.0, high=1.0)
+    k_p: Any = real(120.0, "1/s", low=0.0, low_open=True)
+    beyond_gain: Any = real(2.0, low=1.0)
+    v_xy_max: Any = real(1.5, "m/s", low=0.0, low_open=True)
+    k_d: Any = real(100.0, "1/s", low=0.0, low_open=True)
 
 
 @pytree_dataclass
@@ -147,11 +212,11 @@ class Push:
     (docs/model.md, "Push").
     """
 
-    magnitude: Any = 0.0
-    duration: Any = 0.0
-    onset: Any = 0.0
-    direction: Any = 90.0
-    toward_swing: Any = False
+    magnitude: Any = real(0.0, "N", low=0.0)
+    duration: Any = real(0.0, "s", low=0.0)
+    onset: Any = real(0.0, "s", low=0.0)
+    direction: Any = real(90.0, "deg")
+    toward_swing: Any = flag(False)
 
 
 @pytree_dataclass
@@ -163,8 +228,8 @@ class Initial:
       com_vel: (2,) [m/s] world, initial COM velocity.
     """
 
-    com_pos: Any = _vec(0.0, 0.005)
-    com_vel: Any = _vec(0.0, 0.0)
+    com_pos: Any = real((0.0, 0.005), "m")
+    com_vel: Any = real((0.0, 0.0), "m/s")
 
 
 @pytree_dataclass
@@ -172,11 +237,17 @@ class FallCriteria:
     """Thresholds of the outcome stage (docs/falls.md).
 
     Attributes:
-      regained_tol: () [-] cycle counted as regained at the end when |gamma (q+1)/r - 1| is
-        below this and the last touchdown is less than one cycle period old.
+      regained_tol: () [-] cycle counted as regained at the end when the lateral oscillation
+        radius gamma (eq. 8) is within this fraction of the limit-cycle radius gamma* of
+        eq. (9) (for any rho, k; at rest, gamma (q+1)/r below it, when rho gives no cycle) and
+        the last step is less than one cycle period old.
+      step_lift: () [m] a touchdown counts as a step only if the swing sole rose above this
+        height since it left the floor (a lift-and-reland of a few mm during a push is no
+        step); a fifth of the nominal lift h = 0.025 m, above pedi2's 3 mm lift start.
     """
 
-    regained_tol: Any = 0.1
+    regained_tol: Any = real(0.1, low=0.0, low_open=True)
+    step_lift: Any = real(0.005, "m", low=0.0)
 
 
 @pytree_dataclass
@@ -184,73 +255,47 @@ class Params:
     """Everything one rollout needs; any numeric leaf may carry a batch axis.
 
     Attributes:
-      robot, oscillator, reach, previous, proposed, push, initial, falls: see their classes.
+      robot, oscillator, reference, reach, landing, previous, proposed, push, initial, falls:
+        see their classes.
       dt: () [s] control period (the paper: 0.01 s); the ZMP is held over it.
     """
 
     robot: Robot = dataclasses.field(default_factory=Robot)
     oscillator: Oscillator = dataclasses.field(default_factory=Oscillator)
+    reference: Reference = dataclasses.field(default_factory=Reference)
     reach: Reach = dataclasses.field(default_factory=Reach)
+    landing: Landing = dataclasses.field(default_factory=Landing)
     previous: Previous = dataclasses.field(default_factory=Previous)
     proposed: Proposed = dataclasses.field(default_factory=Proposed)
     push: Push = dataclasses.field(default_factory=Push)
     initial: Initial = dataclasses.field(default_factory=Initial)
     falls: FallCriteria = dataclasses.field(default_factory=FallCriteria)
-    dt: Any = 0.01
+    dt: Any = real(0.01, "s", low=0.0, low_open=True)
 
 
 class ParameterError(ValueError):
     """A parameter value is out of its allowed range, non-finite or unknown."""
 
 
-# Allowed ranges, by dotted name: (low, low_inclusive, high, high_inclusive). Every numeric
-# leaf must also be finite. Anything not listed is only required to be finite.
-_INF = math.inf
-RANGES: dict[str, tuple[float, bool, float, bool]] = {
-    "robot.mass": (0.0, False, _INF, False),
-    "robot.z0": (0.0, False, _INF, False),
-    "robot.g": (0.0, False, _INF, False),
-    "robot.sole_half": (0.0, False, _INF, False),
-    "robot.foot_y": (0.0, False, _INF, False),
-    "robot.com_reach": (0.0, False, _INF, False),
-    "oscillator.q": (0.0, False, _INF, False),
-    "oscillator.rho": (0.0, True, _INF, False),
-    "oscillator.k": (0.0, False, _INF, False),
-    "oscillator.r": (0.0, False, _INF, False),
-    "reach.width_min": (0.0, True, _INF, False),
-    "reach.width_max": (0.0, False, _INF, False),
-    "reach.length": (0.0, True, _INF, False),
-    "previous.h": (0.0, False, _INF, False),
-    "previous.kp": (0.0, False, _INF, False),
-    "previous.kd": (0.0, True, _INF, False),
-    "proposed.h": (0.0, False, _INF, False),
-    "proposed.v_max": (0.0, False, _INF, False),
-    "proposed.a": (0.0, False, _INF, False),
-    "proposed.b": (0.0, True, _INF, False),
-    "proposed.c": (0.0, True, 1.0, True),
-    "proposed.k_p": (0.0, False, _INF, False),
-    "proposed.beyond_gain": (1.0, True, _INF, False),
-    "proposed.v_xy_max": (0.0, False, _INF, False),
-    "proposed.k_d": (0.0, False, _INF, False),
-    "push.magnitude": (0.0, True, _INF, False),
-    "push.duration": (0.0, True, _INF, False),
-    "push.onset": (0.0, True, _INF, False),
-    "falls.regained_tol": (0.0, False, _INF, False),
-    "dt": (0.0, False, _INF, False),
-}
+def iter_fields(params: Params) -> Iterator[tuple[str, Any, dict]]:
+    """Yield (dotted name, value, field metadata) for every leaf of ``params``, in pytree
+    order."""
+
+    def walk(obj: Any, prefix: str) -> Iterator[tuple[str, Any, dict]]:
+        for f in dataclasses.fields(obj):
+            value = getattr(obj, f.name)
+            if dataclasses.is_dataclass(value):
+                yield from walk(value, f"{prefix}{f.name}.")
+            else:
+                yield f"{prefix}{f.name}", value, dict(f.metadata)
+
+    yield from walk(params, "")
 
 
 def iter_leaves(params: Params) -> Iterator[tuple[str, Any]]:
     """Yield (dotted name, value) for every leaf of ``params``, in pytree order."""
-
-    def walk(obj: Any, prefix: str) -> Iterator[tuple[str, Any]]:
-        if dataclasses.is_dataclass(obj):
-            for f in dataclasses.fields(obj):
-                yield from walk(getattr(obj, f.name), f"{prefix}{f.name}.")
-        else:
-            yield prefix[:-1], obj
-
-    yield from walk(params, "")
+    for name, value, _ in iter_fields(params):
+        yield name, value
 
 
 def leaf_names() -> list[str]:
@@ -258,41 +303,104 @@ def leaf_names() -> list[str]:
     return [name for name, _ in iter_leaves(Params())]
 
 
-def _describe(lo: float, lo_inc: bool, hi: float, hi_inc: bool) -> str:
+def field_meta(name: str) -> dict:
+    """The metadata (kind, unit, range or enum) of the leaf at dotted ``name``."""
+    for n, _, meta in iter_fields(Params()):
+        if n == name:
+            return meta
+    raise ParameterError(_unknown(name))
+
+
+def choice_names(meta: dict) -> list[str]:
+    """The allowed names of a categorical leaf (lower case)."""
+    return [m.name.lower() for m in meta["enum"]]
+
+
+def describe(meta: dict) -> str:
+    """What a leaf allows, in words (for error messages and docs)."""
+    if meta["kind"] == "flag":
+        return "true or false"
+    if meta["kind"] == "choice":
+        return "one of " + ", ".join(repr(n) for n in choice_names(meta))
+    lo, lo_inc, hi, hi_inc = meta["range"]
+    if lo == -_INF and hi == _INF:
+        return "finite"
     if hi == _INF:
         return f"{'>=' if lo_inc else '>'} {lo:g}"
+    if lo == -_INF:
+        return f"{'<=' if hi_inc else '<'} {hi:g}"
     return f"in {'[' if lo_inc else '('}{lo:g}, {hi:g}{']' if hi_inc else ')'}"
 
 
+def encode(name: str, value: Any, meta: dict | None = None) -> Any:
+    """A config or CLI value as the leaf's value: a categorical leaf's name (or a list of
+    names) becomes its int code; anything else passes unchanged. Raises ParameterError for an
+    unknown name."""
+    meta = meta if meta is not None else field_meta(name)
+    if meta["kind"] != "choice":
+        return value
+    names = choice_names(meta)
+
+    def one(v):
+        if isinstance(v, str):
+            if v.lower() not in names:
+                raise ParameterError(f"parameter '{name}' = {v!r}: must be {describe(meta)}")
+            return names.index(v.lower())
+        return v
+
+    if isinstance(value, (list, tuple, np.ndarray)) and np.asarray(value).dtype.kind in "OU":
+        return np.asarray([one(v) for v in value], np.int64)
+    return one(value)
+
+
+def decode(name: str, codes: Any) -> Any:
+    """The inverse of :func:`encode` for a categorical leaf: codes -> names (arrays of str)."""
+    meta = field_meta(name)
+    if meta["kind"] != "choice":
+        return codes
+    return np.asarray(choice_names(meta), dtype=object)[np.asarray(codes, np.int64)]
+
+
+def _check(name: str, value: Any, meta: dict) -> None:
+    kind = meta.get("kind", "real")
+    arr = np.asarray(value)
+    if kind == "flag":
+        if arr.dtype != np.bool_ and not (arr.dtype.kind in "iuf" and np.all(np.isin(arr, (0, 1)))):
+            raise ParameterError(f"parameter '{name}' = {value!r}: must be true or false")
+        return
+    if kind == "choice":
+        n = len(meta["enum"])
+        if arr.dtype.kind not in "iu" and not (arr.dtype.kind == "f" and np.all(arr == np.round(arr))):
+            raise ParameterError(f"parameter '{name}' = {value!r}: must be {describe(meta)}")
+        bad = (arr < 0) | (arr >= n)
+        if bad.any():
+            raise ParameterError(f"parameter '{name}' = {arr[bad].flat[0]!r}: must be "
+                                 f"{describe(meta)} (codes 0..{n - 1})")
+        return
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise ParameterError(f"parameter '{name}' = {value!r}: must be a number") from err
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        raise ParameterError(
+            f"parameter '{name}' = {arr[bad].flat[0]!r}: must be finite (no NaN or inf)")
+    lo, lo_inc, hi, hi_inc = meta.get("range", (-_INF, False, _INF, False))
+    ok = (arr >= lo if lo_inc else arr > lo) & (arr <= hi if hi_inc else arr < hi)
+    if not ok.all():
+        raise ParameterError(f"parameter '{name}' = {arr[~ok].flat[0]:g}: must be "
+                             f"{describe(meta)}")
+
+
 def validate(params: Params) -> Params:
-    """Check every leaf on the host; raise :class:`ParameterError` on the first bad one.
+    """Check every leaf on the host against its field's metadata; raise
+    :class:`ParameterError` on the first bad one.
 
     Accepts batched leaves (any shape): every element must satisfy the range. Returns
     ``params`` unchanged so it can be chained.
     """
-    for name, value in iter_leaves(params):
-        if name == "push.toward_swing":
-            arr = np.asarray(value)
-            if arr.dtype != np.bool_ and not np.all(np.isin(arr, (0, 1))):
-                raise ParameterError(f"parameter '{name}' = {value!r}: must be true or false")
-            continue
-        try:
-            arr = np.asarray(value, dtype=np.float64)
-        except (TypeError, ValueError) as err:
-            raise ParameterError(f"parameter '{name}' = {value!r}: must be a number") from err
-        bad = ~np.isfinite(arr)
-        if bad.any():
-            raise ParameterError(
-                f"parameter '{name}' = {arr[bad].flat[0]!r}: must be finite (no NaN or inf)"
-            )
-        if name in RANGES:
-            lo, lo_inc, hi, hi_inc = RANGES[name]
-            ok = (arr >= lo if lo_inc else arr > lo) & (arr <= hi if hi_inc else arr < hi)
-            if not ok.all():
-                raise ParameterError(
-                    f"parameter '{name}' = {arr[~ok].flat[0]:g}: must be "
-                    f"{_describe(lo, lo_inc, hi, hi_inc)}"
-                )
+    for name, value, meta in iter_fields(params):
+        _check(name, value, meta)
     _check_relations(params)
     return params
 
@@ -313,17 +421,23 @@ def _check_relations(params: Params) -> None:
         )
 
 
-def set_by_name(params: Params, name: str, value: Any) -> Params:
-    """Return ``params`` with the leaf at dotted ``name`` replaced by ``value``."""
-    names = leaf_names()
-    if name not in names:
-        import difflib
+def _unknown(name: str) -> str:
+    import difflib
 
-        close = difflib.get_close_matches(name, names, n=1)
-        hint = f" (did you mean '{close[0]}'?)" if close else ""
-        raise ParameterError(f"unknown parameter '{name}'{hint}; known: {', '.join(names)}")
+    names = leaf_names()
+    close = difflib.get_close_matches(name, names, n=1)
+    hint = f" (did you mean '{close[0]}'?)" if close else ""
+    return f"unknown parameter '{name}'{hint}; known: {', '.join(names)}"
+
+
+def set_by_name(params: Params, name: str, value: Any) -> Params:
+    """Return ``params`` with the leaf at dotted ``name`` replaced by ``value`` (a categorical
+    leaf also takes its member's name, :func:`encode`)."""
+    meta = field_meta(name)
+    value = encode(name, value, meta)
     if isinstance(value, (list, tuple)):
-        value = np.asarray(value, dtype=np.float64)  # one (n,) leaf, not a pytree of n leaves
+        # one (n,) leaf, not a pytree of n leaves
+        value = np.asarray(value, dtype=np.float64 if meta["kind"] == "real" else None)
     return _replace_path(params, name.split("."), value)
 
 
@@ -334,15 +448,12 @@ def _replace_path(obj: Any, path: list[str], value: Any) -> Any:
 
 
 def as_arrays(params: Params, dtype: Any = None) -> Params:
-    """Every leaf as a JAX array: floats in ``dtype`` (default: JAX's default float),
-    ``push.toward_swing`` as bool."""
+    """Every leaf as a JAX array: reals in ``dtype`` (default: JAX's default float), flags as
+    bool, choices as int32 (from each field's metadata)."""
     import jax
     import jax.numpy as jnp
 
     dtype = dtype or jnp.zeros(()).dtype
-    paths, treedef = jax.tree_util.tree_flatten_with_path(params)
-    leaves = []
-    for path, leaf in paths:
-        is_flag = jax.tree_util.keystr(path).endswith(".toward_swing")
-        leaves.append(jnp.asarray(leaf, bool if is_flag else dtype))
-    return jax.tree_util.tree_unflatten(treedef, leaves)
+    kinds = {"real": dtype, "flag": bool, "choice": jnp.int32}
+    leaves = [jnp.asarray(value, kinds[meta["kind"]]) for _, value, meta in iter_fields(params)]
+    return jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(params), leaves)

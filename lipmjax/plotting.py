@@ -104,13 +104,69 @@ def select(df: pd.DataFrame, where: dict) -> pd.DataFrame:
     return df
 
 
-def _bound_overlay(ax, x: str, y: str, bound: dict | None, xs, ys) -> None:
+ONSET_AXES = ("onset_phase", "onset")
+
+
+def capture_bounds(lateral: dict, by_onset: dict | None = None) -> dict:
+    """The capture-bound overlay of the maps from :func:`lipmjax.capture.lateral_bound`
+    (``lateral``, the assumptions and the most permissive bound over the cycle) and, per method,
+    the bound of each onset (``by_onset``: method -> the sweep manifest's ``capture`` entry).
+    Returns {"lateral": ..., "per_method": {method: panel}}; a panel holds the onset curve and
+    the most / least permissive values over its onsets."""
+    per_method = {}
+    for method, b in (by_onset or {}).items():
+        inf, one = np.asarray(b["impulse_inf"], float), np.asarray(b["impulse_1step"], float)
+        per_method[method] = {**b, "inf_max": float(inf.max()), "inf_min": float(inf.min()),
+                              "one_max": float(one.max()), "one_min": float(one.min())}
+    return {"lateral": lateral, "per_method": per_method}
+
+
+def _panel_bound(bound: dict | None, method: str | None) -> dict | None:
+    """The bound drawn on one panel: the method's per-onset bound, or (the difference panel,
+    ``method`` None, or no per-onset data) the most permissive over the methods."""
     if not bound:
+        return None
+    per = bound.get("per_method") or {}
+    if method in per:
+        return per[method]
+    if per:
+        return {"inf_max": max(b["inf_max"] for b in per.values()),
+                "inf_min": min(b["inf_min"] for b in per.values()),
+                "one_max": max(b["one_max"] for b in per.values()),
+                "one_min": min(b["one_min"] for b in per.values())}
+    lat = bound.get("lateral", bound)
+    return {"inf_max": lat["impulse_inf"], "one_max": lat["impulse_1step"]}
+
+
+def _bound_overlay(ax, x: str, y: str, panel: dict | None, xs, ys,
+                   duration: float | None = None) -> None:
+    """Draw the capture limits on a map: as curves over the onset on onset maps (impulse, or
+    magnitude at a fixed ``duration``), as J = const lines or curves on the other maps (the
+    most permissive onset, and the least permissive one where the onsets are known)."""
+    if not panel:
         return
-    styles = (("impulse_1step", "1-step capture limit", ":"),
-              ("impulse_inf", "capturability limit (any number of steps)", "--"))
-    for key, label, ls in styles:
-        j = bound[key]
+    onset_axis = next((a for a in (x, y) if a in ONSET_AXES), None)
+    if onset_axis and panel.get("axis") == onset_axis:
+        other = y if x == onset_axis else x
+        scale = {"impulse": 1.0}
+        if duration:
+            scale["magnitude"] = 1.0 / duration
+        if other in scale:
+            t = np.asarray(panel[onset_axis], float)
+            for key, label, ls in (("impulse_1step", "1-step capture limit of each onset", ":"),
+                                   ("impulse_inf", "capturability limit of each onset "
+                                    "(any number of steps)", "--")):
+                j = np.asarray(panel[key], float) * scale[other]
+                args = (t, j) if x == onset_axis else (j, t)
+                ax.plot(*args, color="k", ls=ls, lw=1.2, label=label)
+        return
+    lines = [("one_max", "1-step capture limit, most permissive onset", ":"),
+             ("inf_max", "capturability limit (any steps), most permissive onset", "--"),
+             ("inf_min", "capturability limit (any steps), least permissive onset", "-.")]
+    for key, label, ls in lines:
+        if key not in panel:
+            continue
+        j = panel[key]
         if y == "impulse":
             ax.axhline(j, color="k", ls=ls, lw=1.2, label=f"{label}: {j:.2f} N s")
         elif x == "impulse":
@@ -119,22 +175,30 @@ def _bound_overlay(ax, x: str, y: str, bound: dict | None, xs, ys) -> None:
             d = np.linspace(max(min(ys if y == "duration" else xs), 1e-3),
                             max(ys if y == "duration" else xs), 200)
             m = j / d
-            if y == "duration":
-                ax.plot(m, d, color="k", ls=ls, lw=1.2, label=f"{label}: J = {j:.2f} N s")
-            else:
-                ax.plot(d, m, color="k", ls=ls, lw=1.2, label=f"{label}: J = {j:.2f} N s")
+            args = (m, d) if y == "duration" else (d, m)
+            ax.plot(*args, color="k", ls=ls, lw=1.2, label=f"{label}: J = {j:.2f} N s")
 
 
 def _cap_text(bound: dict | None) -> str:
     if not bound:
         return ""
-    return (f"capture limits (Koolen 2012, impulsive push): r_max = {bound['r_max']:.3f} m, "
-            f"l_max = {bound['l_max']:.3f} m, t_min = {bound['t_min']:.2f} s, "
-            f"pre-push ICP {bound['icp_offset']:+.3f} m from the stance ankle")
+    lat = bound.get("lateral", bound)
+    text = (f"capture limits (Koolen 2012, impulsive push, ideal instantaneous steps):\n"
+            f"r_max = {lat['r_max']:.3f} m, l_max = {lat['l_max']:.3f} m, "
+            f"t_min = {lat['t_min']:.2f} s")
+    offsets = [np.asarray(b["icp_offset"], float) for b in (bound.get("per_method") or {}).values()]
+    if offsets:
+        lo, hi = min(o.min() for o in offsets), max(o.max() for o in offsets)
+        text += (f"; pre-push ICP {lo:+.3f}..{hi:+.3f} m from the stance ankle toward the push\n"
+                 "(read off the unpushed cycle at each onset)")
+    else:
+        text += f"; pre-push ICP {lat['icp_offset']:+.3f} m from the stance ankle toward the push"
+    return text
 
 
-def _finish_map(fig, ax, mesh, x, y, xs, ys, bound, title, colorbar_label) -> None:
-    _bound_overlay(ax, x, y, bound, xs, ys)
+def _finish_map(fig, ax, mesh, x, y, xs, ys, panel, title, colorbar_label,
+                duration=None) -> None:
+    _bound_overlay(ax, x, y, panel, xs, ys, duration)
     ax.set_xlim(_edges(xs)[[0, -1]])
     ax.set_ylim(_edges(ys)[[0, -1]])
     ax.set_title(title)
@@ -144,9 +208,12 @@ def _finish_map(fig, ax, mesh, x, y, xs, ys, bound, title, colorbar_label) -> No
 
 
 def plot_fall_maps(df: pd.DataFrame, x: str, y: str, methods: list[str], title: str = "",
-                   bound: dict | None = None):
+                   bound: dict | None = None, duration: float | None = None):
     """Per method, the no-fall fraction over (x, y) with its 0.5 boundary, plus the difference
-    map (recovered by one method only). Returns the Figure."""
+    map (recovered by one method only). ``bound``: :func:`capture_bounds` (or a bare
+    :func:`lipmjax.capture.lateral_bound`), drawn per method; ``duration`` [s]: the push
+    duration the map is sliced at, if any (to draw the bound in magnitude). Returns the
+    Figure."""
     n = len(methods) + (1 if len(methods) == 2 else 0)
     fig, axes = plt.subplots(1, n, figsize=(5.2 * n, 4.6), squeeze=False)
     axes = axes[0]
@@ -158,15 +225,16 @@ def plot_fall_maps(df: pd.DataFrame, x: str, y: str, methods: list[str], title: 
                              shading="flat", rasterized=frac.size > RASTER_CELLS)
         if frac.shape[0] > 1 and frac.shape[1] > 1 and np.nanmin(frac) < 0.5 < np.nanmax(frac):
             ax.contour(xs, ys, frac, levels=[0.5], colors="k", linewidths=1.5)
-        _finish_map(fig, ax, mesh, x, y, xs, ys, bound,
-                    f"{method}: no fall in {np.nanmean(frac):.1%} of the map", "no-fall fraction")
+        _finish_map(fig, ax, mesh, x, y, xs, ys, _panel_bound(bound, method),
+                    f"{method}: no fall in {np.nanmean(frac):.1%} of the map", "no-fall fraction",
+                    duration)
     if len(methods) == 2:
         ax = axes[-1]
         (xs, ys, fa), (_, _, fb) = grids[methods[0]], grids[methods[1]]
         diff = fb - fa
         mesh = ax.pcolormesh(_edges(xs), _edges(ys), diff, cmap="PuOr", vmin=-1, vmax=1,
                              shading="flat", rasterized=diff.size > RASTER_CELLS)
-        _finish_map(fig, ax, mesh, x, y, xs, ys, bound,
+        _finish_map(fig, ax, mesh, x, y, xs, ys, _panel_bound(bound, None),
                     f"{methods[1]} - {methods[0]}\n(+: only {methods[1]} recovers)",
                     "difference in no-fall fraction")
     handles, labels = axes[0].get_legend_handles_labels()

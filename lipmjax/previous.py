@@ -32,11 +32,16 @@ def inner_edge(pivot_y, side, dy, sole_half_y):
 def lift_phase(p_re, p_im, y_lin):
     """eqs. (12)-(15): theta_L in [0, 1], the phase of p_Z through the liftable arc.
 
-    The estimates of eqs. (12)-(13) are read on the circle |p_Z| (NOTES.md):
+    The estimates of eqs. (12)-(13) are read on the circle |p_Z| (docs/paper.md):
       p_Lin = y_Lin - i sqrt(|p_Z|^2 - y_Lin^2),  p_Lout = conj(p_Lin),
     and eq. (15) as theta_L = arg(p_Z / p_Lin) / arg(p_Lout / p_Lin), where
     arg(p_Lout / p_Lin) = 2 acos(y_Lin / |p_Z|); clamped to [0, 1] and 0 while
     |p_Z| <= |y_Lin| (pedi2). Arguments are already mirrored to a left pivot.
+
+    The angle arg(p_Z / p_Lin) is measured counter-clockwise over the whole arc: for
+    y_Lin < 0 the arc is longer than pi, and the part of it past pi (where atan2 wraps to
+    negative angles) is unwrapped by 2 pi. Off the arc the angle is negative (before lift-off,
+    theta_L = 0) or, for y_Lin > 0, between the arc and pi (after it, theta_L = 1), as pedi2.
     """
     mag2 = p_re**2 + p_im**2
     defined = mag2 > y_lin**2
@@ -47,7 +52,10 @@ def lift_phase(p_re, p_im, y_lin):
     im = p_re * w + p_im * y_lin
     # acos(y_Lin / |p_Z|) = atan2(w, y_Lin); fastmath.atan2 vectorises on XLA CPU
     arc = 2.0 * fastmath.atan2(jnp.where(defined, w, 1.0), jnp.where(defined, y_lin, 0.0))
-    theta = fastmath.atan2(im, re) / jnp.maximum(arc, 1e-12)
+    ang = fastmath.atan2(im, re)
+    # on the arc past pi (only when the arc exceeds pi, y_Lin < 0): unwrap
+    ang = jnp.where(ang <= arc - 2.0 * jnp.pi, ang + 2.0 * jnp.pi, ang)
+    theta = ang / jnp.maximum(arc, 1e-12)
     return jnp.where(defined, jnp.clip(theta, 0.0, 1.0), 0.0)
 
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from lipmjax import dynamics, push, support, vec
+from lipmjax import dynamics, oscillator, push, support, vec
 from lipmjax import outcome as outcome_lib
 from lipmjax.controller import Command, Feet, Method, Stance, control_stance, nominal_stance
 from lipmjax.outcome import Outcome
@@ -121,6 +121,8 @@ def step(params: Params, state: State, method: Method, record: bool = False):
         t_next=(state.tick + 1) * dt,
         code=outcome_lib.fall_check(com_pos, stance.pivot_xy, stance.swing_pos, robot),
         touchdown=cmd.touchdown,
+        swing_z=stance.swing_pos.z,
+        step_lift=params.falls.step_lift,
         saturated=(cmd.zmp_des - cmd.zmp).norm_sq() > outcome_lib.SATURATION_EPS**2,
         icp_out=support.distance(cmd.region, cmd.icp),
         width=jnp.where(swing_grounded, jnp.abs(stance.pivot_xy.y - stance.swing_pos.y), 0.0),
@@ -146,7 +148,7 @@ def rollout(params: Params, method: Method, n_steps: int, record: bool = False,
 
     ``method``, ``n_steps``, ``record`` and ``unroll`` (ticks per loop iteration, a speed knob
     of ``lax.scan``: BENCHMARKS.md) are static. Returns (final State, Outcome with ``regained``
-    set, Trace or None). Pure and un-jitted: callers jit (STYLE.md rule 4).
+    set, Trace or None). Pure and un-jitted: callers jit (CONTRIBUTING.md).
     """
 
     def body(state, _):
@@ -158,10 +160,14 @@ def rollout(params: Params, method: Method, n_steps: int, record: bool = False,
 
 
 def finish(params: Params, state: State):
-    """The end of a rollout: the outcome's ``regained`` from the final state (eq. (6)'s
-    energy of the lateral oscillation). Returns (State with that outcome, Outcome)."""
+    """The end of a rollout: the outcome's ``regained`` from the final state (the radius of
+    the lateral oscillation, eq. (8), against the limit cycle's, eq. (9)). Returns (State with
+    that outcome, Outcome)."""
     zeta0 = dynamics.zeta(params.robot.g, params.robot.z0)
-    out = outcome_lib.finalize(state.outcome, state.com_pos, state.com_vel,
+    st = state.stance
+    ref = oscillator.reference(Vec2.of(params.oscillator.com_ref), params.reference.recenter,
+                               state.com_pos, 0.5 * (st.pivot_xy.y + st.swing_pos.y))
+    out = outcome_lib.finalize(state.outcome, state.com_pos, state.com_vel, ref.y,
                                state.tick * params.dt, params, zeta0)
     return state.replace(outcome=out), out
 

@@ -157,6 +157,9 @@ def reference_rollout(params, method: str, n_steps: int) -> dict:
     q, rho = _v2(osc.q), _v2(osc.rho)
     k_osc, r = _f(osc.k), _f(osc.r)
     com_ref = _v2(osc.com_ref)
+    recenter = bool(np.asarray(params.reference.recenter))
+    regulator_landing = int(np.asarray(params.landing.target)) == 1  # "regulator_zmp"
+    step_lift = _f(params.falls.step_lift)
     zeta = math.sqrt(g / z0)  # eq. (3)
 
     # state (model.md "State")
@@ -170,7 +173,7 @@ def reference_rollout(params, method: str, n_steps: int) -> dict:
     toward_swing = bool(np.asarray(ps.toward_swing))
     magnitude, duration, onset = _f(ps.magnitude), _f(ps.duration), _f(ps.onset)
     fell, fall_time, criterion = False, -1.0, 0
-    steps, last_touchdown = 0, -1.0
+    steps, last_touchdown, swing_peak = 0, -1.0, 0.0
     sat_time, peak_icp_out = 0.0, 0.0
 
     rec_com, rec_vel, rec_feet = [tuple(com)], [tuple(vel)], [[list(f) for f in feet]]
@@ -189,13 +192,17 @@ def reference_rollout(params, method: str, n_steps: int) -> dict:
             corners += _corners((s[0], s[1]), half)
         region = _hull(corners)  # eq. (4)
 
+        # the oscillator's reference (d_x, d_y): fixed, or (pedi2) the COM's x and the feet's
+        # lateral midpoint, taken at the start of the tick
+        ref = (com[0], 0.5 * (feet[0][1] + feet[1][1])) if recenter else com_ref
+
         # 2. desired ZMP, eqs. (6)-(8), per axis
         zdes = []
         for j in range(2):
-            dev = com[j] - com_ref[j]
+            dev = com[j] - ref[j]
             gam = math.sqrt(dev * dev + vel[j] * vel[j] / (zeta * zeta * q[j]))
             fg = 1.0 - rho[j] * math.exp(k_osc * (1.0 - (q[j] + 1.0) ** 2 * gam * gam / (r * r)))
-            zdes.append(com_ref[j] + (q[j] + 1.0) * (dev + fg * vel[j] / zeta))
+            zdes.append(ref[j] + (q[j] + 1.0) * (dev + fg * vel[j] / zeta))
 
         # 3. saturate onto S (eq. 5 in 2-D)
         zmp, _ = _project(zdes, region)
@@ -214,30 +221,42 @@ def reference_rollout(params, method: str, n_steps: int) -> dict:
         # 6. landing position, eq. (18): nearest point of the box F_R to the ICP. Laterally,
         # outward from the pivot: at least width_min from it and not inside the nominal foot
         # position; at most width_max from it (unless the nominal position is farther).
-        nominal = com_ref[1] + side * foot_y
-        if side > 0.0:
-            y_in = max(pfoot[1] + _f(reach.width_min), nominal)
-            y_lo, y_hi = y_in, max(pfoot[1] + _f(reach.width_max), y_in)
+        nominal = ref[1] + side * foot_y
+        if regulator_landing:
+            # pedi2's rule: the rho = 0 regulator's ZMP (eq. 6 with f = 1), laterally at least
+            # the nominal foot position; no reachable box
+            reg = [ref[j] + (q[j] + 1.0) * (com[j] - ref[j] + vel[j] / zeta) for j in range(2)]
+            land = (reg[0], max(reg[1], nominal) if side > 0.0 else min(reg[1], nominal))
         else:
-            y_in = min(pfoot[1] - _f(reach.width_min), nominal)
-            y_lo, y_hi = min(pfoot[1] - _f(reach.width_max), y_in), y_in
-        land = (_clamp(icp[0], pfoot[0] - _f(reach.length), pfoot[0] + _f(reach.length)),
-                _clamp(icp[1], y_lo, y_hi))
+            if side > 0.0:
+                y_in = max(pfoot[1] + _f(reach.width_min), nominal)
+                y_lo, y_hi = y_in, max(pfoot[1] + _f(reach.width_max), y_in)
+            else:
+                y_in = min(pfoot[1] - _f(reach.width_min), nominal)
+                y_lo, y_hi = min(pfoot[1] - _f(reach.width_max), y_in), y_in
+            land = (_clamp(icp[0], pfoot[0] - _f(reach.length), pfoot[0] + _f(reach.length)),
+                    _clamp(icp[1], y_lo, y_hi))
 
         if method == "previous":
             # 7. ZMP phase, eqs. (11)-(17); PD tracking, eq. (21), by backward Euler
-            pz = complex(zmp[1] - com_ref[1], -(q[1] + 1.0) * vel[1] / (zeta * math.sqrt(q[1])))
+            pz = complex(zmp[1] - ref[1], -(q[1] + 1.0) * vel[1] / (zeta * math.sqrt(q[1])))
             s = -side
             p = s * pz
-            y_lin = s * (pfoot[1] - com_ref[1]) - half[1]
+            y_lin = s * (pfoot[1] - ref[1]) - half[1]
             mag = abs(p)
             if mag * mag <= y_lin * y_lin:
                 theta = 0.0
             else:
                 w = math.sqrt(mag * mag - y_lin * y_lin)
                 p_lin = complex(y_lin, -w)  # eq. (12)
-                num = math.atan2((p * p_lin.conjugate()).imag, (p * p_lin.conjugate()).real)
-                theta = _clamp(num / (2.0 * math.acos(y_lin / mag)), 0.0, 1.0)
+                # the angle from p_Lin to p_Z, counter-clockwise in [0, 2 pi)
+                ang = math.atan2((p * p_lin.conjugate()).imag, (p * p_lin.conjugate()).real)
+                ang = ang % (2.0 * math.pi)
+                arc = 2.0 * math.acos(y_lin / mag)  # arg(p_Lout / p_Lin), > pi if y_lin < 0
+                if ang <= arc:
+                    theta = ang / arc
+                else:  # off the arc: just past p_Lout (up to pi) 1, else 0 (before p_Lin)
+                    theta = 1.0 if ang <= math.pi else 0.0
             rho_y = rho[1]
             em1 = math.exp(-1.0)
             sigma = _clamp((rho_y - em1) / (1.0 - em1), 0.0, 1.0)  # eq. (17)
@@ -306,9 +325,10 @@ def reference_rollout(params, method: str, n_steps: int) -> dict:
         # 12. outcome, and freezing after a fall
         if not fell:
             t1 = (tick + 1) * dt
-            steps += int(touchdown)
-            if touchdown:
+            if touchdown and swing_peak >= step_lift:  # a step: a lift above step_lift
+                steps += 1
                 last_touchdown = t1
+            swing_peak = 0.0 if touchdown else max(swing_peak, nx[2])
             if math.hypot(zdes[0] - zmp[0], zdes[1] - zmp[1]) > SATURATION_EPS:
                 sat_time += dt
             _, icp_out = _project(icp, region)
@@ -317,7 +337,8 @@ def reference_rollout(params, method: str, n_steps: int) -> dict:
             reach_ok = any(
                 f[2] <= 0.0 and math.hypot(f[0] - ncom[0], f[1] - ncom[1]) <= com_reach
                 for f in new_feet)
-            overlap = (abs(new_feet[0][0] - new_feet[1][0]) < 2.0 * half[0]
+            overlap = (new_feet[sw][2] <= 0.0  # both soles on the floor
+                       and abs(new_feet[0][0] - new_feet[1][0]) < 2.0 * half[0]
                        and abs(new_feet[0][1] - new_feet[1][1]) < 2.0 * half[1])
             code = 1 if not reach_ok else 2 if overlap else 0
             com, vel, feet, fvel = ncom, nvel, new_feet, new_fvel
@@ -330,13 +351,20 @@ def reference_rollout(params, method: str, n_steps: int) -> dict:
         rec_vel.append(tuple(vel))
         rec_feet.append([list(f) for f in feet])
 
-    # regained (model.md, end of "One control tick")
+    # regained (model.md, end of "One control tick"): back on the limit cycle of eq. (9), whose
+    # radius solves f(gamma) = 0: (q+1)^2 gamma^2 / r^2 = 1 + ln(rho) / k
     t_end = n_steps * dt
-    dev = com[1] - com_ref[1]
+    ref_y = 0.5 * (feet[0][1] + feet[1][1]) if recenter else com_ref[1]
+    dev = com[1] - ref_y
     gam = math.sqrt(dev * dev + vel[1] * vel[1] / (zeta * zeta * q[1]))
-    on_cycle = abs(gam * (q[1] + 1.0) / r - 1.0) < _f(params.falls.regained_tol)
+    tol = _f(params.falls.regained_tol)
     period = 2.0 * math.pi / (zeta * math.sqrt(q[1]))
     recent = last_touchdown >= 0.0 and t_end - last_touchdown < period
+    if rho[1] > math.exp(-k_osc):
+        radius = r / (q[1] + 1.0) * math.sqrt(1.0 + math.log(rho[1]) / k_osc)
+        back = abs(gam / radius - 1.0) < tol and recent
+    else:  # no cycle: a regulator; regained = at rest
+        back = gam * (q[1] + 1.0) / r < tol
 
     return {
         "com_pos": np.asarray(rec_com, np.float64),
@@ -352,5 +380,5 @@ def reference_rollout(params, method: str, n_steps: int) -> dict:
         "criterion": criterion,
         "zmp_sat_time": sat_time,
         "peak_icp_out": peak_icp_out,
-        "regained": (not fell) and on_cycle and recent,
+        "regained": (not fell) and back,
     }

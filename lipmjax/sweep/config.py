@@ -17,7 +17,8 @@ from typing import Any, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from lipmjax.params import ParameterError, Params, leaf_names, set_by_name, validate
+from lipmjax.params import (ParameterError, Params, describe, field_meta, leaf_names,
+                            set_by_name, validate)
 
 PUSH_AXES = ("magnitude", "impulse", "duration", "onset", "onset_phase", "direction")
 
@@ -44,7 +45,7 @@ class Range(_Strict):
         return [self.start + i * step for i in range(self.num)]
 
 
-AxisValues = Union[Range, list[Union[float, str]]]
+AxisValues = Union[Range, list[Union[bool, float, str]]]
 
 
 class SweepSection(_Strict):
@@ -167,6 +168,14 @@ def _check_axes(cfg: SweepConfig) -> None:
             for v in values:
                 if isinstance(v, str) and v != "toward_swing":
                     raise ValueError(f"axes.direction value {v!r}: must be degrees or 'toward_swing'")
+            continue
+        if name not in PUSH_AXES and field_meta(name)["kind"] != "real":
+            meta = field_meta(name)
+            for v in values:  # names of a choice, true / false of a flag: checked by validate
+                if isinstance(v, float) or (meta["kind"] == "flag" and not isinstance(v, bool)):
+                    raise ValueError(f"axes.{name} value {v!r}: must be {describe(meta)}")
+            if len(set(map(str, values))) != len(values):
+                raise ValueError(f"axes.{name} = {values}: lists a value twice")
             continue
         for v in values:
             if isinstance(v, str):

@@ -62,9 +62,28 @@ def overall_text(summary: pd.DataFrame, methods: list[str]) -> str:
     return "\n".join(lines)
 
 
+def map_bounds(manifest: dict, df: pd.DataFrame) -> dict | None:
+    """The capture bounds drawn on a sweep's maps (:func:`lipmjax.plotting.capture_bounds`):
+    the most permissive lateral bound and each method's bound per onset (the manifest's
+    ``capture``). None unless every push is lateral toward the swing foot."""
+    from lipmjax import capture, plotting
+
+    if set(df["direction"].unique()) != {"toward_swing"}:
+        return None  # the lateral bound applies to lateral (toward-swing) pushes only
+    cfg = parse_config(manifest["config"], "manifest.json")
+    return plotting.capture_bounds(capture.lateral_bound(cfg.base_params()),
+                                   manifest.get("capture"))
+
+
+def _fixed_duration(where: dict, sub: pd.DataFrame) -> float | None:
+    """The single push duration of a map slice, if it has one."""
+    values = sub["duration"].unique()
+    return float(values[0]) if len(values) == 1 else None
+
+
 def write_report(out: Path, log=print) -> dict:
     """Redraw every figure and the summary of the sweep saved in ``out``."""
-    from lipmjax import capture, plotting
+    from lipmjax import plotting
 
     out = Path(out)
     manifest_path = out / "manifest.json"
@@ -74,9 +93,7 @@ def write_report(out: Path, log=print) -> dict:
     cfg = parse_config(manifest["config"], str(manifest_path))
     df = pd.read_parquet(out / "results.parquet")
     methods = cfg.sweep.methods
-    bound = capture.lateral_bound(cfg.base_params())
-    if set(df["direction"].unique()) != {"toward_swing"}:
-        bound = None  # the lateral bound applies to lateral (toward-swing) pushes only
+    bound = map_bounds(manifest, df)
     written = []
     maps = [m.model_dump() for m in cfg.plot.maps] or default_maps(cfg)
     for spec in maps:
@@ -87,7 +104,8 @@ def write_report(out: Path, log=print) -> dict:
         title = f"{cfg.sweep.name} ({cfg.sweep.backend}): fall / no-fall over {spec['x']} x {spec['y']}"
         if spec["where"]:
             title += " at " + ", ".join(f"{k} = {v}" for k, v in spec["where"].items())
-        fig = plotting.plot_fall_maps(sub, spec["x"], spec["y"], methods, title, bound)
+        fig = plotting.plot_fall_maps(sub, spec["x"], spec["y"], methods, title, bound,
+                                      duration=_fixed_duration(spec["where"], sub))
         stem = f"map_{spec['x']}_{spec['y']}" + "".join(f"_{k}{v}" for k, v in spec["where"].items())
         for ext in ("png", "pdf"):
             fig.savefig(out / f"{stem}.{ext}", dpi=130)

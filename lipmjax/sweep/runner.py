@@ -124,27 +124,28 @@ def _leaf_columns(df: pd.DataFrame, cfg: SweepConfig) -> dict[str, np.ndarray]:
         "push.toward_swing": toward,
         "initial.com_pos": com0 + df[["jitter_com_x", "jitter_com_y"]].to_numpy(np.float64),
     }
+    from lipmjax.params import encode, field_meta
+
     for name in cfg.param_axes():
-        cols[name] = df[name].to_numpy(np.float64)
+        kind = field_meta(name)["kind"]
+        values = df[name].to_numpy()
+        cols[name] = (encode(name, values) if kind == "choice"
+                      else values.astype(bool if kind == "flag" else np.float64))
     return cols
 
 
 def batched_params(cfg: SweepConfig, leaves: dict[str, np.ndarray], dtype):
     """(params, in_axes): the base params with the swept leaves batched on axis 0."""
     import jax
-    import jax.numpy as jnp
 
-    from lipmjax.params import as_arrays, set_by_name
+    from lipmjax.params import as_arrays, iter_leaves, set_by_name
 
     params = cfg.base_params()
     for name, value in leaves.items():
         params = set_by_name(params, name, value)
     params = as_arrays(params, dtype)
-    paths, treedef = jax.tree_util.tree_flatten_with_path(params)
-    swept = {"." + n for n in leaves}
-    axes = [0 if jax.tree_util.keystr(p) in swept else None for p, _ in paths]
-    del jnp
-    return params, jax.tree_util.tree_unflatten(treedef, axes)
+    axes = [0 if name in leaves else None for name, _ in iter_leaves(params)]
+    return params, jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(params), axes)
 
 
 def backend_rollout(backend: str) -> Callable:
@@ -205,13 +206,11 @@ def make_chunk_fn(cfg: SweepConfig, method_name: str, n_steps: int, in_axes, pla
 
 # --------------------------------------------------------------------------- cycles
 
-def cycle_reference(cfg: SweepConfig, method_name: str, dtype) -> dict:
-    """Start and period of the unpushed stepping cycle (for ``onset_phase``).
-
-    Phase 0 is the first upward crossing of d_y by the lateral COM at or after ``settle``
-    (the middle of double support before the left-pivot step); the period is the mean of the
-    following crossing intervals. One phase is a full cycle: two steps.
-    """
+def unpushed_cycle(cfg: SweepConfig, method_name: str, dtype) -> dict:
+    """The unpushed rollout of a method with the sweep's base parameters, as NumPy arrays per
+    tick (start of the tick): ``t``, lateral COM offset from d_y ``com_y``, ICP ``icp_y``,
+    pivot and swing sole ``pivot_y`` / ``swing_y`` (labelled by the tick's pivot, as the push
+    direction rule sees them). Long enough for ``settle`` + 6 s and the whole horizon."""
     import jax
 
     from lipmjax.controller import Method
@@ -219,11 +218,30 @@ def cycle_reference(cfg: SweepConfig, method_name: str, dtype) -> dict:
     from lipmjax.rollout import rollout
 
     params = as_arrays(cfg.base_params(), dtype)
-    n = int(round((cfg.sweep.settle + 6.0) / float(params.dt)))
+    dt = float(params.dt)
+    n = int(round(max(cfg.sweep.settle + 6.0, cfg.sweep.horizon) / dt))
     _, _, trace = jax.jit(rollout, static_argnums=(1, 2, 3))(params, Method[method_name.upper()],
                                                              n, True)
-    t = np.asarray(trace.t, np.float64)
-    y = np.asarray(trace.com_pos.y, np.float64) - float(np.asarray(params.oscillator.com_ref)[1])
+    feet = np.asarray(trace.foot_pos, np.float64)
+    pivot = np.asarray(trace.pivot)
+    rows = np.arange(len(pivot))
+    return {"dt": dt, "t": np.asarray(trace.t, np.float64),
+            "com_y": np.asarray(trace.com_pos.y, np.float64)
+            - float(np.asarray(params.oscillator.com_ref)[1]),
+            "icp_y": np.asarray(trace.command.icp.y, np.float64),
+            "pivot_y": feet[rows, pivot, 1], "swing_y": feet[rows, 1 - pivot, 1]}
+
+
+def cycle_reference(cfg: SweepConfig, method_name: str, dtype, cycle: dict | None = None) -> dict:
+    """Start and period of the unpushed stepping cycle (for ``onset_phase``).
+
+    Phase 0 is the first upward crossing of d_y by the lateral COM at or after ``settle``
+    (the middle of double support before the left-pivot step); the period is the mean of the
+    following crossing intervals. One phase is a full cycle: two steps. ``cycle``: the
+    :func:`unpushed_cycle` if already computed.
+    """
+    cycle = cycle or unpushed_cycle(cfg, method_name, dtype)
+    t, y = cycle["t"], cycle["com_y"]
     up = np.nonzero((y[:-1] < 0) & (y[1:] >= 0))[0]
     # linear interpolation of the crossing time inside the tick
     tc = t[up] + (t[up + 1] - t[up]) * (-y[up]) / (y[up + 1] - y[up])
@@ -232,6 +250,28 @@ def cycle_reference(cfg: SweepConfig, method_name: str, dtype) -> dict:
         raise ConfigError(f"method {method_name}: no steady stepping cycle after sweep.settle = "
                           f"{cfg.sweep.settle:g} s, so onset_phase is undefined")
     return {"cycle_start": float(tc[0]), "period": float(np.mean(np.diff(tc)))}
+
+
+def onset_tick(onset, dt: float) -> np.ndarray:
+    """The tick that holds each onset [s], snapped as :func:`lipmjax.push.in_ticks` does."""
+    from lipmjax.push import SNAP_TICKS
+
+    k = np.asarray(onset, np.float64) / dt
+    nearest = np.floor(k + 0.5)
+    return np.floor(np.where(np.abs(k - nearest) < SNAP_TICKS, nearest, k)).astype(np.int64)
+
+
+def capture_by_onset(cfg: SweepConfig, cycle: dict, onsets: np.ndarray) -> dict:
+    """The capturability limits of each onset [s] of a toward-swing push, from the pre-push ICP
+    of the unpushed ``cycle`` (:func:`lipmjax.capture.onset_offsets`,
+    :func:`lipmjax.capture.impulse_bounds`): JSON-ready lists, one entry per onset."""
+    from lipmjax import capture
+
+    k = np.clip(onset_tick(onsets, cycle["dt"]), 0, len(cycle["t"]) - 1)
+    offset = capture.onset_offsets(cycle["icp_y"][k], cycle["pivot_y"][k], cycle["swing_y"][k])
+    b = capture.impulse_bounds(cfg.base_params(), offset)
+    return {key: (v.tolist() if isinstance(v, np.ndarray) else v) for key, v in b.items()} | {
+        "onset": np.asarray(onsets, np.float64).tolist()}
 
 
 # ------------------------------------------------------------------------ the sweep
@@ -289,7 +329,7 @@ def run_sweep(cfg: SweepConfig, out: Path, device_ids: list[int] | None = None,
     horizon = cfg.sweep.horizon
     dt = float(cfg.base_params().dt)
     n_steps = int(round(horizon / dt))
-    cycles, timing = {}, {}
+    cycles, timing, capture = {}, {}, {}
     total_rows = len(grid) * len(cfg.sweep.methods)
     done_before = 0
     from tqdm.auto import tqdm
@@ -298,8 +338,11 @@ def run_sweep(cfg: SweepConfig, out: Path, device_ids: list[int] | None = None,
                desc=cfg.sweep.name)
     try:
         for method in cfg.sweep.methods:
+            lateral = bool((grid["direction"] == "toward_swing").any())
+            cycle = (unpushed_cycle(cfg, method, dtype)
+                     if lateral or "onset_phase" in cfg.axes else None)
             if "onset_phase" in cfg.axes:
-                cycles[method] = cycle_reference(cfg, method, dtype)
+                cycles[method] = cycle_reference(cfg, method, dtype, cycle)
                 ref = cycles[method]
             else:
                 ref = {"cycle_start": 0.0, "period": 0.0}
@@ -307,6 +350,8 @@ def run_sweep(cfg: SweepConfig, out: Path, device_ids: list[int] | None = None,
                 table = resolve_onsets(grid, ref["cycle_start"], ref["period"], horizon)
             except ValueError as err:
                 raise ConfigError(f"method {method}: {err}") from None
+            if lateral:
+                capture[method] = _capture_table(cfg, cycle, ref)
             done = _done_rows(parts, method, len(table))
             done_before += int(done.sum())
             bar.update(int(done.sum()))
@@ -323,8 +368,18 @@ def run_sweep(cfg: SweepConfig, out: Path, device_ids: list[int] | None = None,
             return {}
     results = merge_parts(cfg, out)
     manifest = build_manifest(cfg, plan, timing, cycles, len(grid), done_before, results)
+    manifest["capture"] = capture
     (out / "manifest.json").write_text(json.dumps(manifest, indent=1, default=str))
     return manifest
+
+
+def _capture_table(cfg: SweepConfig, cycle: dict, ref: dict) -> dict:
+    """:func:`capture_by_onset` at the grid's nominal onsets (no jitter), keyed by the onset
+    axis' values (``onset_phase`` or ``onset``)."""
+    key = "onset_phase" if "onset_phase" in cfg.axes else "onset"
+    values = np.unique(np.asarray(cfg.axis_values(key), np.float64))
+    onsets = ref["cycle_start"] + values * ref["period"] if key == "onset_phase" else values
+    return {"axis": key, key: values.tolist(), **capture_by_onset(cfg, cycle, onsets)}
 
 
 def _compile_chunk(cfg, method, n_steps, in_axes, plan, params, info):
