@@ -6,6 +6,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.ticker  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
@@ -296,4 +297,75 @@ def plot_gap(df: pd.DataFrame, x: str, y: str, methods: list[str], categories: d
                frameon=False)
     fig.suptitle("model gap: point mass vs rigid body (MJX) on identical pushes", fontsize=10)
     fig.tight_layout(rect=(0, 0.07, 1, 1))
+    return fig
+
+
+def plot_sensitivity(sens: pd.DataFrame, metric: str, methods: list[str], base: dict,
+                     limits: dict, title: str = ""):
+    """One-at-a-time gain sensitivity (:func:`lipmjax.sweep.report.sensitivity_table`): one
+    panel per gain, ``metric`` against the gain's value for the method that owns it (one line
+    per landing rule, if swept), the other method's base value as a horizontal reference;
+    filled markers pass the in-place acceptance, crosses fail it; the base value (dotted) and
+    the discrete stability limit of the foot-tracking loop (red, ``limits``) where it applies.
+    """
+    gains = list(base)
+    cols = 3
+    rows = int(np.ceil(len(gains) / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(4.8 * cols, 3.5 * rows), squeeze=False)
+    rules = (sorted(sens["landing.target"].unique()) if "landing.target" in sens else [None])
+    styles = {m: c for m, c in zip(methods, ("tab:blue", "tab:orange", "tab:green"))}
+    dashes = {r: ls for r, ls in zip(rules, ("-", "--", ":"))}
+    ylabel = {"no_fall_fraction": "no-fall fraction",
+              "mean_recoverable_impulse": "mean recoverable impulse [N s]"}.get(metric, metric)
+    for ax, gain in zip(axes.flat, gains):
+        owner = gain.split(".")[0]
+        for method in methods:
+            for rule in rules:
+                d = sens[sens["method"] == method]
+                if rule is not None:
+                    d = d[d["landing.target"] == rule]
+                b = d[d["varied"] == "base"]
+                label = method + (f", landing {rule}" if rule is not None else "")
+                if method != owner:  # the other method does not depend on this gain
+                    if len(b):
+                        ax.axhline(float(b[metric].iloc[0]), color=styles[method],
+                                   ls=dashes[rule], lw=0.8, alpha=0.6, label=label + " (base)")
+                    continue
+                d = pd.concat([d[d["varied"] == gain],
+                               b.assign(value=base[gain])]).sort_values("value")
+                ax.plot(d["value"], d[metric], color=styles[method], ls=dashes[rule], lw=1.3,
+                        label=label)
+                ok = d["passed"].fillna(True).astype(bool) if "passed" in d else np.ones(len(d), bool)
+                ax.scatter(d["value"][ok], d[metric][ok], color=styles[method], s=18, zorder=3)
+                ax.scatter(d["value"][~ok], d[metric][~ok], color="k", marker="x", s=30,
+                           zorder=4, label="fails the in-place acceptance" if (~ok).any() else None)
+        ax.axvline(base[gain], color="0.5", ls=":", lw=1.0)
+        values = np.append(np.asarray(sens.loc[sens["varied"] == gain, "value"], float),
+                           base[gain])
+        if values.min() > 0 and values.max() / values.min() > 20:
+            ax.set_xscale("log")
+            ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        if gain in limits:
+            lim = limits[gain]
+            if values.min() / 2 <= lim <= values.max() * 2:  # near the scanned range: draw it
+                ax.axvline(lim, color="tab:red", lw=1.2)
+            ax.text(0.98, 0.04, f"stability limit {lim:.3g}"
+                    + ("" if values.min() / 2 <= lim <= values.max() * 2 else " (off scale)"),
+                    transform=ax.transAxes, ha="right", fontsize=7, color="tab:red")
+        ax.set_title(gain, fontsize=10)
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+    for ax in axes.flat[len(gains):]:
+        ax.set_visible(False)
+    handles, labels = {}, {}
+    for ax in axes.flat:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            if lab not in labels and not lab.startswith("discrete"):
+                handles[lab], labels[lab] = h, lab
+    fig.legend(list(handles.values()), list(labels), loc="lower center", ncol=3, fontsize=8,
+               frameon=False)
+    fig.suptitle(title + "\n(dotted vertical: the base value; red: the discrete stability limit "
+                 "of the foot-tracking loop, eq. 36 by backward Euler; the previous method's PD "
+                 "loop, eq. 21, is A-stable: no limit)", fontsize=10)
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
     return fig

@@ -63,3 +63,42 @@ def track_velocity(foot_pos, foot_vel, v_ref, k_d, dt):
     v' = (v + dt K_D v_ref) / (1 + dt K_D),  x' = x + dt v'. Elementwise (Vec3 or arrays)."""
     vel = (foot_vel + dt * k_d * v_ref) / (1.0 + dt * k_d)
     return foot_pos + dt * vel, vel
+
+
+# --- Stability of the discrete foot-tracking loops (host-side) ---------------------------
+
+
+def tracking_gain_limit(k_d: float, dt: float) -> float:
+    """The largest loop gain g [1/s] of a position loop v_ref = -g (x - x_d) closed through the
+    velocity tracking of eq. (36) by backward Euler (:func:`track_velocity`) that is stable.
+
+    With a = 1 / (1 + dt K_D) the loop's characteristic polynomial is
+    z^2 - (1 + a - dt^2 K_D a g) z + a; Jury's conditions give g < 2 (2 + dt K_D) / (dt^2 K_D)
+    (600 s^-1 at K_D = 100 s^-1, dt = 0.01 s). Continuous time has no such limit."""
+    return 2.0 * (2.0 + dt * k_d) / (dt**2 * k_d)
+
+
+def stability_limits(params) -> dict[str, float]:
+    """Where each gain of the proposed method crosses the discrete stability limit of its
+    tracking loop, the other gains at their values in ``params`` (host floats).
+
+    Horizontal (eqs. 32-33 into eq. 36): the largest loop gain is k_p * beyond_gain (Phi << 0,
+    the foot past its target), so k_p < L / beyond_gain and K_D < 4 / (dt^2 g - 2 dt) with
+    g = k_p * beyond_gain (no K_D limit if dt g <= 2). Vertical near h (eq. 31 linearised,
+    v_max tanh(a (h - z)) ~ v_max a (h - z)): v_max a < L, so a < L / v_max and v_max < L / a.
+    b and c only lower the gain (below k_p): no limit. The previous method's PD loop (eq. 21) is
+    integrated by backward Euler, which is stable for every K_p, K_d > 0 (A-stable): no limit.
+    """
+    pp, dt = params.proposed, float(params.dt)
+    k_p, beyond, k_d = float(pp.k_p), float(pp.beyond_gain), float(pp.k_d)
+    v_max, a = float(pp.v_max), float(pp.a)
+    lim = tracking_gain_limit(k_d, dt)
+    g = k_p * beyond
+    out = {"proposed.k_p": lim / beyond, "proposed.a": lim / v_max, "proposed.v_max": lim / a}
+    if dt * g > 2.0:
+        out["proposed.k_d"] = 4.0 / (dt**2 * g - 2.0 * dt)
+    # the vertical loop bounds K_D too, where dt v_max a > 2
+    if dt * v_max * a > 2.0:
+        out["proposed.k_d"] = min(out.get("proposed.k_d", float("inf")),
+                                  4.0 / (dt**2 * v_max * a - 2.0 * dt))
+    return out

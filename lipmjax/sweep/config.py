@@ -107,6 +107,15 @@ class Boundary(_Strict):
     iterations: int = Field(12, ge=1, le=40)
 
 
+class Sensitivity(_Strict):
+    """One-at-a-time parameter scans (``[sensitivity.gains]``): each listed parameter takes
+    each of its values alone, every other one at its ``[params]`` value; the ``[axes]``
+    product runs for each such setting and once for the base setting. Rows name the varied
+    parameter in the column ``varied`` ("base" for the base setting)."""
+
+    gains: dict[str, list[float]] = {}
+
+
 class SweepConfig(_Strict):
     sweep: SweepSection
     axes: dict[str, AxisValues]
@@ -114,6 +123,7 @@ class SweepConfig(_Strict):
     jitter: Jitter = Jitter()
     plot: Plot = Plot()
     boundary: Boundary = Boundary()
+    sensitivity: Sensitivity = Sensitivity()
 
     @model_validator(mode="after")
     def _check(self):
@@ -126,7 +136,15 @@ class SweepConfig(_Strict):
         return spec.values() if isinstance(spec, Range) else list(spec)
 
     def param_axes(self) -> list[str]:
-        return [a for a in self.axes if a not in PUSH_AXES]
+        """The parameters a sweep batches: its parameter axes and its sensitivity gains."""
+        return [a for a in self.axes if a not in PUSH_AXES] + list(self.sensitivity.gains)
+
+    def settings(self) -> list[tuple[str, dict]]:
+        """The sensitivity settings: ("base", {}) and (name, {name: value}) per value."""
+        if not self.sensitivity.gains:
+            return [("base", {})]
+        return [("base", {})] + [(name, {name: v}) for name, values in
+                                 self.sensitivity.gains.items() for v in values]
 
     def base_params(self) -> Params:
         params = Params()
@@ -195,10 +213,23 @@ def _check_axes(cfg: SweepConfig) -> None:
     if "onset_phase" in names and cfg.sweep.settle + 1.5 >= cfg.sweep.horizon:
         raise ValueError(f"sweep.horizon = {cfg.sweep.horizon:g}: must exceed sweep.settle + 1.5 s "
                          "when onsets are given as phases")
+    for name, values in cfg.sensitivity.gains.items():
+        if name not in leaf_names() or name.startswith("push.") or field_meta(name)["kind"] != "real":
+            raise ValueError(_unknown("sensitivity.gains", name, sorted(
+                n for n in leaf_names() if not n.startswith("push.")
+                and field_meta(n)["kind"] == "real")))
+        if name in names:
+            raise ValueError(f"sensitivity.gains.{name}: is also an axis; give it in one place")
+        if not values:
+            raise ValueError(f"sensitivity.gains.{name} = []: must hold at least one value")
+        for v in values:
+            if not math.isfinite(v):
+                raise ValueError(f"sensitivity.gains.{name} value {v!r}: must be finite")
+    columns = names | set(cfg.sensitivity.gains) | ({"varied"} if cfg.sensitivity.gains else set())
     for m in cfg.plot.maps:
         for axis in (m.x, m.y, *m.where):
-            if axis not in names and axis != "impulse" and axis != "magnitude":
-                raise ValueError(_unknown("plot.maps axis", axis, sorted(names)))
+            if axis not in columns and axis != "impulse" and axis != "magnitude":
+                raise ValueError(_unknown("plot.maps axis", axis, sorted(columns)))
 
 
 def _unknown(where: str, name: str, known: list[str]) -> str:
@@ -259,7 +290,9 @@ def parse_config(raw: dict, source: str = "<config>") -> SweepConfig:
     try:
         validate(cfg.base_params())
         for name in cfg.param_axes():
-            for v in cfg.axis_values(name):
+            values = (cfg.sensitivity.gains[name] if name in cfg.sensitivity.gains
+                      else cfg.axis_values(name))
+            for v in values:
                 validate(set_by_name(cfg.base_params(), name, v))
     except ParameterError as err:
         raise ConfigError(f"{source}: [params] {err}") from None

@@ -12,15 +12,30 @@ import itertools
 import numpy as np
 import pandas as pd
 
-from lipmjax.sweep.config import PUSH_AXES, SweepConfig
+from lipmjax.sweep.config import SweepConfig
 
 
 def scenario_grid(cfg: SweepConfig) -> pd.DataFrame:
-    """The method-independent grid (onsets as given; phases resolved later per method)."""
+    """The method-independent grid (onsets as given; phases resolved later per method).
+
+    With ``[sensitivity]`` the axes' product repeats for every setting of
+    :meth:`SweepConfig.settings`, with the column ``varied`` and one column per gain."""
     names = list(cfg.axes)
     values = [cfg.axis_values(n) for n in names]
     rows = list(itertools.product(*values))
     df = pd.DataFrame(rows, columns=names)
+    if cfg.sensitivity.gains:
+        from lipmjax.params import iter_leaves
+
+        base = dict(iter_leaves(cfg.base_params()))
+        parts = []
+        for varied, change in cfg.settings():
+            part = df.copy()
+            part["varied"] = varied
+            for name in cfg.sensitivity.gains:
+                part[name] = float(change.get(name, base[name]))
+            parts.append(part)
+        df = pd.concat(parts, ignore_index=True)
     if "direction" not in df:
         df["direction"] = "toward_swing"
     df["direction"] = df["direction"].astype(str)
@@ -59,7 +74,7 @@ def resolve_onsets(df: pd.DataFrame, cycle_start: float, period: float, horizon:
 
 def swept_columns(cfg: SweepConfig) -> list[str]:
     """Columns of the result table that identify a scenario."""
-    extra = [a for a in cfg.axes if a not in PUSH_AXES]
+    extra = (["varied"] if cfg.sensitivity.gains else []) + cfg.param_axes()
     phase = ["onset_phase"] if "onset_phase" in cfg.axes else []
     return ["method", "scenario", "replica", "magnitude", "duration", "onset", *phase,
             "direction", "impulse", *extra]

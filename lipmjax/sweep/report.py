@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from lipmjax.params import iter_leaves
 from lipmjax.sweep.config import SweepConfig, parse_config
 
 
@@ -81,6 +82,48 @@ def _fixed_duration(where: dict, sub: pd.DataFrame) -> float | None:
     return float(values[0]) if len(values) == 1 else None
 
 
+def recoverable_impulse(df: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
+    """Per group of ``keys`` (a map cell: method, setting, duration, onset, replica), the
+    largest impulse of the grid below which every impulse was recovered (0 if the smallest
+    fell) and whether it is clipped by the grid's largest impulse."""
+    fell = df["fell"].to_numpy(bool)
+    d = df[keys].copy()
+    d["impulse"] = df["impulse"].to_numpy(float)
+    d["fallen"] = d["impulse"].where(fell)
+    first = d.groupby(keys, sort=False, dropna=False)["fallen"].transform("min").fillna(np.inf)
+    d["ok"] = d["impulse"].where(~fell & (d["impulse"] < first))
+    g = d.groupby(keys, sort=True, dropna=False).agg(recoverable=("ok", "max"),
+                                                     first_fall=("fallen", "min"))
+    g["recoverable"] = g["recoverable"].fillna(0.0)
+    g["clipped"] = g["first_fall"].isna()
+    return g.reset_index()
+
+
+def sensitivity_table(df: pd.DataFrame, cfg: SweepConfig,
+                      accept: pd.DataFrame | None) -> pd.DataFrame:
+    """One row per (method, other parameter axes, varied gain, value): the no-fall fraction,
+    the mean recoverable impulse over the map cells (:func:`recoverable_impulse`), how many
+    cells are clipped by the grid, and the setting's in-place acceptance."""
+    gains = list(cfg.sensitivity.gains)
+    others = [a for a in cfg.axes if a in cfg.param_axes()]
+    onset = "onset_phase" if "onset_phase" in df else "onset"
+    setting = ["method", *others, "varied", *gains]
+    cells = recoverable_impulse(df, setting + ["duration", onset, "replica"])
+    rec = cells.groupby(setting, sort=False, dropna=False).agg(
+        mean_recoverable_impulse=("recoverable", "mean"), clipped_cells=("clipped", "sum"),
+        cells=("clipped", "size")).reset_index()
+    nf = (~df["fell"].astype(bool)).groupby([df[k] for k in setting], sort=False,
+                                             dropna=False).mean().rename("no_fall_fraction")
+    table = rec.merge(nf.reset_index(), on=setting)
+    if accept is not None:
+        table = table.merge(accept.drop(columns=[c for c in ("fell", "steps") if c in accept]),
+                            on=setting, how="left")
+    table.insert(table.columns.get_loc("varied") + 1, "value",
+                 [row[v] if v != "base" else np.nan for v, (_, row) in
+                  zip(table["varied"], table.iterrows())])
+    return table
+
+
 def write_report(out: Path, log=print) -> dict:
     """Redraw every figure and the summary of the sweep saved in ``out``."""
     from lipmjax import plotting
@@ -114,6 +157,24 @@ def write_report(out: Path, log=print) -> dict:
     summary = summary_table(df, methods)
     summary.to_csv(out / "summary.csv", index=False)
     written.append("summary.csv")
+    if cfg.sensitivity.gains:
+        accept = (pd.read_parquet(out / "acceptance.parquet")
+                  if (out / "acceptance.parquet").exists() else None)
+        sens = sensitivity_table(df, cfg, accept)
+        sens.to_csv(out / "sensitivity.csv", index=False)
+        written.append("sensitivity.csv")
+        from lipmjax.proposed import stability_limits
+
+        limits = stability_limits(cfg.base_params())
+        base = {name: float(np.asarray(value)) for name, value in
+                ((n, dict(iter_leaves(cfg.base_params()))[n]) for n in cfg.sensitivity.gains)}
+        for metric in ("no_fall_fraction", "mean_recoverable_impulse"):
+            fig = plotting.plot_sensitivity(sens, metric, methods, base, limits,
+                                            f"{cfg.sweep.name}: {metric.replace('_', ' ')}")
+            for ext in ("png", "pdf"):
+                fig.savefig(out / f"sensitivity_{metric}.{ext}", dpi=130)
+                written.append(f"sensitivity_{metric}.{ext}")
+            plotting.plt.close(fig)
     if (out / "boundary.parquet").exists():
         bdf = pd.read_parquet(out / "boundary.parquet")
         x = "onset_phase" if "onset_phase" in bdf else "onset"

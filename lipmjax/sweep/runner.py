@@ -124,14 +124,7 @@ def _leaf_columns(df: pd.DataFrame, cfg: SweepConfig) -> dict[str, np.ndarray]:
         "push.toward_swing": toward,
         "initial.com_pos": com0 + df[["jitter_com_x", "jitter_com_y"]].to_numpy(np.float64),
     }
-    from lipmjax.params import encode, field_meta
-
-    for name in cfg.param_axes():
-        kind = field_meta(name)["kind"]
-        values = df[name].to_numpy()
-        cols[name] = (encode(name, values) if kind == "choice"
-                      else values.astype(bool if kind == "flag" else np.float64))
-    return cols
+    return cols | _param_leaves(cfg, df)
 
 
 def batched_params(cfg: SweepConfig, leaves: dict[str, np.ndarray], dtype):
@@ -366,11 +359,53 @@ def run_sweep(cfg: SweepConfig, out: Path, device_ids: list[int] | None = None,
         multihost_utils.sync_global_devices("lipmjax-sweep-parts-written")
         if plan.process_index != 0:
             return {}
+    if cfg.param_axes():
+        log_accept = acceptance_table(cfg, grid, dtype)
+        _write_atomic(log_accept, out / "acceptance.parquet")
     results = merge_parts(cfg, out)
     manifest = build_manifest(cfg, plan, timing, cycles, len(grid), done_before, results)
     manifest["capture"] = capture
     (out / "manifest.json").write_text(json.dumps(manifest, indent=1, default=str))
     return manifest
+
+
+def _param_leaves(cfg: SweepConfig, df: pd.DataFrame) -> dict[str, np.ndarray]:
+    """The swept parameter leaves of rows of the grid, by dotted name (choices as codes)."""
+    from lipmjax.params import encode, field_meta
+
+    cols = {}
+    for name in cfg.param_axes():
+        kind = field_meta(name)["kind"]
+        values = df[name].to_numpy()
+        cols[name] = (encode(name, values) if kind == "choice"
+                      else values.astype(bool if kind == "flag" else np.float64))
+    return cols
+
+
+def acceptance_table(cfg: SweepConfig, grid: pd.DataFrame, dtype) -> pd.DataFrame:
+    """The in-place acceptance (:mod:`lipmjax.acceptance`) of every parameter setting of the
+    sweep (each distinct combination of its parameter axes and sensitivity gains), per
+    method: one row per (method, setting)."""
+    import jax
+
+    from lipmjax import acceptance
+    from lipmjax.controller import Method
+
+    keys = (["varied"] if cfg.sensitivity.gains else []) + cfg.param_axes()
+    settings = grid[keys].drop_duplicates().reset_index(drop=True)
+    params, in_axes = batched_params(cfg, _param_leaves(cfg, settings), dtype)
+    n_steps, settle = acceptance.ticks(float(cfg.base_params().dt))
+    parts = []
+    for method in cfg.sweep.methods:
+        fn = jax.jit(jax.vmap(lambda p, m=Method[method.upper()]: acceptance.in_place(
+            p, m, n_steps, settle), in_axes=(in_axes,)))
+        acc = jax.device_get(fn(params))
+        part = settings.copy()
+        part.insert(0, "method", method)
+        for name in ("fell", "steps", "zmp_amplitude", "peak_height", "passed"):
+            part[name] = np.asarray(getattr(acc, name))
+        parts.append(part)
+    return pd.concat(parts, ignore_index=True)
 
 
 def _capture_table(cfg: SweepConfig, cycle: dict, ref: dict) -> dict:
