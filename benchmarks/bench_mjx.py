@@ -14,7 +14,7 @@ scenarios (recorded from a pool of ``--c-pool`` scenarios, scenario i using pool
 the controller runs in JAX and a closed loop in C would be a Python loop per tick, so the C
 figure is physics only, with ``--c-threads`` threads (default: all cores).
 
-On JAX < 0.11 on CPU, vmapped MJX can deadlock at batch >= 384 (shared/MJX_NOTES.md); this
+On JAX < 0.11 on CPU, vmapped MJX can deadlock at batch >= 384 (docs/mjx.md); this
 script then sets ``--xla_cpu_enable_concurrency_optimized_scheduler=false`` before importing
 JAX (about 25 % slower). On a GPU, ``XLA_FLAGS=--xla_gpu_triton_gemm_any=true`` may help.
 Prints a markdown table; writes JSON (machine, versions, command, date) to ``--out``.
@@ -167,11 +167,10 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=None, help="JSON output path")
     args = ap.parse_args(argv)
 
-    from lipmjax.sweep.cli import MJX_DEADLOCK_FLAG, _mjx_cpu_workaround
+    from lipmjax.xla_flags import avoid_mjx_cpu_deadlock
 
-    had_flag = MJX_DEADLOCK_FLAG in os.environ.get("XLA_FLAGS", "")
-    _mjx_cpu_workaround()  # the same guard the sweep CLI applies (before JAX initialises)
-    flag_set = not had_flag and MJX_DEADLOCK_FLAG in os.environ.get("XLA_FLAGS", "")
+    # the same guard the sweep CLI applies (before JAX initialises); True if this script set it
+    flag_set = avoid_mjx_cpu_deadlock()
     import jax
     import mujoco
 

@@ -10,7 +10,6 @@ Prints a markdown table; writes JSON with machine, versions, command and date.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import platform
 import resource
@@ -94,14 +93,15 @@ def bench_jax(method: str, batch: int, steps: int, repeats: int, unroll: int = 1
 
 
 def bench_numpy(method: str, batch: int, steps: int) -> dict:
-    spec = importlib.util.spec_from_file_location("numpy_rollout",
-                                                  Path(__file__).with_name("numpy_rollout.py"))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
     from lipmjax.params import Params
 
+    if __package__:  # imported as benchmarks.bench_sweep
+        from benchmarks.numpy_rollout import numpy_rollout
+    else:  # run as a script: benchmarks/ is sys.path[0]
+        from numpy_rollout import numpy_rollout
+
     t0 = time.perf_counter()
-    mod.numpy_rollout(Params(), method, steps, _pushes(batch), dtype=np.float32)
+    numpy_rollout(Params(), method, steps, _pushes(batch), dtype=np.float32)
     run_s = time.perf_counter() - t0
     return {"impl": "numpy", "method": method, "batch": batch, "steps": steps, "run_s": run_s,
             "scenario_steps_per_s": batch * steps / run_s}

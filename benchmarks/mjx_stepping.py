@@ -18,9 +18,6 @@ import time
 
 import numpy as np
 
-_FLAG = "--xla_cpu_enable_concurrency_optimized_scheduler=false"
-
-
 def _metrics(tr, o, dt: float) -> dict:
     import jax
     import jax.numpy as jnp
@@ -77,8 +74,9 @@ def main(argv=None) -> int:
                     help="push magnitudes [N], 0.1 s toward the swing foot at 2 s")
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
-    if _FLAG not in os.environ.get("XLA_FLAGS", ""):
-        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + _FLAG).strip()
+    from lipmjax.xla_flags import MJX_CPU_DEADLOCK_FLAG, add_xla_flag
+
+    add_xla_flag(MJX_CPU_DEADLOCK_FLAG)  # before JAX initialises (docs/mjx.md)
 
     import jax
 

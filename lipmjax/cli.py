@@ -1,7 +1,8 @@
-"""Command line: ``lipmjax rollout | sweep | plot | figures``.
+"""Command line: ``lipmjax rollout | sweep | plot | gap | figures``.
 
 The CLI is an entry point: it validates every input on the host (naming the field, the value
-and what is allowed) before any work starts, then jits (STYLE.md rule 4).
+and what is allowed) before any work starts, then jits (the library itself never jits:
+CONTRIBUTING.md, "Code conventions").
 """
 
 from __future__ import annotations
@@ -10,15 +11,13 @@ import argparse
 import json
 import math
 import sys
-from typing import Sequence
+from collections.abc import Sequence
 
+from lipmjax.cli_common import UsageError, parse_assignments
 from lipmjax.params import ParameterError
+from lipmjax.xla_flags import use_all_cpu_cores
 
 METHODS = ("previous", "proposed")
-
-
-class UsageError(Exception):
-    """Bad command-line input; printed as ``lipmjax: error: ...`` with exit code 2."""
 
 
 def _finite(name: str, lo: float | None = None, lo_inclusive: bool = True):
@@ -49,20 +48,6 @@ def _direction(text: str):
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"--direction = {text!r}: must be finite")
     return value
-
-
-def parse_assignments(items: Sequence[str]) -> dict[str, object]:
-    """``key=value`` strings (values as JSON, else as strings) -> dict; errors name the item."""
-    out: dict[str, object] = {}
-    for item in items:
-        key, sep, raw = item.partition("=")
-        if not sep or not key:
-            raise UsageError(f"--set {item!r}: expected key=value")
-        try:
-            out[key.strip()] = json.loads(raw)
-        except json.JSONDecodeError:
-            out[key.strip()] = raw
-    return out
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -169,24 +154,6 @@ def cmd_rollout(args) -> int:
         if not args.json:
             print(f"wrote {args.plot}")
     return 0
-
-
-def use_all_cpu_cores() -> None:
-    """One XLA CPU device per core, so that sweeps shard over all cores.
-
-    A single XLA CPU device used about one of this machine's two cores for the rollout; two
-    forced host devices doubled sweep throughput (BENCHMARKS.md). Must run before JAX creates
-    its backends; does nothing if ``XLA_FLAGS`` already sets the count, or if
-    ``LIPMJAX_CPU_DEVICES`` is set (its value is used instead; 1 keeps a single device). It
-    touches only the CPU platform, so GPU runs are unaffected.
-    """
-    import os
-
-    flags = os.environ.get("XLA_FLAGS", "")
-    if "xla_force_host_platform_device_count" in flags:
-        return
-    count = os.environ.get("LIPMJAX_CPU_DEVICES") or str(os.cpu_count() or 1)
-    os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={int(count)}".strip()
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -4,25 +4,17 @@ and the step's Triton lowering for CUDA (done on CPU: no GPU needed to lower).""
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from benchmarks import check_engines
 from lipmjax import kernel
 from lipmjax.controller import Method
 from lipmjax.rollout import batched_rollout
 from lipmjax.struct import pytree_dataclass
 from lipmjax.vec import Vec2
-
-_PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "check_engines.py"
-_spec = importlib.util.spec_from_file_location("check_engines", _PATH)
-check_engines = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(check_engines)
-
 
 @pytree_dataclass
 class _P:

@@ -4,18 +4,17 @@ in place with both methods, the measured ZMP, the swing clearance, MuJoCo C as t
 state after a fall.
 
 Every test has a timeout: vmapped MJX on JAX 0.10.2 CPU can deadlock at large batch
-(shared/MJX_NOTES.md); batches here are <= 8 scenarios and horizons <= 2 s. The XLA flag that
+(docs/mjx.md); batches here are <= 8 scenarios and horizons <= 2 s. The XLA flag that
 avoids the deadlock is set below in case this module initialises JAX.
 """
 
 from __future__ import annotations
 
 import functools
-import os
 
-_FLAG = "--xla_cpu_enable_concurrency_optimized_scheduler=false"
-if _FLAG not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + _FLAG).strip()
+from lipmjax.xla_flags import MJX_CPU_DEADLOCK_FLAG, add_xla_flag
+
+add_xla_flag(MJX_CPU_DEADLOCK_FLAG)
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
@@ -24,10 +23,10 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from lipmjax import support  # noqa: E402
-from lipmjax.vec import Vec2
 from lipmjax.controller import Method  # noqa: E402
 from lipmjax.outcome import Criterion  # noqa: E402
 from lipmjax.params import Params, as_arrays  # noqa: E402
+from lipmjax.vec import Vec2  # noqa: E402
 
 mb = pytest.importorskip("lipmjax.mjx_backend")
 

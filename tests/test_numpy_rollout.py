@@ -3,23 +3,16 @@ rollout, both in float64, on a batch of random pushes and both methods."""
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from benchmarks.numpy_rollout import numpy_rollout
 from lipmjax.controller import Method
 from lipmjax.params import Params, as_arrays
 from lipmjax.rollout import rollout
 
-_PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "numpy_rollout.py"
-_spec = importlib.util.spec_from_file_location("numpy_rollout", _PATH)
-numpy_rollout_mod = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(numpy_rollout_mod)
-numpy_rollout = numpy_rollout_mod.numpy_rollout
 
 # [m] final COM agreement between the NumPy and JAX rollouts, both in float64. Both evaluate
 # the same formulas in nearly the same order; they differ only by rounding (XLA's fusion and

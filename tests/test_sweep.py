@@ -327,7 +327,7 @@ def test_runner_kernel_engine_chunk_equals_xla_chunk(tmp_path, monkeypatch):
     cfg = load_config(_config(tmp_path), {"sweep.horizon": 2.5})
     table = resolve_onsets(scenario_grid(cfg), 0.0, 0.0, cfg.sweep.horizon)
     plan = runner.plan_devices(cfg, None, len(table))
-    params, in_axes = runner.batched_params(cfg, runner._leaf_columns(table, cfg), np.float32)
+    params, in_axes = runner.batched_params(cfg, runner.swept_leaf_columns(table, cfg), np.float32)
     n_steps = int(round(cfg.sweep.horizon / float(cfg.base_params().dt)))
     got = {}
     for engine in ("xla", "triton"):

@@ -16,8 +16,14 @@ import pandas as pd
 
 from lipmjax.sweep.config import SweepConfig
 from lipmjax.sweep.grid import resolve_onsets, scenario_grid
-from lipmjax.sweep.runner import (_compile_chunk, _leaf_columns, _write_atomic, batched_params,
-                                  cycle_reference, plan_devices)
+from lipmjax.sweep.runner import (
+    batched_params,
+    compile_chunk_fn,
+    cycle_reference,
+    plan_devices,
+    swept_leaf_columns,
+    write_parquet_atomic,
+)
 
 
 def boundary_cells(cfg: SweepConfig) -> pd.DataFrame:
@@ -52,9 +58,9 @@ def bisect_method(cfg: SweepConfig, method: str, cells: pd.DataFrame, device_ids
         nonlocal compiled
         rows = table.assign(magnitude=mag)
         rows = pd.concat([rows, rows.iloc[[-1] * (size - n)]]) if size > n else rows
-        params, in_axes = batched_params(cfg, _leaf_columns(rows, cfg), dtype)
+        params, in_axes = batched_params(cfg, swept_leaf_columns(rows, cfg), dtype)
         if compiled is None:  # as the sweep compiles it (engine auto may fall back to xla)
-            fn, shard, _ = _compile_chunk(cfg, method, n_steps, in_axes, plan, params, {})
+            fn, shard, _ = compile_chunk_fn(cfg, method, n_steps, in_axes, plan, params, {})
             compiled = (fn, shard)
         fn, shard = compiled
         out, _ = fn(jax.device_put(params, shard))
@@ -84,5 +90,5 @@ def run_boundary(cfg: SweepConfig, out: Path, device_ids=None) -> pd.DataFrame:
     cells = boundary_cells(cfg)
     df = pd.concat([bisect_method(cfg, m, cells, device_ids) for m in cfg.sweep.methods],
                    ignore_index=True)
-    _write_atomic(df, Path(out) / "boundary.parquet")
+    write_parquet_atomic(df, Path(out) / "boundary.parquet")
     return df

@@ -5,32 +5,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from lipmjax.cli import UsageError, parse_assignments
+from lipmjax.cli_common import UsageError, parse_assignments, parse_device_ids
 from lipmjax.sweep.config import ConfigError, load_config
-
-
-def _device_ids(text: str | None) -> list[int] | None:
-    if not text:
-        return None
-    try:
-        return [int(t) for t in text.split(",") if t.strip()]
-    except ValueError:
-        raise UsageError(f"--devices {text!r}: expected comma-separated integers, e.g. 0,1") from None
-
-
-MJX_DEADLOCK_FLAG = "--xla_cpu_enable_concurrency_optimized_scheduler=false"
-
-
-def _mjx_cpu_workaround() -> None:  # also used by benchmarks/bench_mjx.py
-    """JAX < 0.11 deadlocks on CPU running vmapped MJX at batch >= 384 (shared/MJX_NOTES.md);
-    this XLA flag (CPU only, about 25 % slower) avoids it. Set before JAX initialises."""
-    import os
-    from importlib.metadata import version
-
-    major, minor = (int(p) for p in version("jax").split(".")[:2])
-    flags = os.environ.get("XLA_FLAGS", "")
-    if (major, minor) < (0, 11) and MJX_DEADLOCK_FLAG not in flags:
-        os.environ["XLA_FLAGS"] = f"{flags} {MJX_DEADLOCK_FLAG}".strip()
+from lipmjax.xla_flags import avoid_mjx_cpu_deadlock
 
 
 def cmd_sweep(args) -> int:
@@ -40,12 +17,12 @@ def cmd_sweep(args) -> int:
         from lipmjax.sweep.runner import check_output
 
         check_output(out, cfg)
-        ids = _device_ids(args.devices)
+        ids = parse_device_ids(args.devices)
     except ConfigError as err:
         raise UsageError(str(err)) from None
 
     if cfg.sweep.backend == "mjx":
-        _mjx_cpu_workaround()
+        avoid_mjx_cpu_deadlock()
     import jax
 
     from lipmjax.sweep import distributed

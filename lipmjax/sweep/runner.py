@@ -110,8 +110,10 @@ def auto_chunk_size(device, backend: str = "point_mass") -> int:
 
 # ------------------------------------------------------------------------- batching
 
-def _leaf_columns(df: pd.DataFrame, cfg: SweepConfig) -> dict[str, np.ndarray]:
-    """The swept parameter leaves of a chunk, by dotted name (numpy, float64 / bool)."""
+def swept_leaf_columns(df: pd.DataFrame, cfg: SweepConfig) -> dict[str, np.ndarray]:
+    """The swept parameter leaves of the scenario rows ``df`` (a chunk of the scenario table
+    with resolved onsets), by dotted parameter name (numpy, float64 / bool): the push, the
+    jittered initial COM and every parameter axis of ``cfg``. Feed to :func:`batched_params`."""
     base = cfg.base_params()
     com0 = np.asarray(base.initial.com_pos, np.float64)
     direction = df["direction"].to_numpy()
@@ -248,7 +250,9 @@ def _done_rows(parts: Path, method: str, n: int) -> np.ndarray:
     return done
 
 
-def _write_atomic(df: pd.DataFrame, path: Path) -> None:
+def write_parquet_atomic(df: pd.DataFrame, path: Path) -> None:
+    """Write ``df`` to the parquet file ``path`` (no index) through a temporary file and an
+    atomic rename, so that an interrupted sweep never leaves a truncated part or table."""
     tmp = path.with_suffix(f".tmp{os.getpid()}")
     df.to_parquet(tmp, index=False)
     os.replace(tmp, path)
@@ -327,10 +331,12 @@ def run_sweep(cfg: SweepConfig, out: Path, device_ids: list[int] | None = None,
     return manifest
 
 
-def _compile_chunk(cfg, method, n_steps, in_axes, plan, params, info):
-    """Compile the chunk function; returns (compiled, shardings, engine). With ``engine =
-    "auto"`` a kernel engine that fails to compile (a GPU or jaxlib whose Triton cannot build
-    it) falls back to xla, with a warning on stderr and the reason in the manifest's timing."""
+def compile_chunk_fn(cfg, method, n_steps, in_axes, plan, params, info):
+    """Compile the chunk function of :func:`make_chunk_fn` for the batched ``params`` (and their
+    ``in_axes``) of ``method`` over ``n_steps`` ticks on ``plan``'s devices; returns (compiled,
+    shardings, engine). With ``engine = "auto"`` a kernel engine that fails to compile (a GPU or
+    jaxlib whose Triton cannot build it) falls back to xla, with a warning on stderr and the
+    reason in ``info["engine_fallback"]`` (the manifest's timing)."""
     fn, shardings = make_chunk_fn(cfg, method, n_steps, in_axes, plan)
     try:
         return fn.lower(params).compile(), shardings, plan.engine
@@ -370,11 +376,11 @@ def _run_method(cfg, method, table, todo, n_steps, dtype, plan, parts, bar) -> d
         rows = table.iloc[start:stop]
         pad = chunk - len(rows)
         padded = pd.concat([rows, rows.iloc[[-1] * pad]]) if pad else rows
-        params, in_axes = batched_params(cfg, _leaf_columns(padded, cfg), dtype)
+        params, in_axes = batched_params(cfg, swept_leaf_columns(padded, cfg), dtype)
         if compiled is None:
             t0 = time.perf_counter()
-            compiled, shardings, info["engine"] = _compile_chunk(cfg, method, n_steps, in_axes,
-                                                                 plan, params, info)
+            compiled, shardings, info["engine"] = compile_chunk_fn(cfg, method, n_steps, in_axes,
+                                                                   plan, params, info)
             info["compile_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         params = jax.device_put(params, shardings)
@@ -388,7 +394,7 @@ def _run_method(cfg, method, table, todo, n_steps, dtype, plan, parts, bar) -> d
         res["onset_applied"] = rows["onset_applied"].to_numpy()
         for k, v in cols.items():
             res[k] = v[: len(rows)]
-        _write_atomic(res, parts / _part_name(method, start, stop))
+        write_parquet_atomic(res, parts / _part_name(method, start, stop))
         bar.update(len(rows))
     info["scenarios_per_s"] = info["scenarios"] / info["run_s"] if info["run_s"] else None
     info["scenario_steps_per_s"] = (info["scenarios_per_s"] or 0) * n_steps
@@ -404,7 +410,7 @@ def merge_parts(cfg: SweepConfig, out: Path) -> pd.DataFrame:
     order = {m: i for i, m in enumerate(cfg.sweep.methods)}
     df = df.sort_values(["method", "scenario", "replica"], key=lambda s: s.map(order)
                         if s.name == "method" else s, kind="stable").reset_index(drop=True)
-    _write_atomic(df, out / "results.parquet")
+    write_parquet_atomic(df, out / "results.parquet")
     return df
 
 
