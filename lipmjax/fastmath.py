@@ -2,7 +2,7 @@
 
 XLA CPU emits ``atan2`` (and ``acos``, which JAX writes with ``atan2``) as a call to the C
 library per element: about 30 ns per element on this project's CPU, against 0.5 ns for a
-vectorised ``exp`` (benchmarks/README in docs/performance.md). The previous method needs two
+vectorised ``exp`` (docs/performance.md, "libm calls"). The previous method needs two
 per tick (eq. 15), which made them 40 % of its tick. The functions here use only arithmetic,
 one division and selects, so the loops around them vectorise, on every backend alike (the
 GPU runs the same arithmetic, so CPU and GPU maps come from the same formulae).

@@ -648,24 +648,6 @@ def plot_horizontal_fields(panels: list[list[dict]], title: str = ""):
     return fig
 
 
-def plot_onset_boundary(df: pd.DataFrame, methods: list[str], duration: float, title: str = ""):
-    """The largest recovered impulse [N s] against the push onset phase at one duration."""
-    fig, ax = plt.subplots(figsize=(6.5, 4.0))
-    sub = plotting.select(df, {"duration": duration})
-    for m in methods:
-        d = sub[sub["method"] == m]
-        best = d[~d["fell"].astype(bool)].groupby("onset_phase")["impulse"].max()
-        best = best.reindex(sorted(d["onset_phase"].unique())).fillna(0.0)
-        ax.plot(best.index, best.to_numpy(), marker="o", ms=3, label=m)
-    ax.set_xlabel(plotting.AXIS_LABELS["onset_phase"])
-    ax.set_ylabel("largest recovered impulse [N s]")
-    ax.set_title(title or f"duration {duration:g} s", fontsize=10)
-    ax.grid(alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    return fig
-
-
 def _frontal_panel(ax, title: str, z0: float, sole_half_y: float, ylim):
     ax.set_xlim(*ylim)
     ax.set_ylim(-0.02, z0 + 0.04)

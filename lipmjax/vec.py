@@ -69,8 +69,12 @@ class _Ops:
         return type(self)(*(-a for a in self.parts()))
 
     def dot(self, o):
-        """Scalar product with a Vec of the same kind."""
-        return sum(a * b for a, b in zip(self.parts(), o.parts()))
+        """Scalar product with a Vec of the same kind (mixing Vec2 and Vec3 is a TypeError:
+        zipping their components would silently drop z)."""
+        if type(o) is not type(self):
+            raise TypeError(f"cannot take the dot product of {type(self).__name__} and "
+                            f"{type(o).__name__}")
+        return sum(a * b for a, b in zip(self.parts(), o.parts(), strict=True))
 
     def norm_sq(self):
         return self.dot(self)
@@ -96,7 +100,7 @@ class Vec2(_Ops):
     y: jnp.ndarray
 
     @classmethod
-    def of(cls, a) -> "Vec2":
+    def of(cls, a) -> Vec2:
         """From an array whose last axis holds (x, y); a Vec2 is returned as is (inside a GPU
         kernel a (2,) parameter arrives as its components: :mod:`lipmjax.kernel`)."""
         if isinstance(a, Vec2):
@@ -118,7 +122,7 @@ class Vec3(_Ops):
     z: jnp.ndarray
 
     @classmethod
-    def of(cls, a) -> "Vec3":
+    def of(cls, a) -> Vec3:
         """From an array whose last axis holds (x, y, z); a Vec3 is returned as is."""
         if isinstance(a, Vec3):
             return a

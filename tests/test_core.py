@@ -412,3 +412,7 @@ def test_vec_arithmetic_is_componentwise():
     assert Vec3.of(jnp.arange(6.0).reshape(2, 3)).xy.array().tolist() == [[0.0, 1.0], [3.0, 4.0]]
     with pytest.raises(TypeError):
         a + Vec3(1.0, 2.0, 3.0)
+    with pytest.raises(TypeError):
+        a.dot(Vec3(1.0, 2.0, 3.0))  # zipping would silently drop z
+    with pytest.raises(TypeError):
+        Vec3(1.0, 2.0, 3.0).dot(a)

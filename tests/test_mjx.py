@@ -37,8 +37,8 @@ N_TICKS = 200  # 2 s at dt = 0.01 s (the longest horizon of these tests)
 # --- tolerances (each with where its error comes from) ---
 # [m] IK round trip through MuJoCo C kinematics: float32 trigonometry on lengths ~0.3 m.
 IK_TOL = 2e-5
-# [m] COM height after init vs z0: four fixed-point corrections, each shrinking the error
-# about 5x from an initial guess 2 cm off.
+# [m] COM height after init vs z0: eight fixed-point corrections (mjx_backend._INIT_ITERS),
+# each shrinking the error about 5x in z from an initial guess 2 cm off.
 INIT_COM_TOL = 1e-4
 # [m] Measured ZMP outside the hull of the soles that carry load: the corner spheres
 # (radius 5 mm) roll by r sin(foot tilt) (< 0.3 mm at the foot tilts seen), and the sole
