@@ -8,8 +8,8 @@ Every curve is computed by the library's pure functions (eqs. (5)-(9) from
 * **data** (``eq9_trajectories``, ``potential_trajectories``, ``*_field``,
   ``contrast_push_scan``, ``loci_frames``, ``run_push_map``, ``rigid_traces``, ...): small JAX
   helpers around the library's pure functions, jitted and vmapped here because this is an entry
-  point (STYLE.md rule 4). They return NumPy arrays or DataFrames.
-* **plots** (``plot_*``): matplotlib only, from arrays / DataFrames (STYLE.md rule 6).
+  point (the library itself never jits: CONTRIBUTING.md). They return NumPy arrays or DataFrames.
+* **plots** (``plot_*``): matplotlib only, from arrays / DataFrames (no JAX: CONTRIBUTING.md).
 * **figures** (``fig*``): data + plot + caption, each returning a :class:`Figure`;
   :func:`main` saves ``<name>.png`` and ``<name>.txt`` (title and parameters) for each.
 
@@ -994,7 +994,7 @@ def push_maps(params: Params, quick: bool, work: Path) -> tuple[list[Figure], pd
         "(cycles: " + ", ".join(f"{m} {c['period']:.3f} s from {c['cycle_start']:.2f} s"
                                 for m, c in manifest["cycles"].items()) + ").",
         "Colour: no-fall fraction of the scenarios in each cell; black: its 0.5 contour; right: "
-        "the difference proposed - previous. Capture limits (NOTES.md, Koolen et al. 2012): "
+        "the difference proposed - previous. Capture limits (docs/paper.md, Koolen et al. 2012): "
         f"r_max = {bound['r_max']:.3f} m, l_max = {bound['l_max']:.3f} m, t_min = "
         f"{bound['t_min']:g} s give 1-step {bound['impulse_1step']:.2f} N s and any-step "
         f"{bound['impulse_inf']:.2f} N s, beyond the plotted impulses when they do not show.",

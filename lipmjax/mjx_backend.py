@@ -25,7 +25,7 @@ reference the tests compare MJX against).
 Statics: ``method``, ``n_steps``, ``record`` and ``MjxParams.substeps``. Everything numeric
 (Params, servo gains, friction, contact stiffness, observer time constants, fall thresholds) is
 traced, so ``jax.vmap`` over a batched :class:`~lipmjax.params.Params` and/or
-:class:`MjxParams` works. Pure and un-jitted: callers jit (STYLE.md rule 4).
+:class:`MjxParams` works. Pure and un-jitted: callers jit (CONTRIBUTING.md, "Code conventions").
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The one host boundary (STYLE.md rule 6): device arrays become tidy pandas DataFrames here.
+"""The one host boundary (CONTRIBUTING.md, "Code conventions"): device arrays become tidy pandas DataFrames here.
 
 Plotting takes these DataFrames and never imports JAX.
 """

@@ -1,4 +1,4 @@
-"""Frozen pytree dataclasses: the one state idiom of lipmjax (STYLE.md, rule 3).
+"""Frozen pytree dataclasses: the one state idiom of lipmjax (CONTRIBUTING.md).
 
 Every numeric field is a traced array leaf (so ``vmap`` can batch it and ``grad`` can
 differentiate it); fields declared with :func:`static_field` are pytree metadata (they change

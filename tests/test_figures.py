@@ -1,5 +1,5 @@
 """``lipmjax figures OUTDIR --quick`` writes every expected file, and the physics behind the
-figures is right (STYLE.md rule 10: analytic references with named tolerances).
+figures is right (CONTRIBUTING.md, "Tests": analytic references with named tolerances).
 
 The CLI run is shared by the file checks (a module fixture); the physics checks call the same
 data helpers with the same constants the figures use, so a wrong figure fails here.

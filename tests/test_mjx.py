@@ -61,7 +61,7 @@ CLEARANCE_LAG = 4e-3
 # [rad] Torso tilt while stepping in place (observed < 0.01 rad).
 MAX_TILT = np.deg2rad(2.0)
 # [m] Open-loop replay of MJX's servo inputs in MuJoCo C, standing: float32 vs float64 physics
-# (MJX_NOTES: about 1 mm over 2 s for a standing robot; here 0.5 um).
+# (docs/mjx.md: about 1 mm over 2 s for a standing probe robot; here 0.5 um).
 REPLAY_TOL = 1e-3
 # [m] Same controller closed-loop on MJX and on MuJoCo C, stepping: float32 vs float64; the
 # feedback keeps the difference from growing (observed < 0.3 mm over 2 s).
@@ -100,7 +100,7 @@ def stepping():
 
 @pytest.mark.timeout(60)
 def test_model_numbers():
-    """The MJCF is mighty per NOTES.md: masses, link lengths, hips, soles."""
+    """The MJCF is mighty per docs/paper.md ("Numbers for mighty"): masses, link lengths, hips, soles."""
     m = mb.load_model()
     geo = mb.geometry()
     assert m.body_mass.sum() == pytest.approx(5.531, abs=1e-9)

@@ -1,6 +1,6 @@
 """The JAX point-mass rollout against the independent float64 NumPy reference
 (tests/reference_numpy.py, written from docs/model.md), and the reference against the
-closed-form LIPM step (STYLE.md rule 10: analytic and independent-implementation levels)."""
+closed-form LIPM step (CONTRIBUTING.md, "Tests": analytic and independent-implementation levels)."""
 
 from __future__ import annotations
 

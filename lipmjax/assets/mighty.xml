@@ -1,7 +1,7 @@
 <!--
   "mighty"-like biped for the lipmjax MJX backend (docs/mjx.md).
 
-  Numbers from shared/paper/NOTES.md (pedi2's model of mighty): total mass 5.531 kg = torso
+  Numbers from pedi2's model file of mighty (docs/paper.md, "Numbers for mighty"): total mass 5.531 kg = torso
   2.245 + arms 2 x 0.426 (lumped into the torso) + legs 2 x 1.217; thigh 0.141 m, shank 0.113 m,
   ankle to sole 0.058 m; hip joints at y = +-0.028 m; sole 0.099 m x 0.072 m spanning
   x in [-0.0426, +0.0564] m about the ankle (centre 7 mm ahead of it).
@@ -22,7 +22,7 @@
 <mujoco model="mighty">
   <compiler angle="radian" autolimits="true"/>
   <!-- implicitfast + Newton (>= 2 iterations, >= 4 line search), eulerdamp off, 2.5 ms:
-       what stood still in both MuJoCo C and MJX (shared/MJX_NOTES.md). The timestep is
+       what stood still in both MuJoCo C and MJX (docs/mjx.md, "MuJoCo, MJX and JAX facts"). The timestep is
        overwritten with params.dt / MjxParams.substeps at run time. -->
   <option timestep="0.0025" integrator="implicitfast" solver="Newton" iterations="4"
           ls_iterations="8" cone="pyramidal">
