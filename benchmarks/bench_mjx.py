@@ -32,6 +32,7 @@ import time
 
 import numpy as np
 
+
 def scenarios(batch: int, seed: int):
     """Batched Params: random pushes toward the swing foot (the paper's experiment)."""
     import jax.numpy as jnp

@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 
 import numpy as np
+
 
 def _metrics(tr, o, dt: float) -> dict:
     import jax

@@ -17,7 +17,6 @@ import time
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from lipmjax.controller import Method
 from lipmjax.params import Params, as_arrays
@@ -35,8 +34,14 @@ def main() -> int:
     mags = jnp.linspace(0.0, 60.0, args.batch)
 
     def run(m):
-        p = base.replace(push=base.push.replace(magnitude=m, duration=jnp.float32(0.1),
-                                                onset=jnp.float32(1.0), toward_swing=jnp.array(True)))
+        p = base.replace(
+            push=base.push.replace(
+                magnitude=m,
+                duration=jnp.float32(0.1),
+                onset=jnp.float32(1.0),
+                toward_swing=jnp.array(True),
+            )
+        )
         return rollout(p, Method[args.method.upper()], args.steps)[1]
 
     f = jax.jit(jax.vmap(run))
@@ -57,8 +62,10 @@ def main() -> int:
             cnt[e["name"]] += 1
     per_step = {k: v for k, v in tot.items() if cnt[k] == args.steps}
     s = sum(per_step.values())
-    print(f"{args.method} batch {args.batch}: {args.batch * args.steps / wall:.3g} scenario-steps/s "
-          f"(untraced); {len(per_step)} ops run once per tick, {s / 1e3 / args.steps:.3f} ms per tick")
+    print(
+        f"{args.method} batch {args.batch}: {args.batch * args.steps / wall:.3g} scenario-steps/s "
+        f"(untraced); {len(per_step)} ops run once per tick, {s / 1e3 / args.steps:.3f} ms per tick"
+    )
     for k, v in sorted(per_step.items(), key=lambda kv: -kv[1])[: args.top]:
         print(f"  {v / 1e3 / args.steps:8.4f} ms/tick {100 * v / s:5.1f}%  {k[:80]}")
     return 0

@@ -51,8 +51,8 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from lipmjax import plotting  # noqa: E402
-from lipmjax.vec import Vec2  # noqa: E402
 from lipmjax.params import Params  # noqa: E402
+from lipmjax.vec import Vec2  # noqa: E402
 
 # ------------------------------------------------------------------------ parameters
 # Fig. 2: eq. (9) integrated by RK4 (the continuous system the paper draws; the controller's
@@ -1069,9 +1069,9 @@ def render_rigid_gif(npz_path: str, gif_path: str) -> None:
     whose MUJOCO_GL names a working backend (see :func:`gl_backend`)."""
     import imageio.v2 as imageio
     import mujoco
+    from PIL import Image, ImageDraw
 
     from lipmjax import mjx_backend
-    from PIL import Image, ImageDraw
 
     data = np.load(npz_path)
     methods = [k[:-5] for k in data.files if k.endswith("_qpos")]

@@ -28,7 +28,8 @@ kernel runs in Pallas' interpret mode (slow; for tests).
 
 from __future__ import annotations
 
-from typing import Any, Callable, NamedTuple
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp

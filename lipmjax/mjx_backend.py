@@ -284,18 +284,18 @@ def _model_xml() -> str:
     return importlib.resources.files("lipmjax").joinpath("assets", MODEL_FILE).read_text()
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def load_model() -> mujoco.MjModel:
     """The MuJoCo C model of mighty shipped with the package (cached; do not modify it)."""
     return mujoco.MjModel.from_xml_string(_model_xml())
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def geometry() -> Geometry:
     return Geometry(load_model())
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _mjx_model() -> mjx.Model:
     # Concrete arrays even when first called inside a trace (a cached tracer would leak).
     with jax.ensure_compile_time_eval():
@@ -774,7 +774,7 @@ def _finalize(params: Params, state: MjxState, mparams: MjxParams) -> MjxState:
 # The same controller closed-loop on MuJoCo C physics (host loop; the tests' reference)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _jitted(method: Method):
     return (jax.jit(init), jax.jit(functools.partial(plan, method=method)), jax.jit(finish))
 

@@ -10,6 +10,7 @@ import pandas as pd
 
 from lipmjax.outcome import Criterion
 
+
 def trace_frame(trace) -> pd.DataFrame:
     """One row per control tick of a recorded rollout (``lipmjax.rollout.Trace``)."""
     a = lambda x: np.asarray(x)  # noqa: E731

@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from lipmjax import dynamics, oscillator, proposed, push, support
+from lipmjax import dynamics, oscillator, proposed, support
 from lipmjax.cli import main as cli_main
 from lipmjax.controller import Method
 from lipmjax.params import ParameterError, Params, as_arrays, set_by_name, validate
@@ -60,7 +60,10 @@ def test_exact_step_matches_closed_form_and_rk4(x64):
         y = np.concatenate([x0, v0])
         rhs = lambda s: np.concatenate([s[2:], ZETA**2 * (s[:2] - zmp) + f / m])  # noqa: E731
         for _ in range(n):
-            k1 = rhs(y); k2 = rhs(y + h / 2 * k1); k3 = rhs(y + h / 2 * k2); k4 = rhs(y + h * k3)
+            k1 = rhs(y)
+            k2 = rhs(y + h / 2 * k1)
+            k3 = rhs(y + h / 2 * k2)
+            k4 = rhs(y + h * k3)
             y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         np.testing.assert_allclose(x, y[:2], rtol=1e-9, atol=1e-12)
         np.testing.assert_allclose(v, y[2:], rtol=1e-9, atol=1e-12)
@@ -278,7 +281,7 @@ def test_vmapped_batch_equals_python_loop():
     for method in Method:
         def one(m, d, o):
             p = base.replace(push=base.push.replace(magnitude=m, duration=d, onset=o, toward_swing=jnp.array(True)))
-            return rollout(p, method, 500)[1]
+            return rollout(p, method, 500)[1]  # noqa: B023 - traced within this iteration
         batch = jax.jit(jax.vmap(one))(*(jnp.array(c, jnp.float32) for c in zip(*scen)))
         single = jax.jit(one)
         for i, s in enumerate(scen):

@@ -16,6 +16,7 @@ from lipmjax.rollout import batched_rollout
 from lipmjax.struct import pytree_dataclass
 from lipmjax.vec import Vec2
 
+
 @pytree_dataclass
 class _P:
     a: jnp.ndarray      # per scenario

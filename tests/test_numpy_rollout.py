@@ -13,7 +13,6 @@ from lipmjax.controller import Method
 from lipmjax.params import Params, as_arrays
 from lipmjax.rollout import rollout
 
-
 # [m] final COM agreement between the NumPy and JAX rollouts, both in float64. Both evaluate
 # the same formulas in nearly the same order; they differ only by rounding (XLA's fusion and
 # its own exp/tanh/cosh, FMA contraction, the argmin vs running-minimum projection): ~1e-16 m

@@ -10,12 +10,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from reference_numpy import lipm_step_modes, reference_rollout
 
 from lipmjax.controller import Method
 from lipmjax.params import Params, Push, as_arrays
 from lipmjax.rollout import rollout
-
-from reference_numpy import lipm_step_modes, reference_rollout
 
 # [m] agreement of COM, feet and ZMP between the JAX and NumPy rollouts, both in float64.
 # The two evaluate the same formulas in a different order (hull vs hexagon projection, mode
