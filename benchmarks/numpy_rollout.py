@@ -32,8 +32,8 @@ __all__ = ["numpy_rollout", "PUSH_KEYS"]
 
 PUSH_KEYS = ("magnitude", "duration", "onset", "direction", "toward_swing")
 
-# Corner offsets of a sole, in units of its half extents, in the order of
-# lipmjax.support._boundary_segments (so that ties in the nearest segment resolve alike).
+# Corner offsets of a sole, in units of its half extents, counter-clockwise from (+x, +y): the
+# 4 edges of each sole and the 4 corner-to-same-corner bridges cover S's boundary (step 3).
 _CORNERS = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
 
 

@@ -85,7 +85,7 @@ class Stance:
             pivot=self.pivot)
 
     @classmethod
-    def of(cls, feet: Feet) -> "Stance":
+    def of(cls, feet: Feet) -> Stance:
         """From (left, right) arrays (the pivot foot's height and velocity are zero there)."""
         left_pivot = feet.pivot == support.LEFT
         pos, vel = feet.foot_pos, feet.foot_vel

@@ -8,8 +8,8 @@ Every curve is computed by the library's pure functions (eqs. (5)-(9) from
 * **data** (``eq9_trajectories``, ``potential_trajectories``, ``*_field``,
   ``contrast_push_scan``, ``loci_frames``, ``run_push_map``, ``rigid_traces``, ...): small JAX
   helpers around the library's pure functions, jitted and vmapped here because this is an entry
-  point (STYLE.md rule 4). They return NumPy arrays or DataFrames.
-* **plots** (``plot_*``): matplotlib only, from arrays / DataFrames (STYLE.md rule 6).
+  point (the library itself never jits: CONTRIBUTING.md). They return NumPy arrays or DataFrames.
+* **plots** (``plot_*``): matplotlib only, from arrays / DataFrames (no JAX: CONTRIBUTING.md).
 * **figures** (``fig*``): data + plot + caption, each returning a :class:`Figure`;
   :func:`main` saves ``<name>.png`` and ``<name>.txt`` (title and parameters) for each.
 
@@ -51,8 +51,8 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from lipmjax import plotting  # noqa: E402
-from lipmjax.vec import Vec2  # noqa: E402
 from lipmjax.params import Params  # noqa: E402
+from lipmjax.vec import Vec2  # noqa: E402
 
 # ------------------------------------------------------------------------ parameters
 # Fig. 2: eq. (9) integrated by RK4 (the continuous system the paper draws; the controller's
@@ -639,24 +639,6 @@ def plot_horizontal_fields(panels: list[list[dict]], title: str = ""):
     return fig
 
 
-def plot_onset_boundary(df: pd.DataFrame, methods: list[str], duration: float, title: str = ""):
-    """The largest recovered impulse [N s] against the push onset phase at one duration."""
-    fig, ax = plt.subplots(figsize=(6.5, 4.0))
-    sub = plotting.select(df, {"duration": duration})
-    for m in methods:
-        d = sub[sub["method"] == m]
-        best = d[~d["fell"].astype(bool)].groupby("onset_phase")["impulse"].max()
-        best = best.reindex(sorted(d["onset_phase"].unique())).fillna(0.0)
-        ax.plot(best.index, best.to_numpy(), marker="o", ms=3, label=m)
-    ax.set_xlabel(plotting.AXIS_LABELS["onset_phase"])
-    ax.set_ylabel("largest recovered impulse [N s]")
-    ax.set_title(title or f"duration {duration:g} s", fontsize=10)
-    ax.grid(alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    return fig
-
-
 def _frontal_panel(ax, title: str, z0: float, sole_half_y: float, ylim):
     ax.set_xlim(*ylim)
     ax.set_ylim(-0.02, z0 + 0.04)
@@ -1083,9 +1065,9 @@ def render_rigid_gif(npz_path: str, gif_path: str) -> None:
     whose MUJOCO_GL names a working backend (see :func:`gl_backend`)."""
     import imageio.v2 as imageio
     import mujoco
+    from PIL import Image, ImageDraw
 
     from lipmjax import mjx_backend
-    from PIL import Image, ImageDraw
 
     data = np.load(npz_path)
     methods = [k[:-5] for k in data.files if k.endswith("_qpos")]

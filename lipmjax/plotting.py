@@ -1,4 +1,4 @@
-"""Figures from DataFrames (never imports JAX; STYLE.md rule 6)."""
+"""Figures from DataFrames (never imports JAX: the one host boundary, CONTRIBUTING.md)."""
 
 from __future__ import annotations
 

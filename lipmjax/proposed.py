@@ -23,7 +23,7 @@ def beta(x, y):
 
 def vertical_velocity(z_f, phi, h, a, v_max):
     """eq. (31): d_v_z = v_max (2 alpha(beta(a (z_F - h), Phi)) - 1)
-    (= v_max tanh(min(Phi, a (h - z_F))), NOTES.md).
+    (= v_max tanh(min(Phi, a (h - z_F))), docs/paper.md).
 
     Has the sign of Phi while z_F < h (properties 1) and is negative above h (property 2).
     """

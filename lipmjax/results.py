@@ -1,4 +1,4 @@
-"""The one host boundary (STYLE.md rule 6): device arrays become tidy pandas DataFrames here.
+"""The one host boundary (CONTRIBUTING.md, "Code conventions"): device arrays become tidy pandas DataFrames here.
 
 Plotting takes these DataFrames and never imports JAX.
 """
@@ -9,6 +9,7 @@ import numpy as np
 import pandas as pd
 
 from lipmjax.outcome import Criterion
+
 
 def trace_frame(trace) -> pd.DataFrame:
     """One row per control tick of a recorded rollout (``lipmjax.rollout.Trace``)."""

@@ -180,8 +180,6 @@ def reference_rollout(params, method: str, n_steps: int) -> dict:
     rec_zmp, rec_zdes, rec_pivot, rec_force = [], [], [], []
 
     for tick in range(n_steps):
-        t0 = tick * dt
-
         # 1. observe
         grounded = [feet[0][2] <= 0.0, feet[1][2] <= 0.0]
         icp = (com[0] + vel[0] / zeta, com[1] + vel[1] / zeta)  # eqs. (19)-(20)

@@ -4,18 +4,17 @@ in place with both methods, the measured ZMP, the swing clearance, MuJoCo C as t
 state after a fall.
 
 Every test has a timeout: vmapped MJX on JAX 0.10.2 CPU can deadlock at large batch
-(shared/MJX_NOTES.md); batches here are <= 8 scenarios and horizons <= 2 s. The XLA flag that
+(docs/mjx.md); batches here are <= 8 scenarios and horizons <= 2 s. The XLA flag that
 avoids the deadlock is set below in case this module initialises JAX.
 """
 
 from __future__ import annotations
 
 import functools
-import os
 
-_FLAG = "--xla_cpu_enable_concurrency_optimized_scheduler=false"
-if _FLAG not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + _FLAG).strip()
+from lipmjax.xla_flags import MJX_CPU_DEADLOCK_FLAG, add_xla_flag
+
+add_xla_flag(MJX_CPU_DEADLOCK_FLAG)
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
@@ -24,10 +23,10 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from lipmjax import support  # noqa: E402
-from lipmjax.vec import Vec2
 from lipmjax.controller import Method  # noqa: E402
 from lipmjax.outcome import Criterion  # noqa: E402
 from lipmjax.params import Params, as_arrays  # noqa: E402
+from lipmjax.vec import Vec2  # noqa: E402
 
 mb = pytest.importorskip("lipmjax.mjx_backend")
 
@@ -38,8 +37,8 @@ N_TICKS = 200  # 2 s at dt = 0.01 s (the longest horizon of these tests)
 # --- tolerances (each with where its error comes from) ---
 # [m] IK round trip through MuJoCo C kinematics: float32 trigonometry on lengths ~0.3 m.
 IK_TOL = 2e-5
-# [m] COM height after init vs z0: four fixed-point corrections, each shrinking the error
-# about 5x from an initial guess 2 cm off.
+# [m] COM height after init vs z0: eight fixed-point corrections (mjx_backend._INIT_ITERS),
+# each shrinking the error about 5x in z from an initial guess 2 cm off.
 INIT_COM_TOL = 1e-4
 # [m] Measured ZMP outside the hull of the soles that carry load: the corner spheres
 # (radius 5 mm) roll by r sin(foot tilt) (< 0.3 mm at the foot tilts seen), and the sole
@@ -62,7 +61,7 @@ CLEARANCE_LAG = 4e-3
 # [rad] Torso tilt while stepping in place (observed < 0.01 rad).
 MAX_TILT = np.deg2rad(2.0)
 # [m] Open-loop replay of MJX's servo inputs in MuJoCo C, standing: float32 vs float64 physics
-# (MJX_NOTES: about 1 mm over 2 s for a standing robot; here 0.5 um).
+# (docs/mjx.md: about 1 mm over 2 s for a standing probe robot; here 0.5 um).
 REPLAY_TOL = 1e-3
 # [m] Same controller closed-loop on MJX and on MuJoCo C, stepping: float32 vs float64; the
 # feedback keeps the difference from growing (observed < 0.3 mm over 2 s).
@@ -101,7 +100,7 @@ def stepping():
 
 @pytest.mark.timeout(60)
 def test_model_numbers():
-    """The MJCF is mighty per NOTES.md: masses, link lengths, hips, soles."""
+    """The MJCF is mighty per docs/paper.md ("Numbers for mighty"): masses, link lengths, hips, soles."""
     m = mb.load_model()
     geo = mb.geometry()
     assert m.body_mass.sum() == pytest.approx(5.531, abs=1e-9)

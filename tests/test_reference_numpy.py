@@ -1,6 +1,6 @@
 """The JAX point-mass rollout against the independent float64 NumPy reference
 (tests/reference_numpy.py, written from docs/model.md), and the reference against the
-closed-form LIPM step (STYLE.md rule 10: analytic and independent-implementation levels)."""
+closed-form LIPM step (CONTRIBUTING.md, "Tests": analytic and independent-implementation levels)."""
 
 from __future__ import annotations
 
@@ -10,12 +10,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from reference_numpy import lipm_step_modes, reference_rollout
 
 from lipmjax.controller import Method
 from lipmjax.params import Params, Push, as_arrays
 from lipmjax.rollout import rollout
-
-from reference_numpy import lipm_step_modes, reference_rollout
 
 # [m] agreement of COM, feet and ZMP between the JAX and NumPy rollouts, both in float64.
 # The two evaluate the same formulas in a different order (hull vs hexagon projection, mode

@@ -261,8 +261,9 @@ _LIFT_PHASE = jax.jit(previous.lift_phase)
 
 def _lift_phase(phi, mag, y_lin):
     p = mag * np.exp(1j * np.asarray(phi))
-    return np.asarray(_LIFT_PHASE(jnp.asarray(p.real, jnp.float32), jnp.asarray(p.imag, jnp.float32),
-                                  jnp.full(p.shape, y_lin, jnp.float32)), np.float64)
+    theta = _LIFT_PHASE(jnp.asarray(p.real, jnp.float32), jnp.asarray(p.imag, jnp.float32),
+                        jnp.full(p.shape, y_lin, jnp.float32))
+    return np.asarray(theta, np.float64)
 
 
 def test_lift_phase_rises_over_an_arc_longer_than_pi():
@@ -337,8 +338,8 @@ def test_unpushed_steps_are_the_real_lifts(unpushed, method):
 
 
 @pytest.mark.parametrize("method,magnitude,onset", [
-    (Method.PREVIOUS, 25.0, 2.28),  # a lift of a fraction of a mm at 2.85 s, relanded
-    (Method.PROPOSED, 35.0, 2.0),  # a 2.8 mm lift-and-reland during the push's recovery
+    (Method.PREVIOUS, 25.0, 2.28),  # a 7 um lift at 2.85 s, relanded at once
+    (Method.PROPOSED, 35.0, 2.0),  # a 2.8 mm lift-and-reland at 2.63 s, in the recovery
 ])
 def test_a_push_with_a_lift_and_reland_counts_real_steps(run, method, magnitude, onset):
     _, out, trace = run(_pushed(P, magnitude, 0.1, onset), method, N_PUSH)

@@ -13,12 +13,19 @@ import json
 import math
 import tomllib
 from pathlib import Path
-from typing import Any, Literal, Union
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from lipmjax.params import (ParameterError, Params, describe, field_meta, leaf_names,
-                            set_by_name, validate)
+from lipmjax.params import (
+    ParameterError,
+    Params,
+    describe,
+    field_meta,
+    leaf_names,
+    set_by_name,
+    validate,
+)
 
 PUSH_AXES = ("magnitude", "impulse", "duration", "onset", "onset_phase", "direction")
 
@@ -45,7 +52,7 @@ class Range(_Strict):
         return [self.start + i * step for i in range(self.num)]
 
 
-AxisValues = Union[Range, list[Union[bool, float, str]]]
+AxisValues = Range | list[bool | float | str]
 
 
 class SweepSection(_Strict):
@@ -92,7 +99,7 @@ class Jitter(_Strict):
 class MapSpec(_Strict):
     x: str
     y: str
-    where: dict[str, Union[float, str]] = {}
+    where: dict[str, float | str] = {}
 
 
 class Plot(_Strict):
@@ -241,7 +248,7 @@ def _unknown(where: str, name: str, known: list[str]) -> str:
 def _format_validation(err: ValidationError, raw: dict) -> str:
     lines = []
     for e in err.errors():
-        loc = ".".join(str(p) for p in e["loc"] if not isinstance(p, int) or True)
+        loc = ".".join(str(p) for p in e["loc"])
         kind = e["type"]
         if kind == "extra_forbidden":
             parent, key = e["loc"][:-1], str(e["loc"][-1])
