@@ -135,9 +135,10 @@ AMPLITUDE_TOL = 0.02 * _amplitude()
 # the ICP up to one tick early, and the ICP moves about 0.1 m/s there: 1 mm, plus the hold's
 # 1.6 % amplitude excess (0.4 mm)
 SWITCH_OFFSET_TOL = 0.0015
-# [m] the sweep's unpushed rollout is another compiled program (800 ticks): XLA may contract
-# a*b+c into FMAs differently, a few float32 ulp of ~0.05 m per tick, growing slowly
-CYCLE_MATCH_TOL = 1e-5
+# [m] the sweep's unpushed rollout is another compiled program (800 ticks, bitwise equal on
+# XLA CPU today): XLA may contract a*b+c into FMAs differently, a float32 ulp of ~0.05 m
+# (4e-9 m) per operation, here and there over the ticks
+CYCLE_MATCH_TOL = 1e-6
 
 
 @pytest.mark.parametrize("method", list(Method))
