@@ -2,10 +2,11 @@
 
 The point-mass backend is ``lipmjax.rollout`` (``init`` / ``step`` / ``rollout``), the rigid body
 ``lipmjax.mjx_backend``; both take a :class:`~lipmjax.params.Params` and a
-:class:`~lipmjax.controller.Method`.
+:class:`~lipmjax.stepping.SteppingMethod` from the registry :mod:`lipmjax.methods`
+(``Method.PREVIOUS``, ``Method["proposed"]``).
 """
 
-from lipmjax.controller import Method
+from lipmjax.methods import Method
 from lipmjax.params import ParameterError, Params, validate
 
 __version__ = "0.1.0"

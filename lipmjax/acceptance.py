@@ -13,9 +13,10 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from lipmjax.controller import Method
+from lipmjax.methods import get
 from lipmjax.params import Params
 from lipmjax.rollout import init, step
+from lipmjax.stepping import SteppingMethod
 from lipmjax.struct import pytree_dataclass
 
 HORIZON = 20.0  # [s] unpushed stepping
@@ -49,7 +50,7 @@ def ticks(dt: float) -> tuple[int, int]:
     return int(round(HORIZON / dt)), int(round(SETTLE / dt))
 
 
-def in_place(params: Params, method: Method, n_steps: int, settle: int) -> Acceptance:
+def in_place(params: Params, method: SteppingMethod, n_steps: int, settle: int) -> Acceptance:
     """The in-place acceptance of ``params`` (its push is ignored) for ``method``; ``n_steps``
     and ``settle`` are static tick counts (:func:`ticks`). Pure and un-jitted."""
     params = params.replace(push=params.push.replace(magnitude=params.push.magnitude * 0.0))
@@ -67,7 +68,7 @@ def in_place(params: Params, method: Method, n_steps: int, settle: int) -> Accep
     zero = jnp.zeros_like(state0.com_pos.x)
     (state, amp, peak), _ = jax.lax.scan(body, (state0, zero, zero), None, length=n_steps)
     out = state.outcome
-    h = params.previous.h if method == Method.PREVIOUS else params.proposed.h
+    h = get(method).lift_height(params)
     passed = ((~out.fell) & (out.steps >= MIN_STEPS)
               & (jnp.abs(amp / params.oscillator.r - 1.0) < ZMP_AMPLITUDE_TOL)
               & (peak >= PEAK_LOW * h) & (peak <= PEAK_HIGH * h))

@@ -17,7 +17,7 @@ from lipmjax.cli_common import UsageError, parse_assignments
 from lipmjax.params import ParameterError
 from lipmjax.xla_flags import use_all_cpu_cores
 
-METHODS = ("previous", "proposed")
+PAPER_METHODS = ("previous", "proposed")  # what `--method both` runs
 
 
 def _finite(name: str, lo: float | None = None, lo_inclusive: bool = True):
@@ -55,7 +55,10 @@ def _build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     r = sub.add_parser("rollout", help="simulate one pushed scenario of one or both methods")
-    r.add_argument("--method", choices=(*METHODS, "both"), default="both")
+    from lipmjax.methods import names
+
+    r.add_argument("--method", choices=(*names(), "both"), default="both",
+                   help="a registered stepping method, or both of the paper's (default)")
     r.add_argument("--magnitude", type=_finite("--magnitude", 0.0), default=0.0, help="[N]")
     r.add_argument("--duration", type=_finite("--duration", 0.0), default=0.0, help="[s]")
     r.add_argument("--onset", type=_finite("--onset", 0.0), default=0.0, help="[s]")
@@ -118,16 +121,16 @@ def cmd_rollout(args) -> int:
     import jax
 
     from lipmjax import push as push_lib
-    from lipmjax.controller import Method
+    from lipmjax.methods import Method
     from lipmjax.params import as_arrays
     from lipmjax.results import outcome_record, trace_frame
     from lipmjax.rollout import rollout
 
-    methods = METHODS if args.method == "both" else (args.method,)
+    methods = PAPER_METHODS if args.method == "both" else (args.method,)
     arrays = as_arrays(params)
     records, frames = [], {}
     for name in methods:
-        method = Method[name.upper()]
+        method = Method[name]
         run = jax.jit(rollout, static_argnums=(1, 2, 3))
         _, out, trace = run(arrays, method, n_steps, args.plot is not None)
         impulse = push_lib.delivered_impulse(arrays.push, n_steps * arrays.dt)

@@ -18,21 +18,14 @@ kinematics and traces.
 
 from __future__ import annotations
 
-import enum
-
 import jax.numpy as jnp
 
-from lipmjax import dynamics, landing, oscillator, previous, proposed, support, vec
+from lipmjax import dynamics, landing, oscillator, support, vec
+from lipmjax.methods import Method, get  # noqa: F401 - Method re-exported (the registry)
 from lipmjax.params import Params
+from lipmjax.stepping import SteppingMethod, SwingInput
 from lipmjax.struct import pytree_dataclass
 from lipmjax.vec import Vec2, Vec3
-
-
-class Method(enum.IntEnum):
-    """Stepping method (static: it selects code, not values)."""
-
-    PREVIOUS = 0  # ZMP-phase lift, eqs. (11)-(21)
-    PROPOSED = 1  # LIPM-potential foot velocity, eqs. (29)-(36)
 
 
 @pytree_dataclass
@@ -104,7 +97,8 @@ class Command:
       zmp_des: Vec2 [m] world, desired ZMP of eq. (6) before saturation.
       zmp: Vec2 [m] world, the saturated desired ZMP of eq. (5), to be realised this tick.
       phi: () [-] LIPM potential of eq. (30) with this ZMP held.
-      theta: () [-] ZMP phase theta_L of eq. (15) (previous method; 0 for proposed).
+      theta: () [-] the method's phase variable: theta_L of eq. (15) for the previous method,
+        0 for one without (the proposed method).
       landing: Vec2 [m] world, the swing foot's destination (eq. 18 or pedi2's rule).
       reference: Vec2 [m] world, the oscillator's referential COM (d_x, d_y) this tick.
       region: the support region used for saturation (grounded soles at the tick's start).
@@ -139,31 +133,6 @@ def nominal_feet(params: Params, dtype) -> Feet:
     return nominal_stance(params, dtype).feet()
 
 
-def _swing_tracking(method, params, zeta0, zmp, com_vel, phi, ref, pivot_xy, swing_pos,
-                    swing_vel, land_xy, side):
-    """Foot references and tracking of one method; returns (pos, vel, theta)."""
-    dt = params.dt
-    if method == Method.PREVIOUS:
-        osc, prev = params.oscillator, params.previous
-        # the lateral (y) components of the reference and the oscillator's parameter vectors
-        ref_y, q_y, rho_y = ref.y, Vec2.of(osc.q).y, Vec2.of(osc.rho).y
-        p_re, p_im = previous.zmp_phase(zmp.y, com_vel.y, ref_y, zeta0, q_y)
-        s = -side  # +1 when the pivot is the left foot of the pair: mirror a right pivot
-        y_lin = previous.inner_edge(pivot_xy.y, s, ref_y, Vec2.of(params.robot.sole_half).y)
-        theta = previous.lift_phase(s * p_re, s * p_im, y_lin)
-        lift = vec.materialize(  # its cosine would be recomputed in every consumer on CPU
-            previous.lift_height(jnp.sqrt(p_re**2 + p_im**2), theta, prev.h, osc.r, rho_y))
-        target, scale = previous.foot_reference(land_xy, theta, lift)
-        pos, vel = previous.pd_track(swing_pos, swing_vel, target, prev.kp * scale, prev.kd, dt)
-        return pos, vel, theta
-    prop = params.proposed
-    v_z = proposed.vertical_velocity(swing_pos.z, phi, prop.h, prop.a, prop.v_max)
-    v_xy = proposed.horizontal_velocity(swing_pos.xy, swing_vel.xy, land_xy, phi, prop)
-    v_ref = Vec3(v_xy.x, v_xy.y, v_z)
-    pos, vel = proposed.track_velocity(swing_pos, swing_vel, v_ref, prop.k_d, dt)
-    return pos, vel, jnp.zeros_like(phi)
-
-
 def floor_contact(old_pos: Vec3, new_pos: Vec3, new_vel: Vec3, was_grounded, may_lift):
     """The floor: a foot at z <= 0 is grounded (z = 0, velocity zero, no sliding).
 
@@ -180,7 +149,7 @@ def floor_contact(old_pos: Vec3, new_pos: Vec3, new_vel: Vec3, was_grounded, may
     return pos, vel
 
 
-def control_stance(params: Params, method: Method, com_pos: Vec2, com_vel: Vec2,
+def control_stance(params: Params, method: SteppingMethod, com_pos: Vec2, com_vel: Vec2,
                    stance: Stance) -> tuple[Stance, Command]:
     """One control tick: from the observed COM state and the stance to the ZMP to realise and
     the stance at the end of the tick."""
@@ -220,9 +189,10 @@ def control_stance(params: Params, method: Method, com_pos: Vec2, com_vel: Vec2,
     land_xy = landing.landing_position(params.landing.target, cap, reg_zmp, pivot_xy, side,
                                        nominal_y, params.reach)
 
-    # foot references and tracking of the swing foot; the floor
-    new_pos, new_vel, theta = _swing_tracking(method, params, zeta0, zmp, com_vel, phi, ref,
-                                              pivot_xy, swing_pos, swing_vel, land_xy, side)
+    # foot references and tracking of the swing foot (the method's own stage); the floor
+    new_pos, new_vel, theta = get(method).swing(params, SwingInput(
+        zeta0=zeta0, zmp=zmp, com_pos=com_pos, com_vel=com_vel, phi=phi, reference=ref,
+        pivot_xy=pivot_xy, swing_pos=swing_pos, swing_vel=swing_vel, landing=land_xy, side=side))
     may_lift = support.in_sole(zmp, pivot_xy, sole_half)
     new_pos, new_vel = floor_contact(swing_pos, new_pos, new_vel, swing_grounded, may_lift)
 
@@ -233,7 +203,7 @@ def control_stance(params: Params, method: Method, com_pos: Vec2, com_vel: Vec2,
     return new, cmd
 
 
-def control(params: Params, method: Method, com_pos: Vec2, com_vel: Vec2,
+def control(params: Params, method: SteppingMethod, com_pos: Vec2, com_vel: Vec2,
             feet: Feet) -> tuple[Feet, Command]:
     """:func:`control_stance` on (left, right) feet (the MJX backend's inverse kinematics
     needs them so)."""

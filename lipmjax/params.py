@@ -284,11 +284,13 @@ def iter_fields(params: Params) -> Iterator[tuple[str, Any, dict]]:
 
     def walk(obj: Any, prefix: str) -> Iterator[tuple[str, Any, dict]]:
         for f in dataclasses.fields(obj):
+            if f.metadata.get("static"):  # pytree metadata, not a leaf (lipmjax.struct)
+                continue
             value = getattr(obj, f.name)
             if dataclasses.is_dataclass(value):
                 yield from walk(value, f"{prefix}{f.name}.")
             else:
-                yield f"{prefix}{f.name}", value, dict(f.metadata)
+                yield f"{prefix}{f.name}", value, {"kind": "real", **f.metadata}
 
     yield from walk(params, "")
 
@@ -450,7 +452,8 @@ def _replace_path(obj: Any, path: list[str], value: Any) -> Any:
 
 def as_arrays(params: Params, dtype: Any = None) -> Params:
     """Every leaf as a JAX array: reals in ``dtype`` (default: JAX's default float), flags as
-    bool, choices as int32 (from each field's metadata)."""
+    bool, choices as int32 (from each field's metadata; fields without it are reals). Any
+    pytree dataclass of parameters works (e.g. the MJX backend's ``MjxParams``)."""
     import jax
     import jax.numpy as jnp
 

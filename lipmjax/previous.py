@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from lipmjax import fastmath
+from lipmjax import fastmath, vec
+from lipmjax.stepping import SteppingMethod, SwingInput
 from lipmjax.vec import Vec2, Vec3
 
 
@@ -91,3 +92,25 @@ def foot_reference(landing_xy: Vec2, theta, lift):
     """
     blend = theta**2
     return Vec3(landing_xy.x, landing_xy.y, lift), Vec3(blend, blend, jnp.ones_like(theta))
+
+
+def swing(params, s: SwingInput):
+    """The previous method's swing stage: ZMP phase (eqs. 11-15), lift (eqs. 16-17), the PD
+    tracking of eq. (21) toward the landing position; returns (pos, vel, theta_L)."""
+    osc, prev = params.oscillator, params.previous
+    # the lateral (y) components of the reference and the oscillator's parameter vectors
+    ref_y, q_y, rho_y = s.reference.y, Vec2.of(osc.q).y, Vec2.of(osc.rho).y
+    p_re, p_im = zmp_phase(s.zmp.y, s.com_vel.y, ref_y, s.zeta0, q_y)
+    mirror = -s.side  # +1 when the pivot is the left foot of the pair: mirror a right pivot
+    y_lin = inner_edge(s.pivot_xy.y, mirror, ref_y, Vec2.of(params.robot.sole_half).y)
+    theta = lift_phase(mirror * p_re, mirror * p_im, y_lin)
+    lift = vec.materialize(  # its cosine would be recomputed in every consumer on CPU
+        lift_height(jnp.sqrt(p_re**2 + p_im**2), theta, prev.h, osc.r, rho_y))
+    target, scale = foot_reference(s.landing, theta, lift)
+    pos, vel = pd_track(s.swing_pos, s.swing_vel, target, prev.kp * scale, prev.kd, params.dt)
+    return pos, vel, theta
+
+
+METHOD = SteppingMethod(
+    name="previous", summary="ZMP-phase stepping (eqs. 11-21), the method the paper improves on",
+    swing=swing, lift_height=lambda params: params.previous.h, params_section="previous")

@@ -8,7 +8,8 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from lipmjax.vec import Vec2
+from lipmjax.stepping import SteppingMethod, SwingInput
+from lipmjax.vec import Vec2, Vec3
 
 
 def alpha(x):
@@ -63,6 +64,22 @@ def track_velocity(foot_pos, foot_vel, v_ref, k_d, dt):
     v' = (v + dt K_D v_ref) / (1 + dt K_D),  x' = x + dt v'. Elementwise (Vec3 or arrays)."""
     vel = (foot_vel + dt * k_d * v_ref) / (1.0 + dt * k_d)
     return foot_pos + dt * vel, vel
+
+
+def swing(params, s: SwingInput):
+    """The proposed method's swing stage: the reference velocity from the potential (eqs. 31-35,
+    properties 6-7) tracked by eq. (36); returns (pos, vel, 0) (no phase variable)."""
+    prop = params.proposed
+    v_z = vertical_velocity(s.swing_pos.z, s.phi, prop.h, prop.a, prop.v_max)
+    v_xy = horizontal_velocity(s.swing_pos.xy, s.swing_vel.xy, s.landing, s.phi, prop)
+    pos, vel = track_velocity(s.swing_pos, s.swing_vel, Vec3(v_xy.x, v_xy.y, v_z), prop.k_d,
+                              params.dt)
+    return pos, vel, jnp.zeros_like(s.phi)
+
+
+METHOD = SteppingMethod(
+    name="proposed", summary="LIPM-potential stepping (eqs. 29-36), the paper's method",
+    swing=swing, lift_height=lambda params: params.proposed.h, params_section="proposed")
 
 
 # --- Stability of the discrete foot-tracking loops (host-side) ---------------------------

@@ -57,7 +57,8 @@ AxisValues = Range | list[bool | float | str]
 
 class SweepSection(_Strict):
     name: str = Field(min_length=1)
-    methods: list[Literal["previous", "proposed"]] = Field(min_length=1)
+    methods: list[str] = Field(min_length=1, description="stepping methods by registered name "
+                               "(lipmjax.methods: previous, proposed, ...)")
     backend: Literal["point_mass", "mjx"] = "point_mass"
     engine: Literal["auto", "xla", "triton"] = Field(
         "auto", description="point-mass rollout engine (lipmjax.rollout.batched_rollout): "
@@ -74,6 +75,11 @@ class SweepSection(_Strict):
     @field_validator("methods")
     @classmethod
     def _unique(cls, v):
+        from lipmjax.methods import names
+
+        for name in v:
+            if name not in names():
+                raise ValueError(_unknown("sweep.methods", name, list(names())))
         if len(set(v)) != len(v):
             raise ValueError(f"methods {v} lists a method twice")
         return v

@@ -162,7 +162,7 @@ def make_chunk_fn(cfg: SweepConfig, method_name: str, n_steps: int, in_axes, pla
     from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
     from lipmjax import push as push_lib
-    from lipmjax.controller import Method
+    from lipmjax.methods import Method
 
     method = Method[method_name.upper()]
     rollout = backend_rollout(cfg.sweep.backend)
@@ -208,7 +208,7 @@ def unpushed_cycle(cfg: SweepConfig, method_name: str, dtype) -> dict:
     direction rule sees them). Long enough for ``settle`` + 6 s and the whole horizon."""
     import jax
 
-    from lipmjax.controller import Method
+    from lipmjax.methods import Method
     from lipmjax.params import as_arrays
     from lipmjax.rollout import rollout
 
@@ -392,7 +392,7 @@ def acceptance_table(cfg: SweepConfig, grid: pd.DataFrame, dtype) -> pd.DataFram
     import jax
 
     from lipmjax import acceptance
-    from lipmjax.controller import Method
+    from lipmjax.methods import Method
 
     keys = (["varied"] if cfg.sensitivity.gains else []) + cfg.param_axes()
     settings = grid[keys].drop_duplicates().reset_index(drop=True)

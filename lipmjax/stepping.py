@@ -1,0 +1,76 @@
+"""What a stepping method is: the protocol of the foot-reference stage that distinguishes one
+method from another (controller steps 7-8 of docs/model.md).
+
+Everything else of a control tick (observe, desired ZMP, saturation, pivot switching, potential,
+landing position, the floor) is shared by every method. A method is a :class:`SteppingMethod`:
+its name, its swing stage (foot references and tracking for one tick, from a
+:class:`SwingInput`), its nominal lift height (for the in-place acceptance) and the dotted name
+of its parameter section in :class:`lipmjax.params.Params`. The registry is
+:mod:`lipmjax.methods`; CONTRIBUTING.md ("How to add a stepping method") walks through a new one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import Any
+
+import jax.numpy as jnp
+
+from lipmjax.struct import pytree_dataclass
+from lipmjax.vec import Vec2, Vec3
+
+
+@pytree_dataclass
+class SwingInput:
+    """What the swing stage of a method sees in one tick (after pivot switching).
+
+    Attributes:
+      zeta0: () [1/s] eq. (3).
+      zmp: Vec2 [m] world, the saturated desired ZMP of eq. (5), held over the tick.
+      com_pos, com_vel: Vec2 [m], [m/s] world, the COM state the controller observes.
+      phi: () [-] the LIPM potential of eq. (30) with ``zmp`` held.
+      reference: Vec2 [m] world, the oscillator's referential COM (d_x, d_y) this tick.
+      pivot_xy: Vec2 [m] world, the pivot sole's centre.
+      swing_pos, swing_vel: Vec3 [m], [m/s] world, the swing sole (z: height above the floor).
+      landing: Vec2 [m] world, the destination of the swing foot (eq. 18 or pedi2's rule).
+      side: () [-] +1 if the swing foot is on the pivot's left (+y), -1 on its right.
+    """
+
+    zeta0: jnp.ndarray
+    zmp: Vec2
+    com_pos: Vec2
+    com_vel: Vec2
+    phi: jnp.ndarray
+    reference: Vec2
+    pivot_xy: Vec2
+    swing_pos: Vec3
+    swing_vel: Vec3
+    landing: Vec2
+    side: jnp.ndarray
+
+
+@dataclasses.dataclass(frozen=True)
+class SteppingMethod:
+    """One stepping method (static: hashable, it selects code, not values).
+
+    Attributes:
+      name: the name configs, the CLI and result tables use (lower case).
+      summary: one line for ``--help`` and docs.
+      swing: ``swing(params, s: SwingInput) -> (pos: Vec3, vel: Vec3, phase)``: the swing sole's
+        position and velocity at the end of the tick before the floor (the controller applies
+        the floor), and the method's phase variable for traces (theta_L of eq. 15 for the
+        previous method; 0 where a method has none).
+      lift_height: ``lift_height(params) -> h`` [m], the nominal lift (in-place acceptance).
+      params_section: the dotted :class:`~lipmjax.params.Params` section holding its gains
+        (e.g. "previous"), or None.
+    """
+
+    name: str
+    summary: str
+    swing: Callable[[Any, SwingInput], tuple[Vec3, Vec3, Any]]
+    lift_height: Callable[[Any], Any]
+    params_section: str | None = None
+
+    def __repr__(self) -> str:
+        return f"SteppingMethod({self.name!r})"
