@@ -1,10 +1,22 @@
-"""Shared fixtures. Tests run on CPU with small batches; x64 only inside the fixture."""
+"""Shared fixtures. Tests run on CPU with small batches; x64 only inside the fixture.
+
+One persistent JAX compilation cache serves the whole run (this process, the CLI subprocesses
+and the notebook kernels, which inherit the environment): many tests compile the same rollouts
+(the sweeps' cycle references and chunk functions, the acceptance runs) through different
+``jit`` wrappers, which the in-memory cache does not share. ``JAX_COMPILATION_CACHE_DIR`` set
+by the caller is kept (a warm cache across runs); otherwise a fresh folder per run.
+"""
 
 from __future__ import annotations
 
 import os
+import tempfile
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
+os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", tempfile.mkdtemp(prefix="lipmjax-jax-cache-"))
+# [s] cache what took longer than this to compile (the rollouts take 1-10 s; tiny jits are
+# cheaper to recompile than to look up)
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.3")
 
 import jax  # noqa: E402
 import pytest  # noqa: E402

@@ -94,12 +94,25 @@ def test_phi_strictly_decreases_with_fixed_zmp():
     assert np.all(np.diff(phi, axis=1) < 0)
 
 
-def test_icp_and_potential_definitions():
-    c, v, z = jnp.array([0.02, -0.03]), jnp.array([0.1, 0.3]), jnp.array([0.01, 0.0])
-    np.testing.assert_allclose(np.asarray(dynamics.icp(c, v, ZETA)), np.asarray(c + v / ZETA), rtol=1e-6)
+def test_icp_is_the_divergent_component_of_the_closed_form(x64):
+    """eqs. (19)-(20) against the LIPM's closed form: with the ZMP p held, the ICP xi = x + v/zeta
+    obeys xi(t) = p + (xi0 - p) e^(zeta t) exactly, and with p at the ICP the COM converges to
+    it (the divergent mode is zero): the exact step of eqs. (1)-(2) must reproduce both."""
+    c = jnp.array([0.02, -0.03], jnp.float64)
+    v = jnp.array([0.1, 0.3], jnp.float64)
+    p = jnp.array([0.01, 0.0], jnp.float64)
+    xi0 = dynamics.icp(c, v, ZETA)
+    zero = jnp.zeros(2, jnp.float64)
+    for t in (0.01, 0.1, 0.5):
+        x, xd = dynamics.lipm_step(c, v, p, zero, 5.531, ZETA, t)
+        np.testing.assert_allclose(np.asarray(dynamics.icp(x, xd, ZETA)),
+                                   np.asarray(p + (xi0 - p) * np.exp(ZETA * t)), rtol=1e-12)
+    x, xd = dynamics.lipm_step(c, v, xi0, zero, 5.531, ZETA, 2.0)  # ZMP at the ICP
+    np.testing.assert_allclose(np.asarray(x), np.asarray(xi0), atol=1e-6)  # e^-(zeta 2 s) ~ 5e-6
+    np.testing.assert_allclose(np.asarray(xd), 0.0, atol=1e-4)
     expect = -((0.02 - 0.01) * 0.1 + (-0.03) * 0.3) / (ZETA * 0.26**2)
-    phi = dynamics.potential(Vec2.of(c), Vec2.of(v), Vec2.of(z), ZETA, 0.26)
-    assert float(phi) == pytest.approx(expect, rel=1e-5)
+    phi = dynamics.potential(Vec2.of(c), Vec2.of(v), Vec2.of(p), ZETA, 0.26)
+    assert float(phi) == pytest.approx(expect, rel=1e-12)
 
 
 # ------------------------------------------------------------------------ support
@@ -308,17 +321,42 @@ def test_new_values_do_not_recompile():
     assert len(traces) == 1
 
 
-def test_gradients_are_finite():
-    base = as_arrays(P)
+# [-] relative agreement of jax.grad with central differences in float64 over 2 s of stepping:
+# the step is piecewise smooth (pivot switches, touchdowns and clamps happen on ticks, so a
+# relative change of 1e-6 in a gain moves none of them); what is left is the differences'
+# truncation (eps^2 terms) and rounding (1e-16 / eps), both far below 1e-5
+GRAD_RTOL = 1e-5
+FD_EPS = 1e-6  # relative step of the central differences
 
-    def final_y(k_p, magnitude):
-        p = base.replace(proposed=base.proposed.replace(k_p=k_p),
-                         push=base.push.replace(magnitude=magnitude, duration=jnp.float32(0.1), onset=jnp.float32(1.0)))
-        state, _, _ = rollout(p, Method.PROPOSED, 200)
-        return state.com_pos.y
 
-    g = jax.grad(final_y, argnums=(0, 1))(jnp.float32(120.0), jnp.float32(10.0))
-    assert all(np.isfinite(np.asarray(x)) for x in g)
+def test_gradients_match_finite_differences(x64):
+    """d(final lateral COM + swing foot)/d(gain, push magnitude) by jax.grad through the whole
+    lax.scan equals central finite differences (float64), for both methods. The push (20 N x
+    0.1 s toward the swing foot at 1.5 s) sends the foot to the ICP, so the foot's horizontal
+    gain matters (with the foot at its nominal target the derivative would be exactly 0)."""
+    base = as_arrays(P, jnp.float64)
+
+    def final_y(method, k, magnitude):
+        gain = ({"proposed": base.proposed.replace(k_p=k)} if method is Method.PROPOSED
+                else {"previous": base.previous.replace(kd=k)})
+        p = base.replace(**gain, push=base.push.replace(
+            magnitude=magnitude, duration=jnp.float64(0.1), onset=jnp.float64(1.5),
+            toward_swing=jnp.array(True)))
+        state, _, _ = rollout(p, method, 200)
+        return state.com_pos.y + state.stance.swing_pos.y
+
+    for method, k in ((Method.PROPOSED, 120.0), (Method.PREVIOUS, 50.0)):
+        f = jax.jit(lambda k, m, method=method: final_y(method, k, m))
+        g = jax.jit(jax.grad(lambda k, m, method=method: final_y(method, k, m), argnums=(0, 1)))
+        x = (jnp.float64(k), jnp.float64(20.0))
+        grad = [float(v) for v in g(*x)]
+        for i in range(2):
+            h = FD_EPS * float(x[i])
+            up = [x[0] + h * (i == 0), x[1] + h * (i == 1)]
+            dn = [x[0] - h * (i == 0), x[1] - h * (i == 1)]
+            fd = (float(f(*up)) - float(f(*dn))) / (2 * h)
+            assert np.isfinite(grad[i]) and abs(fd) > 0
+            assert grad[i] == pytest.approx(fd, rel=GRAD_RTOL), (method.name, i)
 
 
 # ---------------------------------------------------------------------- bad input

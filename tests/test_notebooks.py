@@ -60,21 +60,13 @@ def test_stored_without_outputs(name):
     assert json.loads(text)["metadata"]["kernelspec"]["name"] == "python3"
 
 
-@pytest.fixture(scope="session")
-def jax_cache_dir(tmp_path_factory):
-    """A persistent JAX compilation cache shared by the notebook kernels of this session: the
-    notebooks compile some of the same rollouts (the sweeps' cycle reference and chunks)."""
-    return tmp_path_factory.mktemp("jax_cache")
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(NOTEBOOKS))
-def test_notebook_executes(name, tmp_path, monkeypatch, jax_cache_dir):
+def test_notebook_executes(name, tmp_path, monkeypatch):
     """Executes in quick mode within its budget, with no error in any cell."""
     budget = NOTEBOOKS[name]
     monkeypatch.setenv("LIPMJAX_QUICK", "1")
-    monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", str(jax_cache_dir))
-    monkeypatch.setenv("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")
+    # the kernels inherit the session's persistent compilation cache (conftest.py)
     nb = nbformat.read(NOTEBOOK_DIR / name, as_version=4)
     client = nbclient.NotebookClient(nb, timeout=CELL_TIMEOUT, kernel_name="python3",
                                      resources={"metadata": {"path": str(tmp_path)}})
@@ -85,5 +77,5 @@ def test_notebook_executes(name, tmp_path, monkeypatch, jax_cache_dir):
     text = _outputs_text(nb)
     assert "QUICK mode" in text, f"{name} did not pick up LIPMJAX_QUICK=1"
     if name.startswith("03"):
-        # either the comparison ran or the notebook said clearly why it was skipped
-        assert ("labels agree" in text) or ("SKIPPED" in text and "MJX" in text)
+        # the rigid-body part really ran (MJX on CPU at quick size): no part of it was skipped
+        assert "labels agree" in text and "SKIPPED" not in text, text[-2000:]
