@@ -65,6 +65,32 @@ def plot_loci(frames: dict[str, pd.DataFrame], title: str = "", sole_half_y: flo
     return fig
 
 
+def frontal_panel(ax, title: str, z0: float, sole_half_y: float, ylim):
+    """An empty frontal view (lateral y - vertical z plane, floor at 0) of one rollout for an
+    animation (lipmjax.figures.loci.write_animation): returns its artists, to be updated per
+    frame: ``legs`` and ``feet`` (left, right), ``pend``, ``zmp``, ``com``, ``icp``, ``push``
+    (an arrow annotation) and ``text``."""
+    ax.set_xlim(*ylim)
+    ax.set_ylim(-0.02, z0 + 0.04)
+    ax.set_aspect("equal")
+    ax.axhline(0, color="0.3", lw=1.0)
+    ax.set_xlabel("lateral y [m]")
+    ax.set_title(title, fontsize=10)
+    artists = {
+        "legs": [ax.plot([], [], color="0.45", lw=2.0)[0] for _ in range(2)],
+        "feet": [ax.plot([], [], color=COLORS[f], lw=5, solid_capstyle="butt")[0]
+                 for f in ("left", "right")],
+        "pend": ax.plot([], [], color=COLORS["zmp"], lw=0.8, ls="--")[0],
+        "zmp": ax.plot([], [], "o", color=COLORS["zmp"], ms=5)[0],
+        "com": ax.plot([], [], "o", color=COLORS["com"], ms=11)[0],
+        "icp": ax.plot([], [], "x", color=COLORS["icp"], ms=7, mew=2)[0],
+        "push": ax.annotate("", xy=(0, 0), xytext=(0, 0),
+                            arrowprops={"arrowstyle": "-|>", "color": "k", "lw": 2}),
+        "text": ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=9),
+    }
+    return artists
+
+
 # ------------------------------------------------------------------------- sweep maps
 
 AXIS_LABELS = {
@@ -369,3 +395,28 @@ def plot_sensitivity(sens: pd.DataFrame, metric: str, methods: list[str], base: 
                  "loop, eq. 21, is A-stable: no limit)", fontsize=10)
     fig.tight_layout(rect=(0, 0.08, 1, 1))
     return fig
+
+
+# ------------------------------------------------------------ fields over two arguments
+
+
+def field_panel(ax, x, y, v, xlabel, ylabel, title, vlim=None, path=None):
+    """One panel of a signed field ``v`` over the grid (``x``, ``y``): filled contours
+    symmetric about 0 (up to ``vlim``, else max |v|), labelled contour lines, the zero
+    contour thick, dashed axes, and an optional ``path`` (x, y, label) drawn over it (the
+    reference foot velocities of Figs. 7-8, lipmjax.figures.velocity). Returns the contourf."""
+    vlim = vlim or float(np.max(np.abs(v)))
+    levels = matplotlib.ticker.MaxNLocator(20, symmetric=True).tick_values(-vlim, vlim)
+    cf = ax.contourf(x, y, v, levels=levels, cmap="PuOr_r", extend="both")
+    cs = ax.contour(x, y, v, levels=levels[::2], colors="k", linewidths=0.4)
+    ax.clabel(cs, fmt="%.3g", fontsize=6.5)
+    ax.contour(x, y, v, levels=[0.0], colors="k", linewidths=1.6)
+    ax.axhline(0, color="0.4", lw=0.7, ls="--")
+    ax.axvline(0, color="0.4", lw=0.7, ls="--")
+    if path is not None:
+        ax.plot(path[0], path[1], color="tab:green", lw=1.4, marker=".", ms=3, label=path[2])
+        ax.legend(loc="lower left", fontsize=7, framealpha=0.9)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=9.5)
+    return cf

@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import math
 
+import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
 from lipmjax import figures, oscillator
 from lipmjax.cli import main as cli_main
+from lipmjax.figures.oscillator import _y_range
 from lipmjax.params import Params
 
 # Relative error of the limit-cycle radius measured on the RK4 trajectory of eq. (9)
@@ -107,7 +109,7 @@ def test_fig2_capturability_in_saturation(params):
     """A start whose ICP lies beyond the support edge diverges (S1 / S3 of eq. 9); one inside
     returns to the cycle."""
     traj = figures.eq9_trajectories(params, 1.0, figures.FIG2_STARTS)
-    lo, hi = figures._y_range(params)
+    lo, hi = _y_range(params)
     icp0 = np.array([s[0] + s[1] for s in figures.FIG2_STARTS])
     final = np.abs(traj["dev"][:, -1])
     beyond = (icp0 > hi) | (icp0 < lo)
@@ -119,7 +121,7 @@ def test_fig2_capturability_in_saturation(params):
 def test_fig4_potential_equals_the_mode_form(params):
     fig = figures.fig4(params)
     assert fig.data["eq28_vs_eq29"] < MODE_FORM_ATOL
-    figures.plt.close(fig.fig)
+    plt.close(fig.fig)
 
 
 def test_fig5_phi_strictly_decreasing_and_zero_where_the_com_turns():
