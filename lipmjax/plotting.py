@@ -10,6 +10,8 @@ import matplotlib.ticker  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from lipmjax.sweep import axes as push_axes  # noqa: E402
+
 COLORS = {"com": "tab:blue", "zmp": "tab:red", "left": "tab:green", "right": "tab:purple",
           "icp": "tab:orange"}
 
@@ -93,11 +95,7 @@ def frontal_panel(ax, title: str, z0: float, sole_half_y: float, ylim):
 
 # ------------------------------------------------------------------------- sweep maps
 
-AXIS_LABELS = {
-    "magnitude": "push magnitude [N]", "impulse": "push impulse [N s]",
-    "duration": "push duration [s]", "onset": "push onset [s]",
-    "onset_phase": "push onset [phase of the step cycle]", "direction": "push direction",
-}
+AXIS_LABELS = {name: spec.label for name, spec in push_axes.AXES.items()}
 
 
 # maps with more cells than this are drawn as one image inside the PDF (savefig's dpi) instead of

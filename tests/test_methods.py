@@ -110,4 +110,4 @@ onset = [2.3]
 """)
     assert cli_main(["sweep", str(cfg), "--no-progress"]) == 2
     err = capsys.readouterr().err
-    assert "sweep.methods: unknown name 'walking'" in err and "capture_point" in err
+    assert "unknown stepping method 'walking'" in err and "capture_point" in err

@@ -143,7 +143,7 @@ BAD = [
     ("magnitude = [1.0, nan]", "magnitude"),
     ("duration = [-0.1, 0.1]", "axes.duration value -0.1: must be >= 0"),
     ("onset = [2.0, 9.0]", "axes.onset value 9: must be before sweep.horizon"),
-    ("methods = ['previous', 'newton']", "sweep.methods.1 = 'newton'"),
+    ("methods = ['previous', 'newton']", "unknown stepping method 'newton'"),
     ("[params]\n'proposed.kp' = 1.0", "did you mean 'proposed.k_p'"),
     ("[params]\n'robot.mass' = -2.0", "'robot.mass' = -2: must be > 0"),
     ("magnitude = { start = 0.0, stop = inf, num = 3 }", "axes.magnitude"),

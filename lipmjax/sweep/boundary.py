@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from lipmjax.sweep import axes as axes_table
 from lipmjax.sweep.config import SweepConfig
 from lipmjax.sweep.grid import resolve_onsets, scenario_grid
 from lipmjax.sweep.runner import (
@@ -30,7 +31,8 @@ def boundary_cells(cfg: SweepConfig) -> pd.DataFrame:
     """One row per cell (replica 0, magnitude to be searched)."""
     grid = scenario_grid(cfg)
     grid = grid[grid["replica"] == 0]
-    keys = [c for c in grid.columns if c not in ("scenario", "magnitude", "impulse", "replica",
+    strength = axes_table.of_role(axes_table.STRENGTH)  # what bisection searches
+    keys = [c for c in grid.columns if c not in ("scenario", *strength, "replica",
                                                   "jitter_com_x", "jitter_com_y", "jitter_onset")]
     cells = grid.drop_duplicates(keys)[keys + ["replica", "jitter_com_x", "jitter_com_y",
                                               "jitter_onset"]].reset_index(drop=True)

@@ -26,8 +26,9 @@ from lipmjax.params import (
     set_by_name,
     validate,
 )
+from lipmjax.sweep import axes as axes_table
 
-PUSH_AXES = ("magnitude", "impulse", "duration", "onset", "onset_phase", "direction")
+PUSH_AXES = axes_table.PUSH_AXES
 
 
 class ConfigError(ValueError):
@@ -79,7 +80,10 @@ class SweepSection(_Strict):
 
         for name in v:
             if name not in names():
-                raise ValueError(_unknown("sweep.methods", name, list(names())))
+                close = difflib.get_close_matches(name, names(), n=1)
+                hint = f" (did you mean '{close[0]}'?)" if close else ""
+                raise ValueError(f"unknown stepping method '{name}'{hint}; registered: "
+                                 f"{', '.join(names())}")
         if len(set(v)) != len(v):
             raise ValueError(f"methods {v} lists a method twice")
         return v
@@ -185,23 +189,26 @@ def _check_axes(cfg: SweepConfig) -> None:
     for name in names:
         if name not in known:
             raise ValueError(_unknown("axes", name, sorted(known)))
-    if ("magnitude" in names) == ("impulse" in names):
-        raise ValueError("axes: give exactly one of 'magnitude' [N] or 'impulse' [N s]")
-    if "duration" not in names:
-        raise ValueError("axes: 'duration' [s] is required")
-    if ("onset" in names) == ("onset_phase" in names):
-        raise ValueError("axes: give exactly one of 'onset' [s] or 'onset_phase' [0, 1)")
+    for role, required in axes_table.ROLES.items():  # one axis per role of the push
+        given = [n for n in axes_table.of_role(role) if n in names]
+        options = " or ".join(f"'{n}' [{axes_table.AXES[n].unit}]"
+                              for n in axes_table.of_role(role))
+        if len(given) > 1 or (required and not given):
+            raise ValueError(f"axes: give exactly one {role} axis: {options}")
     for name in names:
         values = cfg.axis_values(name)
         if not values:
             raise ValueError(f"axes.{name} = []: must hold at least one value")
-        if name == "direction":
+        if name in axes_table.AXES:
+            spec = axes_table.AXES[name]
             for v in values:
-                if isinstance(v, str) and v != "toward_swing":
-                    raise ValueError(f"axes.direction value {v!r}: must be degrees or 'toward_swing'")
+                why = spec.check(v)
+                if why:
+                    shown = f"{v:g}" if isinstance(v, float) else repr(v)
+                    raise ValueError(f"axes.{name} value {shown}: {why}")
             continue
-        if name not in PUSH_AXES and field_meta(name)["kind"] != "real":
-            meta = field_meta(name)
+        meta = field_meta(name)
+        if meta["kind"] != "real":
             for v in values:  # names of a choice, true / false of a flag: checked by validate
                 if isinstance(v, float) or (meta["kind"] == "flag" and not isinstance(v, bool)):
                     raise ValueError(f"axes.{name} value {v!r}: must be {describe(meta)}")
@@ -209,20 +216,14 @@ def _check_axes(cfg: SweepConfig) -> None:
                 raise ValueError(f"axes.{name} = {values}: lists a value twice")
             continue
         for v in values:
-            if isinstance(v, str):
-                raise ValueError(f"axes.{name} value {v!r}: must be a number")
-            if not math.isfinite(v):
-                raise ValueError(f"axes.{name} value {v!r}: must be finite")
-        lo = min(values)
-        if name in ("magnitude", "impulse", "duration", "onset") and lo < 0:
-            raise ValueError(f"axes.{name} value {lo:g}: must be >= 0")
-        if name == "impulse" and min(cfg.axis_values("duration")) <= 0:
-            raise ValueError("axes.duration: must be > 0 when the axes are in impulse")
-        if name == "onset" and max(values) >= cfg.sweep.horizon:
-            raise ValueError(f"axes.onset value {max(values):g}: must be before sweep.horizon "
-                             f"= {cfg.sweep.horizon:g} s")
-        if name == "onset_phase" and (lo < 0 or max(values) >= 1):
-            raise ValueError(f"axes.onset_phase values must be in [0, 1), got {lo:g}..{max(values):g}")
+            if isinstance(v, str) or not math.isfinite(v):
+                raise ValueError(f"axes.{name} value {v!r}: must be a finite number")
+    # rules between axes and the horizon
+    if "impulse" in names and min(cfg.axis_values("duration")) <= 0:
+        raise ValueError("axes.duration: must be > 0 when the axes are in impulse")
+    if "onset" in names and max(cfg.axis_values("onset")) >= cfg.sweep.horizon:
+        raise ValueError(f"axes.onset value {max(cfg.axis_values('onset')):g}: must be before "
+                         f"sweep.horizon = {cfg.sweep.horizon:g} s")
     if "onset_phase" in names and cfg.sweep.settle + 1.5 >= cfg.sweep.horizon:
         raise ValueError(f"sweep.horizon = {cfg.sweep.horizon:g}: must exceed sweep.settle + 1.5 s "
                          "when onsets are given as phases")
@@ -241,7 +242,7 @@ def _check_axes(cfg: SweepConfig) -> None:
     columns = names | set(cfg.sensitivity.gains) | ({"varied"} if cfg.sensitivity.gains else set())
     for m in cfg.plot.maps:
         for axis in (m.x, m.y, *m.where):
-            if axis not in columns and axis != "impulse" and axis != "magnitude":
+            if axis not in columns and axis not in axes_table.of_role(axes_table.STRENGTH):
                 raise ValueError(_unknown("plot.maps axis", axis, sorted(columns)))
 
 

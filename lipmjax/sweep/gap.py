@@ -12,6 +12,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from lipmjax.sweep import axes as axes_table
+
 IDENTITY = ["method", "scenario", "replica"]
 CATEGORIES = {0: "both fall", 1: "only rigid body recovers", 2: "only point mass recovers",
               3: "both recover"}
@@ -19,8 +21,7 @@ CATEGORIES = {0: "both fall", 1: "only rigid body recovers", 2: "only point mass
 
 def gap_table(point_mass: pd.DataFrame, rigid: pd.DataFrame) -> pd.DataFrame:
     """Join the two tables; ``agree`` and a 4-way ``category`` per scenario."""
-    keep = ["magnitude", "duration", "onset", "direction", "impulse"]
-    keep += [c for c in ("onset_phase",) if c in point_mass]
+    keep = [name for name in axes_table.PUSH_AXES if name in point_mass]
     a = point_mass[IDENTITY + keep + ["fell"]].rename(columns={"fell": "fell_point_mass"})
     b = rigid[IDENTITY + ["fell", "criterion"]].rename(columns={"fell": "fell_rigid",
                                                                 "criterion": "criterion_rigid"})
@@ -48,7 +49,7 @@ def write_gap(point_mass_dir: Path, rigid_dir: Path, out: Path, log=print) -> di
     summary["all"] = {"agree": float(df["agree"].mean()), "n": int(len(df))}
     (out / "gap_summary.json").write_text(json.dumps(summary, indent=1))
     strength = "impulse" if pm["impulse"].nunique() <= pm["magnitude"].nunique() else "magnitude"
-    onset = "onset_phase" if "onset_phase" in df else "onset"
+    onset = axes_table.axis_for(axes_table.TIMING, df.columns)
     for x in ("duration", onset):
         if df[x].nunique() < 2:
             continue

@@ -12,12 +12,13 @@ import numpy as np
 import pandas as pd
 
 from lipmjax.params import iter_leaves
+from lipmjax.sweep import axes as axes_table
 from lipmjax.sweep.config import SweepConfig, parse_config
 
 
 def default_maps(cfg: SweepConfig) -> list[dict]:
-    strength = "impulse" if "impulse" in cfg.axes else "magnitude"
-    onset = "onset_phase" if "onset_phase" in cfg.axes else "onset"
+    strength = axes_table.axis_for(axes_table.STRENGTH, cfg.axes)
+    onset = axes_table.axis_for(axes_table.TIMING, cfg.axes)
     maps = [{"x": strength, "y": "duration", "where": {}}]
     if len(cfg.axis_values(onset)) > 1:
         maps.append({"x": onset, "y": strength, "where": {}})
@@ -28,7 +29,7 @@ def summary_table(df: pd.DataFrame, methods: list[str]) -> pd.DataFrame:
     """No-fall fraction per method (scope 'overall') and, per (duration, onset), the no-fall
     fraction, the largest recovered impulse and the smallest impulse that fell (scope 'cell');
     a smallest-fall below the largest-recovered marks a non-monotonic boundary."""
-    onset = "onset_phase" if "onset_phase" in df else "onset"
+    onset = axes_table.axis_for(axes_table.TIMING, df.columns)
     parts = []
     for m in methods:
         d = df[df["method"] == m]
@@ -106,7 +107,7 @@ def sensitivity_table(df: pd.DataFrame, cfg: SweepConfig,
     cells are clipped by the grid, and the setting's in-place acceptance."""
     gains = list(cfg.sensitivity.gains)
     others = [a for a in cfg.axes if a in cfg.param_axes()]
-    onset = "onset_phase" if "onset_phase" in df else "onset"
+    onset = axes_table.axis_for(axes_table.TIMING, df.columns)
     setting = ["method", *others, "varied", *gains]
     cells = recoverable_impulse(df, setting + ["duration", onset, "replica"])
     rec = cells.groupby(setting, sort=False, dropna=False).agg(
@@ -177,7 +178,7 @@ def write_report(out: Path, log=print) -> dict:
             plotting.plt.close(fig)
     if (out / "boundary.parquet").exists():
         bdf = pd.read_parquet(out / "boundary.parquet")
-        x = "onset_phase" if "onset_phase" in bdf else "onset"
+        x = axes_table.axis_for(axes_table.TIMING, bdf.columns)
         fig = plotting.plot_boundary(bdf, x, methods, f"{cfg.sweep.name}: boundary mode")
         for ext in ("png", "pdf"):
             fig.savefig(out / f"boundary_{x}.{ext}", dpi=130)

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from lipmjax.sweep import axes as axes_table
 from lipmjax.sweep.config import ConfigError, SweepConfig
 from lipmjax.sweep.grid import resolve_onsets, scenario_grid, swept_columns
 
@@ -414,7 +415,7 @@ def acceptance_table(cfg: SweepConfig, grid: pd.DataFrame, dtype) -> pd.DataFram
 def _capture_table(cfg: SweepConfig, cycle: dict, ref: dict) -> dict:
     """:func:`capture_by_onset` at the grid's nominal onsets (no jitter), keyed by the onset
     axis' values (``onset_phase`` or ``onset``)."""
-    key = "onset_phase" if "onset_phase" in cfg.axes else "onset"
+    key = axes_table.axis_for(axes_table.TIMING, cfg.axes)
     values = np.unique(np.asarray(cfg.axis_values(key), np.float64))
     onsets = ref["cycle_start"] + values * ref["period"] if key == "onset_phase" else values
     return {"axis": key, key: values.tolist(), **capture_by_onset(cfg, cycle, onsets)}
