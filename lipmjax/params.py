@@ -450,11 +450,13 @@ def _replace_path(obj: Any, path: list[str], value: Any) -> Any:
 
 def as_arrays(params: Params, dtype: Any = None) -> Params:
     """Every leaf as a JAX array: reals in ``dtype`` (default: JAX's default float), flags as
-    bool, choices as int32 (from each field's metadata)."""
+    bool, choices as int32 (from each field's metadata; a field without a kind, as in
+    ``lipmjax.mjx.MjxParams``, is real). Static fields are pytree metadata, not leaves."""
     import jax
     import jax.numpy as jnp
 
     dtype = dtype or jnp.zeros(()).dtype
     kinds = {"real": dtype, "flag": bool, "choice": jnp.int32}
-    leaves = [jnp.asarray(value, kinds[meta["kind"]]) for _, value, meta in iter_fields(params)]
+    leaves = [jnp.asarray(value, kinds[meta.get("kind", "real")])
+              for _, value, meta in iter_fields(params) if not meta.get("static")]
     return jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(params), leaves)
