@@ -691,19 +691,15 @@ def finish(params: Params, state: MjxState, pl: Plan, data, meas: Measured, f_su
     feet, cmd = pl.feet, pl.command
     zmp_meas = measured_zmp(f_sum, m_sum, state.meas.com_pos[:2])
     grounded = support.grounded(feet.foot_pos[:, 2])
-    out = outcome_lib.update(
-        state.outcome,
+    out = outcome_lib.record_tick(
+        state.outcome, cmd,
         t_next=(state.tick + 1) * dt,
         code=fall_check(meas, finite, mparams),
-        touchdown=cmd.touchdown,
         swing_z=jnp.maximum(feet.foot_pos[0, 2], feet.foot_pos[1, 2]),  # the pivot's is 0
-        step_lift=params.falls.step_lift,
-        saturated=(cmd.zmp_des - cmd.zmp).norm_sq() > outcome_lib.SATURATION_EPS**2,
-        icp_out=support.distance(cmd.region, cmd.icp),
         width=jnp.where(grounded[0] & grounded[1],
                         jnp.abs(feet.foot_pos[0, 1] - feet.foot_pos[1, 1]), 0.0),
         impulse=Vec2.of(pl.force * dt),
-        dt=dt,
+        params=params,
     )
     new = MjxState(data=data, meas=meas, com_des=pl.com_des, vel_des=pl.vel_des, ctrl=pl.ctrl,
                    com_offset=pl.com_offset, feet=feet, zmp=zmp_meas, push_dir=pl.push_dir,

@@ -8,6 +8,7 @@ whether the stepping cycle was regained). Criteria and thresholds: docs/falls.md
 from __future__ import annotations
 
 import enum
+from typing import TYPE_CHECKING
 
 import jax.numpy as jnp
 
@@ -15,6 +16,9 @@ from lipmjax import support
 from lipmjax.oscillator import cycle_radius, gamma_sq
 from lipmjax.struct import pytree_dataclass
 from lipmjax.vec import Vec2, Vec3
+
+if TYPE_CHECKING:
+    from lipmjax.controller import Command
 
 # A desired ZMP this far [m] from its saturated value counts as saturated. Well above the
 # float32 rounding of positions of order 0.1 m (about 1e-8 m), far below any sole size.
@@ -124,6 +128,30 @@ def update(out: Outcome, *, t_next, code, touchdown, swing_z, step_lift, saturat
         peak_icp_out=jnp.maximum(out.peak_icp_out, icp_out),
         peak_width=jnp.maximum(out.peak_width, width),
         impulse=out.impulse + impulse,
+    )
+
+
+def record_tick(out: Outcome, cmd: Command, *, t_next, code, swing_z, width, impulse,
+                params) -> Outcome:
+    """The outcome stage of one tick, shared by every backend: :func:`update` with what the
+    controller's :class:`~lipmjax.controller.Command` says (touchdown; the desired ZMP
+    saturated by more than ``SATURATION_EPS``; the ICP's distance outside the support
+    region) and the backend's own measurements: ``t_next`` [s] the time at the end of the
+    tick, ``code`` its :class:`Criterion` (the backend's fall check), ``swing_z`` [m] the swing
+    sole's height, ``width`` [m] the lateral sole distance in double support (0 otherwise),
+    ``impulse`` Vec2 [N s] the push impulse of the tick."""
+    return update(
+        out,
+        t_next=t_next,
+        code=code,
+        touchdown=cmd.touchdown,
+        swing_z=swing_z,
+        step_lift=params.falls.step_lift,
+        saturated=(cmd.zmp_des - cmd.zmp).norm_sq() > SATURATION_EPS**2,
+        icp_out=support.distance(cmd.region, cmd.icp),
+        width=width,
+        impulse=impulse,
+        dt=params.dt,
     )
 
 

@@ -116,18 +116,14 @@ def step(params: Params, state: State, method: Method, record: bool = False):
 
     # outcome
     swing_grounded = support.grounded(stance.swing_pos.z)
-    out = outcome_lib.update(
-        state.outcome,
+    out = outcome_lib.record_tick(
+        state.outcome, cmd,
         t_next=(state.tick + 1) * dt,
         code=outcome_lib.fall_check(com_pos, stance.pivot_xy, stance.swing_pos, robot),
-        touchdown=cmd.touchdown,
         swing_z=stance.swing_pos.z,
-        step_lift=params.falls.step_lift,
-        saturated=(cmd.zmp_des - cmd.zmp).norm_sq() > outcome_lib.SATURATION_EPS**2,
-        icp_out=support.distance(cmd.region, cmd.icp),
         width=jnp.where(swing_grounded, jnp.abs(stance.pivot_xy.y - stance.swing_pos.y), 0.0),
         impulse=f * dt,
-        dt=dt,
+        params=params,
     )
     new = State(com_pos=com_pos, com_vel=com_vel, stance=stance, push_dir=push_dir,
                 tick=state.tick + 1, outcome=out)
