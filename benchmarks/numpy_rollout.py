@@ -332,7 +332,7 @@ def numpy_rollout(params, method: str, n_steps: int, pushes: dict, dtype=np.floa
         impulse = impulse + np.where(l2, force * dt, 0.0)
         fell = fell | now
 
-    # regained (model.md, end of "One control tick"; lipmjax/outcome.py finalize)
+    # regained (model.md, end of "One control tick"; lipmjax/outcome.py set_regained)
     t_end = dtype.type(n_steps) * dt
     gam = np.sqrt((com[:, 1] - dy) ** 2 + vel[:, 1] ** 2 / (zeta**2 * q_y) + 1e-30)
     tol = f(params.falls.regained_tol)

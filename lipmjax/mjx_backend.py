@@ -18,7 +18,7 @@ control tick, in order (docs/mjx.md):
             ZMP (centre of pressure of the sole contact forces) accumulated (:func:`physics`)
   outcome   measure -> MJX fall criteria -> the same :class:`~lipmjax.outcome.Outcome`.
 
-:func:`plan` is everything before the physics and :func:`finish` everything after, so that
+:func:`plan` is everything before the physics and :func:`complete_tick` everything after, so that
 :func:`rollout_c` can run the identical controller closed-loop on MuJoCo C physics (the
 reference the tests compare MJX against).
 
@@ -49,8 +49,9 @@ from lipmjax.params import Params
 from lipmjax.struct import pytree_dataclass, static_field
 from lipmjax.vec import Vec2
 
-__all__ = ["Geometry", "Measured", "MjxParams", "MjxState", "MjxTrace", "Plan", "finish",
-           "init", "leg_ik", "load_model", "measure", "plan", "rollout", "rollout_c", "step"]
+__all__ = ["Geometry", "Measured", "MjxParams", "MjxState", "MjxTrace", "Plan", "complete_tick",
+           "finish", "init", "leg_ik", "load_model", "measure", "plan", "rollout", "rollout_c",
+           "step"]
 
 MODEL_FILE = "mighty.xml"
 
@@ -678,9 +679,9 @@ def plan(params: Params, state: MjxState, method: Method, mparams: MjxParams = M
                 ctrl=ctrl, ctrl_seq=ctrl_seq, push_dir=push_dir, force=force)
 
 
-def finish(params: Params, state: MjxState, pl: Plan, data, meas: Measured, f_sum, m_sum,
-           finite, mparams: MjxParams = MjxParams()) -> tuple[MjxState, MjxTrace]:
-    """Everything after the physics: measured ZMP, outcome, freezing after a fall, trace.
+def complete_tick(params: Params, state: MjxState, pl: Plan, data, meas: Measured, f_sum,
+                  m_sum, finite, mparams: MjxParams = MjxParams()) -> tuple[MjxState, MjxTrace]:
+    """The second half of a tick, everything after the physics: measured ZMP, outcome, freezing after a fall, trace.
 
     ``data`` / ``meas`` are the physics state and its :class:`Measured` at the end of the
     tick, ``f_sum`` / ``m_sum`` the contact sums of :func:`physics`, ``finite`` whether the
@@ -729,15 +730,18 @@ def _finite(*arrays, xp=jnp):
     return ok
 
 
-def step(params: Params, state: MjxState, method: Method,
-         mparams: MjxParams = MjxParams()) -> tuple[MjxState, MjxTrace]:
-    """One control tick: :func:`plan` -> :func:`physics` -> :func:`measure` -> :func:`finish`."""
+def step(params: Params, state: MjxState, method: Method, record: bool = False,
+         mparams: MjxParams = MjxParams()) -> tuple[MjxState, MjxTrace | None]:
+    """One control tick: :func:`plan` -> :func:`physics` -> :func:`measure` ->
+    :func:`complete_tick`. Same signature as :func:`lipmjax.rollout.step` (plus ``mparams``):
+    returns (MjxState, MjxTrace or None); the trace only with ``record`` (static)."""
     m = model_for(params, mparams)
     pl = plan(params, state, method, mparams)
     data, f_sum, m_sum = physics(m, state.data, pl.ctrl_seq, pl.force)
     data, meas = measure(m, data)
     finite = _finite(data.qpos, data.qvel, data.qacc, data.qacc_warmstart)
-    return finish(params, state, pl, data, meas, f_sum, m_sum, finite, mparams)
+    new, trace = complete_tick(params, state, pl, data, meas, f_sum, m_sum, finite, mparams)
+    return new, (trace if record else None)
 
 
 def rollout(params: Params, method: Method, n_steps: int, record: bool = False,
@@ -750,25 +754,27 @@ def rollout(params: Params, method: Method, n_steps: int, record: bool = False,
     """
 
     def body(state, _):
-        new, trace = step(params, state, method, mparams)
-        return new, (trace if record else None)
+        return step(params, state, method, record, mparams)
 
     state, trace = jax.lax.scan(body, init(params, mparams), None, length=n_steps)
-    state = _finalize(params, state, mparams)
-    return state, state.outcome, trace
+    state, out = finish(params, state, mparams)
+    return state, out, trace
 
 
-def _finalize(params: Params, state: MjxState, mparams: MjxParams) -> MjxState:
-    """Set ``regained`` on the COM state the controller observes (the state its oscillator is
-    on; the measured COM's lateral amplitude is 5-10 % below the reference's, docs/mjx.md)."""
+def finish(params: Params, state: MjxState,
+           mparams: MjxParams = MjxParams()) -> tuple[MjxState, Outcome]:
+    """The end of a rollout (:func:`lipmjax.rollout.finish` plus ``mparams``): the outcome's
+    ``regained``, evaluated on the COM state the controller observes (the state its oscillator
+    is on; the measured COM's lateral amplitude is 5-10 % below the reference's, docs/mjx.md).
+    Returns (MjxState with that outcome, Outcome)."""
     zeta0 = dynamics.zeta(params.robot.g, params.robot.z0)
     _, _, com, vel = _controller_input(params, state, mparams)
     ref = oscillator.reference(Vec2.of(params.oscillator.com_ref), params.reference.recenter,
                                Vec2.of(com), 0.5 * (state.feet.foot_pos[0, 1]
                                                     + state.feet.foot_pos[1, 1]))
-    out = outcome_lib.finalize(state.outcome, Vec2.of(com), Vec2.of(vel), ref.y,
-                               state.tick * params.dt, params, zeta0)
-    return state.replace(outcome=out)
+    out = outcome_lib.set_regained(state.outcome, Vec2.of(com), Vec2.of(vel), ref.y,
+                                   state.tick * params.dt, params, zeta0)
+    return state.replace(outcome=out), out
 
 
 # ---------------------------------------------------------------------------------------
@@ -777,19 +783,20 @@ def _finalize(params: Params, state: MjxState, mparams: MjxParams) -> MjxState:
 
 @functools.cache
 def _jitted(method: Method):
-    return (jax.jit(init), jax.jit(functools.partial(plan, method=method)), jax.jit(finish))
+    return (jax.jit(init), jax.jit(functools.partial(plan, method=method)),
+            jax.jit(complete_tick))
 
 
 def rollout_c(params: Params, method: Method, n_steps: int, mparams: MjxParams = MjxParams()):
     """:func:`rollout` (``record=True``) with MuJoCo C (``mj_step``, float64) as the physics.
 
-    The identical :func:`init`, :func:`plan` and :func:`finish` (jitted, in the default JAX
+    The identical :func:`init`, :func:`plan` and :func:`complete_tick` (jitted, in the default JAX
     dtype) run on the host every tick; only :func:`physics` / :func:`measure` are replaced by
     :func:`physics_c` / :func:`measure_c`. ``params`` / ``mparams`` unbatched. Slow (a Python
     loop over ticks): a reference for tests, not for sweeps. Returns (final MjxState, Outcome,
     MjxTrace stacked on the host).
     """
-    j_init, j_plan, j_finish = _jitted(method)
+    j_init, j_plan, j_complete = _jitted(method)
     state = j_init(params, mparams)
     mc = c_model_for(params, mparams)
     dc = mujoco.MjData(mc)
@@ -808,9 +815,9 @@ def rollout_c(params: Params, method: Method, n_steps: int, mparams: MjxParams =
         finite = bool(_finite(dc.qpos, dc.qvel, dc.qacc, dc.qacc_warmstart, xp=np))
         data = state.data.replace(qpos=jnp.asarray(dc.qpos, dtype),
                                   qvel=jnp.asarray(dc.qvel, dtype))
-        state, trace = j_finish(params, state, pl, data, meas, jnp.asarray(f_sum, dtype),
+        state, trace = j_complete(params, state, pl, data, meas, jnp.asarray(f_sum, dtype),
                                 jnp.asarray(m_sum, dtype), jnp.asarray(finite), mparams)
         traces.append(trace)
     trace = jax.tree_util.tree_map(lambda *x: np.stack([np.asarray(v) for v in x]), *traces)
-    state = _finalize(params, state, mparams)
-    return state, state.outcome, trace
+    state, out = finish(params, state, mparams)
+    return state, out, trace

@@ -56,7 +56,7 @@ class Outcome:
       peak_width: () [m] largest lateral distance between the sole centres in double support.
       impulse: Vec2 [N s] world, impulse delivered by the push so far.
       regained: () bool, at the end: not fallen and back on the stepping cycle (set by
-        :func:`finalize`).
+        :func:`set_regained`, from a backend's ``finish``).
     """
 
     fell: jnp.ndarray
@@ -155,8 +155,8 @@ def record_tick(out: Outcome, cmd: Command, *, t_next, code, swing_z, width, imp
     )
 
 
-def finalize(out: Outcome, com_pos: Vec2, com_vel: Vec2, ref_y, t_end, params,
-             zeta0) -> Outcome:
+def set_regained(out: Outcome, com_pos: Vec2, com_vel: Vec2, ref_y, t_end, params,
+                 zeta0) -> Outcome:
     """Set ``regained``: not fallen and back on the lateral oscillator's limit cycle.
 
     The radius gamma of eq. (8) about the reference ``ref_y`` [m] must be within

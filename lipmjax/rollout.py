@@ -163,8 +163,8 @@ def finish(params: Params, state: State):
     st = state.stance
     ref = oscillator.reference(Vec2.of(params.oscillator.com_ref), params.reference.recenter,
                                state.com_pos, 0.5 * (st.pivot_xy.y + st.swing_pos.y))
-    out = outcome_lib.finalize(state.outcome, state.com_pos, state.com_vel, ref.y,
-                               state.tick * params.dt, params, zeta0)
+    out = outcome_lib.set_regained(state.outcome, state.com_pos, state.com_vel, ref.y,
+                                   state.tick * params.dt, params, zeta0)
     return state.replace(outcome=out), out
 
 
