@@ -114,7 +114,7 @@ def record_controls(method: str, pool: int, steps: int, seed: int):
 
     def one(prm):
         tr = mb.rollout(prm, Method[method.upper()], steps, True, mparams)[2]
-        return tr.ctrl, tr.force
+        return tr.ctrl, tr.base.force
 
     ctrl, force = jax.jit(jax.vmap(one, in_axes=(_axes(base, params),)))(params)
     ctrl, force = np.asarray(ctrl, np.float64), np.asarray(force, np.float64)

@@ -37,14 +37,15 @@ def _metrics(tr, o, dt: float) -> dict:
 
     phys = np.asarray(jax.vmap(mb.support_margin)(jax.vmap(phys_region)(tr.sole_pos, loaded),
                                                   tr.zmp_meas))
-    ctrl = np.asarray(jax.vmap(mb.support_margin)(tr.command.region, tr.zmp_meas))
-    td = np.flatnonzero(tr.command.touchdown)
+    ctrl = np.asarray(jax.vmap(mb.support_margin)(tr.base.command.region, tr.zmp_meas))
+    td = np.flatnonzero(tr.base.command.touchdown)
     starts = np.concatenate([[0], td[:-1] + 1])
-    peaks = [float(tr.sole_low[a:b + 1, 1 - tr.pivot[b]].max()) for a, b in zip(starts, td)]
-    ref_peaks = [float(tr.foot_pos[a:b + 1, 1 - tr.pivot[b], 2].max()) for a, b in zip(starts, td)]
-    drift = np.abs(tr.sole_pos[:, :, :2] - tr.foot_pos[:, :, :2])
-    grounded = tr.foot_pos[:, :, 2] <= 0
-    err = (tr.zmp_meas - tr.command.zmp).array()
+    peaks = [float(tr.sole_low[a:b + 1, 1 - tr.base.pivot[b]].max()) for a, b in zip(starts, td)]
+    ref_peaks = [float(tr.base.foot_pos[a:b + 1, 1 - tr.base.pivot[b], 2].max())
+                 for a, b in zip(starts, td)]
+    drift = np.abs(tr.sole_pos[:, :, :2] - tr.base.foot_pos[:, :, :2])
+    grounded = tr.base.foot_pos[:, :, 2] <= 0
+    err = (tr.zmp_meas - tr.base.command.zmp).array()
     w, x, y, z = tr.qpos[-1, 3:7]
     yaw = np.degrees(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
     return {
@@ -60,7 +61,8 @@ def _metrics(tr, o, dt: float) -> dict:
         "clearance_mean_m": float(np.mean(peaks)), "ref_lift_mean_m": float(np.mean(ref_peaks)),
         "tilt_max_deg": float(np.degrees(tr.tilt.max())),
         "grounded_foot_drift_max_m": float(drift[grounded].max()),
-        "com_y_amplitude_m": float(np.ptp(np.asarray(tr.com_pos.y)[len(tr.t) // 2:]) / 2),
+        "com_y_amplitude_m": float(np.ptp(np.asarray(tr.base.com_pos.y)[len(tr.base.t) // 2:])
+                                   / 2),
         "torso_yaw_end_deg": float(yaw),
         "touchdown_ticks": td.tolist(),
     }
@@ -104,7 +106,8 @@ def main(argv=None) -> int:
             t0 = time.perf_counter()
             _, oc, trc = mb.rollout_c(p, method, n, mparams)
             r["mujoco_c"] = _metrics(trc, oc, 0.01)
-            r["mujoco_c"]["com_diff_max_m"] = float(np.abs((trc.com_pos - tr.com_pos).array()).max())
+            com_diff = (trc.base.com_pos - tr.base.com_pos).array()
+            r["mujoco_c"]["com_diff_max_m"] = float(np.abs(com_diff).max())
             r["mujoco_c_wall_s"] = time.perf_counter() - t0
         pushes = []
         for mag in args.pushes:

@@ -1051,8 +1051,9 @@ def rigid_traces(params: Params, magnitude: float, duration: float, onset: float
     for method in (Method.PROPOSED, Method.PREVIOUS):
         _, o, trace = run(arrays, method, n_steps, True)
         out[method.name.lower()] = {
-            "qpos": np.asarray(trace.qpos, np.float64), "t": np.asarray(trace.t, np.float64),
-            "fell": np.asarray(trace.fell), "force_y": np.asarray(trace.force.y, np.float64),
+            "qpos": np.asarray(trace.qpos, np.float64),
+            "t": np.asarray(trace.base.t, np.float64), "fell": np.asarray(trace.base.fell),
+            "force_y": np.asarray(trace.base.force.y, np.float64),
             "fell_final": bool(o.fell), "steps": int(o.steps),
             "fall_time": float(np.asarray(o.fall_time)) if bool(o.fell) else None,
             "criterion": int(np.asarray(o.criterion))}

@@ -46,6 +46,7 @@ from lipmjax import outcome as outcome_lib
 from lipmjax.controller import Command, Feet, Method, control, nominal_feet
 from lipmjax.outcome import Criterion, Outcome
 from lipmjax.params import Params
+from lipmjax.rollout import Trace
 from lipmjax.struct import pytree_dataclass, static_field
 from lipmjax.vec import Vec2
 
@@ -198,17 +199,13 @@ class Plan:
 
 @pytree_dataclass
 class MjxTrace:
-    """Per-tick record (``record=True``); leading axis time. The fields of
-    :class:`lipmjax.rollout.Trace` (with the measured COM) plus what only the rigid model has.
+    """Per-tick record (``record=True``); leading axis time. The point-mass backend's
+    :class:`lipmjax.rollout.Trace` of the tick (``base``; its COM is the measured COM, its feet
+    the controller's foot references) plus what only the rigid model has.
 
     Attributes:
-      t: () [s] time at the start of the tick.
-      com_pos, com_vel: Vec2 [m], [m/s] world, measured COM at the start of the tick.
-      foot_pos: (2, 3) [m] world, the controller's foot references at the start of the tick.
-      command: the controller's :class:`~lipmjax.controller.Command` of the tick.
-      pivot: () int32, pivot foot during the tick.
-      force: Vec2 [N] world, push force during the tick.
-      fell: () bool, fallen by the end of the tick.
+      base: the :class:`~lipmjax.rollout.Trace` fields (t, com_pos, com_vel, foot_pos,
+        command, pivot, force, fell) as the point-mass backend records them.
       zmp_meas: Vec2 [m] world, measured ZMP over the tick (centre of pressure).
       foot_force: (2,) [N] normal force on each sole (left, right), averaged over the tick.
       com_des: Vec2 [m] world, desired COM at the end of the tick (reference model).
@@ -220,14 +217,7 @@ class MjxTrace:
       qpos: (17,), qvel: (16,) physics state at the start of the tick (for replay in C).
     """
 
-    t: jnp.ndarray
-    com_pos: Vec2
-    com_vel: Vec2
-    foot_pos: jnp.ndarray
-    command: Command
-    pivot: jnp.ndarray
-    force: Vec2
-    fell: jnp.ndarray
+    base: Trace
     zmp_meas: Vec2
     foot_force: jnp.ndarray
     com_des: Vec2
@@ -710,11 +700,11 @@ def complete_tick(params: Params, state: MjxState, pl: Plan, data, meas: Measure
     outcome = jax.tree_util.tree_map(lambda old, nw: jnp.where(state.outcome.fell, old, nw),
                                      state.outcome, out)
     new = frozen.replace(tick=state.tick + 1, outcome=outcome)
+    base = Trace(t=state.tick * dt, com_pos=Vec2.of(state.meas.com_pos[:2]),
+                 com_vel=Vec2.of(state.meas.com_vel[:2]), foot_pos=state.feet.foot_pos,
+                 command=cmd, pivot=feet.pivot, force=Vec2.of(pl.force), fell=new.outcome.fell)
     trace = MjxTrace(
-        t=state.tick * dt, com_pos=Vec2.of(state.meas.com_pos[:2]),
-        com_vel=Vec2.of(state.meas.com_vel[:2]), foot_pos=state.feet.foot_pos, command=cmd,
-        pivot=feet.pivot, force=Vec2.of(pl.force), fell=new.outcome.fell,
-        zmp_meas=Vec2.of(zmp_meas), foot_force=f_sum / mparams.substeps,
+        base=base, zmp_meas=Vec2.of(zmp_meas), foot_force=f_sum / mparams.substeps,
         com_des=Vec2.of(pl.com_des), com_z=state.meas.com_pos[2], sole_pos=state.meas.sole_pos,
         sole_low=state.meas.sole_low, tilt=state.meas.tilt, ctrl=pl.ctrl_seq,
         qpos=state.data.qpos, qvel=state.data.qvel)

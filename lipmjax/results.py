@@ -12,8 +12,10 @@ from lipmjax.outcome import Criterion
 
 
 def trace_frame(trace) -> pd.DataFrame:
-    """One row per control tick of a recorded rollout (``lipmjax.rollout.Trace``)."""
+    """One row per control tick of a recorded rollout: a ``lipmjax.rollout.Trace``, or the
+    ``base`` Trace of an MJX backend's ``MjxTrace`` (the columns both backends record)."""
     a = lambda x: np.asarray(x)  # noqa: E731
+    trace = getattr(trace, "base", trace)
     cmd = trace.command
     fp = a(trace.foot_pos)
     cols = {"t": a(trace.t)}

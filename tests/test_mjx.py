@@ -180,7 +180,7 @@ def test_measured_zmp_in_support_polygon(stepping, method):
         return support.SupportRegion(c_a=Vec2.of(a), c_b=Vec2.of(b), sole_half=Vec2.of(half))
 
     phys = jax.vmap(mb.support_margin)(jax.vmap(phys_region)(tr.sole_pos, loaded), tr.zmp_meas)
-    ctrl = jax.vmap(mb.support_margin)(tr.command.region, tr.zmp_meas)
+    ctrl = jax.vmap(mb.support_margin)(tr.base.command.region, tr.zmp_meas)
     assert touching.all()
     assert np.min(np.asarray(phys)) > -ZMP_PHYS_TOL
     assert np.mean(np.asarray(ctrl) > -ZMP_REGION_TOL) >= ZMP_REGION_FRACTION
@@ -192,12 +192,12 @@ def test_swing_foot_clears_floor(stepping, method):
     """The real swing sole (lowest corner) follows the reference's lift: every step within
     CLEARANCE_LAG of the reference's peak, and above MIN_CLEARANCE from the second step on."""
     _, tr = stepping[method]
-    td = np.flatnonzero(tr.command.touchdown)
+    td = np.flatnonzero(tr.base.command.touchdown)
     assert len(td) >= 3
     starts = np.concatenate([[0], td[:-1] + 1])
     for i, (a, b) in enumerate(zip(starts, td)):  # each swing ends with a touchdown
-        swing = 1 - tr.pivot[b]
-        real, ref = tr.sole_low[a:b + 1, swing].max(), tr.foot_pos[a:b + 1, swing, 2].max()
+        swing = 1 - tr.base.pivot[b]
+        real, ref = tr.sole_low[a:b + 1, swing].max(), tr.base.foot_pos[a:b + 1, swing, 2].max()
         assert real > ref - CLEARANCE_LAG, (a, b, real, ref)
         assert i == 0 or real > MIN_CLEARANCE, (a, b, real)
 
@@ -216,7 +216,7 @@ def test_standing_replay_in_mujoco_c():
     err = 0.0
     for k in range(N_TICKS):
         err = max(err, np.abs(dc.qpos[:3] - np.asarray(tr.qpos[k, :3])).max())
-        dc.xfrc_applied[torso, :2] = np.asarray(tr.force.array()[k], float)
+        dc.xfrc_applied[torso, :2] = np.asarray(tr.base.force.array()[k], float)
         for ctrl in np.asarray(tr.ctrl[k], float):
             dc.ctrl[:] = ctrl
             mujoco.mj_step(mc, dc)
@@ -232,9 +232,9 @@ def test_closed_loop_matches_mujoco_c(stepping, method):
     _, oc, trc = mb.rollout_c(_params(), method, N_TICKS, MPARAMS)
     assert bool(oc.fell) == bool(o.fell) and int(oc.criterion) == int(o.criterion)
     assert int(oc.steps) == int(o.steps)
-    td, tdc = np.flatnonzero(tr.command.touchdown), np.flatnonzero(trc.command.touchdown)
+    td, tdc = np.flatnonzero(tr.base.command.touchdown), np.flatnonzero(trc.base.command.touchdown)
     assert np.abs(td - tdc).max() <= TOUCHDOWN_TICKS
-    assert np.abs((tr.com_pos - trc.com_pos).array()).max() < CLOSED_LOOP_TOL
+    assert np.abs((tr.base.com_pos - trc.base.com_pos).array()).max() < CLOSED_LOOP_TOL
 
 
 @pytest.mark.timeout(300)
