@@ -1,4 +1,4 @@
-"""Rigid-body (MJX) throughput: physics steps per second of jit(vmap(mjx_backend.rollout)) at
+"""Rigid-body (MJX) throughput: physics steps per second of jit(vmap(lipmjax.mjx.rollout)) at
 several batch sizes, trace and compile time apart from run time, and MuJoCo C stepping the same
 scenarios on all CPU cores (``mujoco.rollout``) in the same run.
 
@@ -61,7 +61,7 @@ def _axes(base, params):
 def bench_mjx(method: str, batch: int, steps: int, repeats: int, seed: int) -> dict:
     import jax
 
-    from lipmjax import mjx_backend as mb
+    from lipmjax import mjx as mb
     from lipmjax.controller import Method
     from lipmjax.params import as_arrays
 
@@ -105,7 +105,7 @@ def record_controls(method: str, pool: int, steps: int, seed: int):
     import jax
     import mujoco
 
-    from lipmjax import mjx_backend as mb
+    from lipmjax import mjx as mb
     from lipmjax.controller import Method
     from lipmjax.params import as_arrays
 

@@ -22,7 +22,7 @@ def _metrics(tr, o, dt: float) -> dict:
     import jax
     import jax.numpy as jnp
 
-    from lipmjax import mjx_backend as mb
+    from lipmjax import mjx as mb
     from lipmjax import support
     from lipmjax.params import Params
     from lipmjax.vec import Vec2
@@ -82,7 +82,7 @@ def main(argv=None) -> int:
 
     import jax
 
-    from lipmjax import mjx_backend as mb
+    from lipmjax import mjx as mb
     from lipmjax.controller import Method
     from lipmjax.params import Params, as_arrays
     from lipmjax.rollout import rollout as pm_rollout

@@ -1039,13 +1039,13 @@ def gl_backend() -> str | None:
 
 def rigid_traces(params: Params, magnitude: float, duration: float, onset: float,
                  horizon: float) -> dict:
-    """MJX rollouts (``lipmjax.mjx_backend``) of both methods under one toward-swing push:
+    """MJX rollouts (``lipmjax.mjx``) of both methods under one toward-swing push:
     per method the physics state ``qpos`` (T, nq), time, fell, and the outcome."""
-    from lipmjax import mjx_backend
+    from lipmjax import mjx as mb
     from lipmjax.controller import Method
 
     n_steps = int(round(horizon / float(params.dt)))
-    run = jax.jit(mjx_backend.rollout, static_argnums=(1, 2, 3))
+    run = jax.jit(mb.rollout, static_argnums=(1, 2, 3))
     arrays = _with_push(params, magnitude, duration, onset)
     out = {}
     for method in (Method.PROPOSED, Method.PREVIOUS):
@@ -1068,11 +1068,11 @@ def render_rigid_gif(npz_path: str, gif_path: str) -> None:
     import mujoco
     from PIL import Image, ImageDraw
 
-    from lipmjax import mjx_backend
+    from lipmjax import mjx as mb
 
     data = np.load(npz_path)
     methods = [k[:-5] for k in data.files if k.endswith("_qpos")]
-    m = mjx_backend.load_model()
+    m = mb.load_model()
     d = mujoco.MjData(m)
     w, h = RIGID_SIZE
     renderer = mujoco.Renderer(m, h, w)
@@ -1104,7 +1104,7 @@ def render_rigid_gif(npz_path: str, gif_path: str) -> None:
 def rigid_animation(params: Params, magnitude: float, duration: float, outdir: Path,
                     log=print) -> Figure | None:
     """``rigid_body.gif``: the MJX rigid body under the Figs. 10-11 push, rendered by MuJoCo,
-    if ``lipmjax.mjx_backend`` imports and an OpenGL context (EGL / OSMesa) exists; otherwise
+    if ``lipmjax.mjx`` imports and an OpenGL context (EGL / OSMesa) exists; otherwise
     a clear skip message and None."""
     backend = gl_backend()
     if backend is None:
@@ -1112,9 +1112,9 @@ def rigid_animation(params: Params, magnitude: float, duration: float, outdir: P
             "(tried MUJOCO_GL=egl and osmesa)")
         return None
     try:
-        from lipmjax import mjx_backend  # noqa: F401
+        from lipmjax import mjx  # noqa: F401
     except Exception as err:  # noqa: BLE001 - any import failure of the other backend
-        log(f"rigid_body.gif: SKIPPED - lipmjax.mjx_backend does not import: {err!r}")
+        log(f"rigid_body.gif: SKIPPED - lipmjax.mjx does not import: {err!r}")
         return None
     t0 = time.perf_counter()
     traces = rigid_traces(params, magnitude, duration, LOCI_ONSET, RIGID_WINDOW[1])
@@ -1146,7 +1146,7 @@ def rigid_animation(params: Params, magnitude: float, duration: float, outdir: P
     outcome = "; ".join(f"{k}: {status(tr)}, {tr['steps']} steps" for k, tr in traces.items())
     caption = "\n".join([
         title, "",
-        f"lipmjax.mjx_backend.rollout (default MjxParams) of both methods, {magnitude:g} N x "
+        f"lipmjax.mjx.rollout (default MjxParams) of both methods, {magnitude:g} N x "
         f"{duration:g} s toward the swing foot at {LOCI_ONSET:g} s; frames {RIGID_WINDOW[0]:g}-"
         f"{RIGID_WINDOW[1]:g} s every {ANIM_STRIDE} ticks at {ANIM_FPS} fps (half speed), "
         f"rendered with MUJOCO_GL={backend}, front view (looking along +x).",

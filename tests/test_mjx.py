@@ -1,4 +1,4 @@
-"""The rigid-body MJX backend (lipmjax/mjx_backend.py): the model, the IK, standing and stepping
+"""The rigid-body MJX backend (lipmjax/mjx/): the model, the IK, standing and stepping
 in place with both methods, the measured ZMP, the swing clearance, MuJoCo C as the reference
 (open-loop replay and the same controller closed-loop), vmap, falls and the frozen, NaN-free
 state after a fall.
@@ -28,7 +28,7 @@ from lipmjax.outcome import Criterion  # noqa: E402
 from lipmjax.params import Params, as_arrays  # noqa: E402
 from lipmjax.vec import Vec2  # noqa: E402
 
-mb = pytest.importorskip("lipmjax.mjx_backend")
+mb = pytest.importorskip("lipmjax.mjx")
 
 pytestmark = pytest.mark.mjx
 
@@ -37,7 +37,7 @@ N_TICKS = 200  # 2 s at dt = 0.01 s (the longest horizon of these tests)
 # --- tolerances (each with where its error comes from) ---
 # [m] IK round trip through MuJoCo C kinematics: float32 trigonometry on lengths ~0.3 m.
 IK_TOL = 2e-5
-# [m] COM height after init vs z0: eight fixed-point corrections (mjx_backend._INIT_ITERS),
+# [m] COM height after init vs z0: eight fixed-point corrections (lipmjax.mjx.rollout._INIT_ITERS),
 # each shrinking the error about 5x in z from an initial guess 2 cm off.
 INIT_COM_TOL = 1e-4
 # [m] Measured ZMP outside the hull of the soles that carry load: the corner spheres
