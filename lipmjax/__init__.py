@@ -1,7 +1,7 @@
 """lipmjax: JAX-vectorised push-recovery maps of LIPM-potential and ZMP-phase biped stepping.
 
 The point-mass backend is ``lipmjax.rollout`` (``init`` / ``step`` / ``rollout``), the rigid body
-``lipmjax.mjx_backend``; both take a :class:`~lipmjax.params.Params` and a
+``lipmjax.mjx`` (registry: ``lipmjax.backends``); both take a :class:`~lipmjax.params.Params` and a
 :class:`~lipmjax.controller.Method`.
 """
 

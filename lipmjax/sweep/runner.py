@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from lipmjax import backends
 from lipmjax.sweep.config import ConfigError, SweepConfig
 from lipmjax.sweep.grid import resolve_onsets, scenario_grid, swept_columns
 
@@ -79,7 +80,7 @@ def resolve_engine(cfg: SweepConfig, devices) -> str:
                for d in devices)
     engine = cfg.sweep.engine
     if engine == "auto":
-        kernel_ok = cfg.sweep.backend == "point_mass" and not cfg.sweep.x64
+        kernel_ok = "triton" in backends.get(cfg.sweep.backend).engines and not cfg.sweep.x64
         return "triton" if cuda and kernel_ok else "xla"
     if engine == "triton" and not cuda:
         raise ConfigError(f"sweep.engine = 'triton': runs on CUDA GPUs only, and this run's "
@@ -88,23 +89,18 @@ def resolve_engine(cfg: SweepConfig, devices) -> str:
     return engine
 
 
-# Device memory per in-flight scenario (scan carry, vmapped temporaries, outputs), with a wide
-# margin: the point-mass rollout peaked at about 150 B per scenario on an H100 (592 MB at 4e6,
-# BENCHMARKS.md); an MJX scenario carries the whole mjx.Data (contacts, constraint rows), far more.
-BYTES_PER_SCENARIO = {"point_mass": 4096, "mjx": 256 * 1024}
-
-
 def auto_chunk_size(device, backend: str = "point_mass") -> int:
-    """Scenarios per device per chunk: a quarter of the device memory on accelerators; on CPU
-    16384 for the point mass (larger chunks gain nothing there and make progress and resume
-    coarser) and 256 for MJX (below the batch of 384 at which JAX 0.10 can deadlock)."""
+    """Scenarios per device per chunk: a quarter of the device memory on accelerators (at the
+    backend's ``bytes_per_scenario``), the backend's ``cpu_chunk_size`` on CPU
+    (:mod:`lipmjax.backends`)."""
+    spec = backends.get(backend)
     if device.platform == "cpu":
-        return 16384 if backend == "point_mass" else 256
+        return spec.cpu_chunk_size
     try:
         limit = device.memory_stats()["bytes_limit"]
     except Exception:  # noqa: BLE001 - a backend without memory stats
         limit = 8 << 30
-    per = BYTES_PER_SCENARIO[backend]
+    per = spec.bytes_per_scenario
     return int(2 ** math.floor(math.log2(max(limit // 4 // per, 1024))))
 
 
@@ -144,13 +140,8 @@ def batched_params(cfg: SweepConfig, leaves: dict[str, np.ndarray], dtype):
 
 
 def backend_rollout(backend: str) -> Callable:
-    if backend == "mjx":
-        from lipmjax import mjx_backend
-
-        return mjx_backend.rollout
-    from lipmjax.rollout import rollout
-
-    return rollout
+    """The backend's ``rollout`` (:func:`lipmjax.backends.get`; imported on first use)."""
+    return backends.get(backend).rollout
 
 
 def make_chunk_fn(cfg: SweepConfig, method_name: str, n_steps: int, in_axes, plan: DevicePlan):
@@ -165,7 +156,8 @@ def make_chunk_fn(cfg: SweepConfig, method_name: str, n_steps: int, in_axes, pla
     from lipmjax.controller import Method
 
     method = Method[method_name.upper()]
-    rollout = backend_rollout(cfg.sweep.backend)
+    spec = backends.get(cfg.sweep.backend)
+    rollout = spec.rollout
 
     def impulse(params):
         return push_lib.delivered_impulse(params.push, n_steps * params.dt)
@@ -179,12 +171,11 @@ def make_chunk_fn(cfg: SweepConfig, method_name: str, n_steps: int, in_axes, pla
     replicated = NamedSharding(mesh, PartitionSpec())
     shardings = jax.tree_util.tree_map(lambda a: replicated if a is None else batched, in_axes,
                                        is_leaf=lambda x: x is None)
-    if cfg.sweep.backend == "mjx":
+    if not spec.batched:
         fn = jax.vmap(one, in_axes=(in_axes,))
     else:
-        from lipmjax.rollout import batched_rollout, default_block
-
-        block = default_block(plan.engine, plan.devices[0].platform)
+        batched_rollout = spec.batched_rollout
+        block = spec.load().default_block(plan.engine, plan.devices[0].platform)
 
         def local_chunk(params):
             # each device runs its shard of the chunk: one kernel (triton) or a lax.map over
