@@ -1,8 +1,8 @@
 """lipmjax: JAX-vectorised push-recovery maps of LIPM-potential and ZMP-phase biped stepping.
 
 The point-mass backend is ``lipmjax.rollout`` (``init`` / ``step`` / ``rollout``), the rigid body
-``lipmjax.mjx_backend``; both take a :class:`~lipmjax.params.Params` and a
-:class:`~lipmjax.stepping.SteppingMethod` from the registry :mod:`lipmjax.methods`
+``lipmjax.mjx`` (registry: ``lipmjax.backends``); both take a :class:`~lipmjax.params.Params` and
+a :class:`~lipmjax.stepping.SteppingMethod` from the registry :mod:`lipmjax.methods`
 (``Method.PREVIOUS``, ``Method["proposed"]``).
 """
 

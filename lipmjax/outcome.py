@@ -8,6 +8,7 @@ whether the stepping cycle was regained). Criteria and thresholds: docs/falls.md
 from __future__ import annotations
 
 import enum
+from typing import TYPE_CHECKING
 
 import jax.numpy as jnp
 
@@ -15,6 +16,9 @@ from lipmjax import support
 from lipmjax.oscillator import cycle_radius, gamma_sq
 from lipmjax.struct import pytree_dataclass
 from lipmjax.vec import Vec2, Vec3
+
+if TYPE_CHECKING:
+    from lipmjax.controller import Command
 
 # A desired ZMP this far [m] from its saturated value counts as saturated. Well above the
 # float32 rounding of positions of order 0.1 m (about 1e-8 m), far below any sole size.
@@ -52,7 +56,7 @@ class Outcome:
       peak_width: () [m] largest lateral distance between the sole centres in double support.
       impulse: Vec2 [N s] world, impulse delivered by the push so far.
       regained: () bool, at the end: not fallen and back on the stepping cycle (set by
-        :func:`finalize`).
+        :func:`set_regained`, from a backend's ``finish``).
     """
 
     fell: jnp.ndarray
@@ -127,8 +131,32 @@ def update(out: Outcome, *, t_next, code, touchdown, swing_z, step_lift, saturat
     )
 
 
-def finalize(out: Outcome, com_pos: Vec2, com_vel: Vec2, ref_y, t_end, params,
-             zeta0) -> Outcome:
+def record_tick(out: Outcome, cmd: Command, *, t_next, code, swing_z, width, impulse,
+                params) -> Outcome:
+    """The outcome stage of one tick, shared by every backend: :func:`update` with what the
+    controller's :class:`~lipmjax.controller.Command` says (touchdown; the desired ZMP
+    saturated by more than ``SATURATION_EPS``; the ICP's distance outside the support
+    region) and the backend's own measurements: ``t_next`` [s] the time at the end of the
+    tick, ``code`` its :class:`Criterion` (the backend's fall check), ``swing_z`` [m] the swing
+    sole's height, ``width`` [m] the lateral sole distance in double support (0 otherwise),
+    ``impulse`` Vec2 [N s] the push impulse of the tick."""
+    return update(
+        out,
+        t_next=t_next,
+        code=code,
+        touchdown=cmd.touchdown,
+        swing_z=swing_z,
+        step_lift=params.falls.step_lift,
+        saturated=(cmd.zmp_des - cmd.zmp).norm_sq() > SATURATION_EPS**2,
+        icp_out=support.distance(cmd.region, cmd.icp),
+        width=width,
+        impulse=impulse,
+        dt=params.dt,
+    )
+
+
+def set_regained(out: Outcome, com_pos: Vec2, com_vel: Vec2, ref_y, t_end, params,
+                 zeta0) -> Outcome:
     """Set ``regained``: not fallen and back on the lateral oscillator's limit cycle.
 
     The radius gamma of eq. (8) about the reference ``ref_y`` [m] must be within

@@ -1,4 +1,4 @@
-"""The rigid-body MJX backend (lipmjax/mjx_backend.py): the model, the IK, standing and stepping
+"""The rigid-body MJX backend (lipmjax/mjx/): the model, the IK, standing and stepping
 in place with both methods, the measured ZMP, the swing clearance, MuJoCo C as the reference
 (open-loop replay and the same controller closed-loop), vmap, falls and the frozen, NaN-free
 state after a fall.
@@ -28,7 +28,7 @@ from lipmjax.outcome import Criterion  # noqa: E402
 from lipmjax.params import Params, as_arrays  # noqa: E402
 from lipmjax.vec import Vec2  # noqa: E402
 
-mb = pytest.importorskip("lipmjax.mjx_backend")
+mb = pytest.importorskip("lipmjax.mjx")
 
 pytestmark = pytest.mark.mjx
 
@@ -37,7 +37,7 @@ N_TICKS = 200  # 2 s at dt = 0.01 s (the longest horizon of these tests)
 # --- tolerances (each with where its error comes from) ---
 # [m] IK round trip through MuJoCo C kinematics: float32 trigonometry on lengths ~0.3 m.
 IK_TOL = 2e-5
-# [m] COM height after init vs z0: eight fixed-point corrections (mjx_backend._INIT_ITERS),
+# [m] COM height after init vs z0: eight fixed-point corrections (lipmjax.mjx.rollout._INIT_ITERS),
 # each shrinking the error about 5x in z from an initial guess 2 cm off.
 INIT_COM_TOL = 1e-4
 # [m] Measured ZMP outside the hull of the soles that carry load: the corner spheres
@@ -180,7 +180,7 @@ def test_measured_zmp_in_support_polygon(stepping, method):
         return support.SupportRegion(c_a=Vec2.of(a), c_b=Vec2.of(b), sole_half=Vec2.of(half))
 
     phys = jax.vmap(mb.support_margin)(jax.vmap(phys_region)(tr.sole_pos, loaded), tr.zmp_meas)
-    ctrl = jax.vmap(mb.support_margin)(tr.command.region, tr.zmp_meas)
+    ctrl = jax.vmap(mb.support_margin)(tr.base.command.region, tr.zmp_meas)
     assert touching.all()
     assert np.min(np.asarray(phys)) > -ZMP_PHYS_TOL
     assert np.mean(np.asarray(ctrl) > -ZMP_REGION_TOL) >= ZMP_REGION_FRACTION
@@ -192,12 +192,12 @@ def test_swing_foot_clears_floor(stepping, method):
     """The real swing sole (lowest corner) follows the reference's lift: every step within
     CLEARANCE_LAG of the reference's peak, and above MIN_CLEARANCE from the second step on."""
     _, tr = stepping[method]
-    td = np.flatnonzero(tr.command.touchdown)
+    td = np.flatnonzero(tr.base.command.touchdown)
     assert len(td) >= 3
     starts = np.concatenate([[0], td[:-1] + 1])
     for i, (a, b) in enumerate(zip(starts, td)):  # each swing ends with a touchdown
-        swing = 1 - tr.pivot[b]
-        real, ref = tr.sole_low[a:b + 1, swing].max(), tr.foot_pos[a:b + 1, swing, 2].max()
+        swing = 1 - tr.base.pivot[b]
+        real, ref = tr.sole_low[a:b + 1, swing].max(), tr.base.foot_pos[a:b + 1, swing, 2].max()
         assert real > ref - CLEARANCE_LAG, (a, b, real, ref)
         assert i == 0 or real > MIN_CLEARANCE, (a, b, real)
 
@@ -216,7 +216,7 @@ def test_standing_replay_in_mujoco_c():
     err = 0.0
     for k in range(N_TICKS):
         err = max(err, np.abs(dc.qpos[:3] - np.asarray(tr.qpos[k, :3])).max())
-        dc.xfrc_applied[torso, :2] = np.asarray(tr.force.array()[k], float)
+        dc.xfrc_applied[torso, :2] = np.asarray(tr.base.force.array()[k], float)
         for ctrl in np.asarray(tr.ctrl[k], float):
             dc.ctrl[:] = ctrl
             mujoco.mj_step(mc, dc)
@@ -232,9 +232,9 @@ def test_closed_loop_matches_mujoco_c(stepping, method):
     _, oc, trc = mb.rollout_c(_params(), method, N_TICKS, MPARAMS)
     assert bool(oc.fell) == bool(o.fell) and int(oc.criterion) == int(o.criterion)
     assert int(oc.steps) == int(o.steps)
-    td, tdc = np.flatnonzero(tr.command.touchdown), np.flatnonzero(trc.command.touchdown)
+    td, tdc = np.flatnonzero(tr.base.command.touchdown), np.flatnonzero(trc.base.command.touchdown)
     assert np.abs(td - tdc).max() <= TOUCHDOWN_TICKS
-    assert np.abs((tr.com_pos - trc.com_pos).array()).max() < CLOSED_LOOP_TOL
+    assert np.abs((tr.base.com_pos - trc.base.com_pos).array()).max() < CLOSED_LOOP_TOL
 
 
 @pytest.mark.timeout(300)
