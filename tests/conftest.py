@@ -13,6 +13,7 @@ import os
 import tempfile
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
+# pytest-xdist's workers inherit the controller's environment, so they share the folder
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", tempfile.mkdtemp(prefix="lipmjax-jax-cache-"))
 # [s] cache what took longer than this to compile (the rollouts take 1-10 s; tiny jits are
 # cheaper to recompile than to look up)

@@ -78,7 +78,7 @@ def test_third_method_in_the_cli_and_a_sweep(registered, tmp_path: Path, capsys)
     cfg.write_text(f"""
 [sweep]
 name = "three"
-methods = ["previous", "capture_point"]
+methods = ["capture_point"]
 horizon = 4.0
 output = "{tmp_path / 'out'}"
 

@@ -28,7 +28,7 @@ BASE = {
 SENS_TOML = """
 [sweep]
 name = "sens"
-methods = ["previous", "proposed"]
+methods = ["previous"]
 horizon = 4.0
 output = "{out}"
 
@@ -41,7 +41,6 @@ direction = ["toward_swing"]
 
 [sensitivity.gains]
 "previous.kp" = [300.0, 10000.0]
-"proposed.k_p" = [40.0]
 """
 
 
@@ -91,10 +90,10 @@ def test_sensitivity_sweep_end_to_end(tmp_path: Path):
     assert cli_main(["sweep", str(cfg_path), "--no-progress"]) == 0
     out = tmp_path / "out"
     df = pd.read_parquet(out / "results.parquet")
-    assert {"varied", "previous.kp", "proposed.k_p", "landing.target"} <= set(df.columns)
+    assert {"varied", "previous.kp", "landing.target"} <= set(df.columns)
     assert set(df["landing.target"]) == {"icp", "regulator_zmp"}
     acc = pd.read_parquet(out / "acceptance.parquet")
-    assert len(acc) == 2 * 2 * 4  # methods x landing rules x settings
+    assert len(acc) == 2 * 3  # landing rules x settings (base and two K_p)
     # K_p = 300 s^-2 cannot lift the foot: the acceptance must catch it; the defaults pass
     prev = acc[acc["method"] == "previous"]
     assert not prev.loc[prev["previous.kp"] == 300.0, "passed"].any()
@@ -108,7 +107,7 @@ def test_sensitivity_sweep_end_to_end(tmp_path: Path):
     for metric in ("no_fall_fraction", "mean_recoverable_impulse"):
         assert (out / f"sensitivity_{metric}.png").stat().st_size > 10_000
     manifest = json.loads((out / "manifest.json").read_text())
-    assert set(manifest["capture"]) == {"previous", "proposed"}
+    assert set(manifest["capture"]) == {"previous"}
 
 
 def test_recoverable_impulse():

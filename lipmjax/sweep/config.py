@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import difflib
+import functools
 import hashlib
 import json
 import math
@@ -164,10 +165,9 @@ class SweepConfig(_Strict):
                                  self.sensitivity.gains.items() for v in values]
 
     def base_params(self) -> Params:
-        params = Params()
-        for key, value in self.params.items():
-            params = set_by_name(params, key, value)
-        return params
+        """The sweep's parameters before any axis: the defaults with ``[params]`` applied
+        (built once per distinct ``[params]``; a frozen pytree, shared by every caller)."""
+        return _params_with(json.dumps(self.params, sort_keys=True))
 
     def as_dict(self) -> dict:
         return self.model_dump(mode="json")
@@ -181,6 +181,15 @@ class SweepConfig(_Strict):
         d.pop("plot")
         blob = json.dumps(d, sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
+
+
+@functools.lru_cache(maxsize=64)
+def _params_with(overrides: str) -> Params:
+    """Params() with the JSON object ``overrides`` (dotted name -> value) applied."""
+    params = Params()
+    for key, value in json.loads(overrides).items():
+        params = set_by_name(params, key, value)
+    return params
 
 
 def _check_axes(cfg: SweepConfig) -> None:

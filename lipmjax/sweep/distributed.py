@@ -13,8 +13,16 @@ import os
 
 
 def maybe_initialize() -> bool:
-    """Initialise jax.distributed if the environment asks for it; returns whether it did."""
+    """Initialise jax.distributed if the environment asks for it; returns whether it did.
+
+    A distributed run turns JAX's persistent compilation cache off: with a warm cache
+    (``JAX_COMPILATION_CACHE_DIR``) a process other than 0 silently skipped chunks of its share
+    on jax 0.10.2 / CPU (a 2-process sweep lost 16 of 56 rows; tests/test_sweep.py), so each
+    process compiles for itself."""
     import jax
+
+    if os.environ.get("LIPMJAX_COORDINATOR") or os.environ.get("LIPMJAX_DISTRIBUTED") == "1":
+        jax.config.update("jax_enable_compilation_cache", False)
 
     coord = os.environ.get("LIPMJAX_COORDINATOR")
     if coord:
