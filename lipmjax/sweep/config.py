@@ -275,7 +275,9 @@ def _format_validation(err: ValidationError, raw: dict) -> str:
             lines.append(f"{loc}: missing (required)")
         else:
             value = e.get("input")
-            lines.append(f"{loc} = {value!r}: {e['msg']}")
+            msg = e["msg"].removeprefix("Value error, ")
+            # a whole-config check (no location) names its keys itself: no dump of the config
+            lines.append(f"{loc} = {value!r}: {msg}" if loc else msg)
     return "; ".join(dict.fromkeys(lines))
 
 
@@ -310,15 +312,16 @@ def parse_config(raw: dict, source: str = "<config>") -> SweepConfig:
         cfg = SweepConfig.model_validate(raw)
     except ValidationError as err:
         raise ConfigError(f"{source}: {_format_validation(err, raw)}") from None
+    where = "[params]"
     try:
         validate(cfg.base_params())
         for name in cfg.param_axes():
-            values = (cfg.sensitivity.gains[name] if name in cfg.sensitivity.gains
-                      else cfg.axis_values(name))
-            for v in values:
+            gain = name in cfg.sensitivity.gains
+            where = f"[sensitivity.gains] {name}" if gain else f"[axes] {name}"
+            for v in (cfg.sensitivity.gains[name] if gain else cfg.axis_values(name)):
                 validate(set_by_name(cfg.base_params(), name, v))
     except ParameterError as err:
-        raise ConfigError(f"{source}: [params] {err}") from None
+        raise ConfigError(f"{source}: {where}: {err}") from None
     return cfg
 
 
