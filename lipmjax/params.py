@@ -17,7 +17,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -462,3 +462,13 @@ def as_arrays(params: Params, dtype: Any = None) -> Params:
     leaves = [jnp.asarray(value, kinds[meta.get("kind", "real")])
               for _, value, meta in iter_fields(params) if not meta.get("static")]
     return jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(params), leaves)
+
+
+def stack(params_seq: Sequence[Params], dtype: Any = None) -> Params:
+    """One batched Params from several: every leaf (:func:`as_arrays`) stacked along a new
+    leading axis, for ``jax.vmap`` with ``in_axes=0`` (e.g. :func:`lipmjax.mjx.rollout_batch`)."""
+    import jax
+    import jax.numpy as jnp
+
+    trees = [as_arrays(p, dtype) for p in params_seq]
+    return jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *trees)

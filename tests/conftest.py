@@ -19,6 +19,12 @@ os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", tempfile.mkdtemp(prefix="lipm
 # cheaper to recompile than to look up)
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.3")
 
+# The MJX tests (and notebook 03's kernel, which inherits the environment) need this flag on
+# JAX < 0.11 (docs/mjx.md); set for the whole run so that every compilation sees the same flags.
+from lipmjax.xla_flags import avoid_mjx_cpu_deadlock  # noqa: E402
+
+avoid_mjx_cpu_deadlock()
+
 import jax  # noqa: E402
 import pytest  # noqa: E402
 

@@ -277,6 +277,20 @@ def rollout(params: Params, method: Method, n_steps: int, record: bool = False,
     return state, out, trace
 
 
+def rollout_batch(params: Params, method: Method, n_steps: int, record: bool = False,
+                  mparams: MjxParams = MjxParams()):
+    """:func:`rollout` of a batch: every leaf of ``params`` carries a leading batch axis
+    (:func:`lipmjax.params.stack`), ``mparams`` is shared. Returns (Outcome, MjxTrace or None),
+    batched (the final states are dropped: they hold a whole ``mjx.Data`` per scenario).
+
+    One public function for small rigid-body batches (the tests, notebook 03): jitted by its
+    callers, as everything here, with ``method``, ``n_steps`` and ``record`` static; callers with
+    the same batch size, horizon and method compile the same program, so JAX's persistent
+    compilation cache serves every process after the first (an MJX rollout takes about a minute
+    to compile on a CPU)."""
+    return jax.vmap(lambda p: rollout(p, method, n_steps, record, mparams)[1:])(params)
+
+
 def finish(params: Params, state: MjxState,
            mparams: MjxParams = MjxParams()) -> tuple[MjxState, Outcome]:
     """The end of a rollout (:func:`lipmjax.rollout.finish` plus ``mparams``): the outcome's
