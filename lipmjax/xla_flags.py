@@ -40,11 +40,14 @@ def use_all_cpu_cores() -> None:
     A single XLA CPU device used about one of this machine's two cores for the rollout; two
     forced host devices doubled sweep throughput (BENCHMARKS.md). Must run before JAX creates
     its backends; does nothing if ``XLA_FLAGS`` already sets the count, or if
-    ``LIPMJAX_CPU_DEVICES`` is set (its value is used instead; 1 keeps a single device). It
-    touches only the CPU platform, so GPU runs are unaffected.
+    ``LIPMJAX_CPU_DEVICES`` is set (its value is used instead; 1 keeps a single device; a value
+    that is not an integer >= 1 raises :class:`lipmjax.envvars.EnvError`). It touches only the
+    CPU platform, so GPU runs are unaffected.
     """
     flags = os.environ.get("XLA_FLAGS", "")
     if "xla_force_host_platform_device_count" in flags:
         return
-    count = os.environ.get("LIPMJAX_CPU_DEVICES") or str(os.cpu_count() or 1)
-    os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={int(count)}".strip()
+    from lipmjax.envvars import read  # pure Python: raises EnvError for a bad value
+
+    count = read("LIPMJAX_CPU_DEVICES") or os.cpu_count() or 1
+    os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={count}".strip()

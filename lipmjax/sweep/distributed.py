@@ -9,8 +9,6 @@ the shared output folder; process 0 merges them and writes the tables and figure
 
 from __future__ import annotations
 
-import os
-
 
 def maybe_initialize() -> bool:
     """Initialise jax.distributed if the environment asks for it; returns whether it did.
@@ -21,20 +19,19 @@ def maybe_initialize() -> bool:
     process compiles for itself."""
     import jax
 
-    if os.environ.get("LIPMJAX_COORDINATOR") or os.environ.get("LIPMJAX_DISTRIBUTED") == "1":
-        jax.config.update("jax_enable_compilation_cache", False)
+    from lipmjax import envvars
 
-    coord = os.environ.get("LIPMJAX_COORDINATOR")
+    envvars.check_all()  # EnvError (naming the variable, its value, what is allowed)
+    coord = envvars.read("LIPMJAX_COORDINATOR")
+    auto = envvars.read("LIPMJAX_DISTRIBUTED")
+    if coord or auto:
+        jax.config.update("jax_enable_compilation_cache", False)
     if coord:
-        try:
-            n = int(os.environ["LIPMJAX_NUM_PROCESSES"])
-            i = int(os.environ["LIPMJAX_PROCESS_ID"])
-        except (KeyError, ValueError) as err:
-            raise ValueError("LIPMJAX_COORDINATOR is set: LIPMJAX_NUM_PROCESSES and "
-                             "LIPMJAX_PROCESS_ID must be integers too") from err
+        n = envvars.read("LIPMJAX_NUM_PROCESSES")
+        i = envvars.read("LIPMJAX_PROCESS_ID")
         jax.distributed.initialize(coordinator_address=coord, num_processes=n, process_id=i)
         return True
-    if os.environ.get("LIPMJAX_DISTRIBUTED") == "1":
+    if auto:
         jax.distributed.initialize()
         return True
     return False
