@@ -117,16 +117,27 @@ def no_fall_grid(df: pd.DataFrame, x: str, y: str) -> tuple[np.ndarray, np.ndarr
     return frac.columns.to_numpy(float), frac.index.to_numpy(float), frac.to_numpy(float)
 
 
+# Relative tolerance of a slice value against a column's values (as the sweep config's check,
+# lipmjax.sweep.config.SLICE_RTOL): above the rounding of grid values, far below any spacing.
+SLICE_RTOL = 1e-9
+
+
 def select(df: pd.DataFrame, where: dict) -> pd.DataFrame:
-    """Rows at the values nearest to ``where`` (one value per fixed axis)."""
+    """Rows whose columns hold the values of ``where`` (numbers within :data:`SLICE_RTOL`
+    relative). A value that no row holds raises ValueError listing the values it may take
+    (never the nearest one under the requested title)."""
+    keep = np.ones(len(df), bool)
     for key, want in where.items():
         col = df[key]
-        if isinstance(want, str) or col.dtype == object:
-            df = df[col.astype(str) == str(want)]
+        if isinstance(want, str) or col.dtype == object or col.dtype == bool:
+            hit = (col.astype(str).str.lower() == str(want).lower()).to_numpy()
         else:
-            vals = np.unique(col.to_numpy(float))
-            df = df[np.isclose(col, vals[np.argmin(np.abs(vals - float(want)))])]
-    return df
+            hit = np.isclose(col.to_numpy(float), float(want), rtol=SLICE_RTOL, atol=0.0)
+        if not hit.any():
+            values = ", ".join(str(v) for v in sorted(col.unique(), key=str))
+            raise ValueError(f"slice {key} = {want!r}: no row holds it; {key} takes {values}")
+        keep &= hit
+    return df[keep]  # may be empty where the values exist but never together
 
 
 ONSET_AXES = ("onset_phase", "onset")

@@ -233,6 +233,13 @@ def _check_axes(cfg: SweepConfig) -> None:
     if "onset" in names and max(cfg.axis_values("onset")) >= cfg.sweep.horizon:
         raise ValueError(f"axes.onset value {max(cfg.axis_values('onset')):g}: must be before "
                          f"sweep.horizon = {cfg.sweep.horizon:g} s")
+    if "onset" in names:  # the axes form a product: the latest onset meets the longest push
+        onset, duration = max(cfg.axis_values("onset")), max(cfg.axis_values("duration"))
+        if onset + duration > cfg.sweep.horizon + PUSH_FIT_TOL:
+            raise ValueError(f"axes.onset value {onset:g} + axes.duration value {duration:g} = "
+                             f"{onset + duration:g} s: every push must end within sweep.horizon "
+                             f"= {cfg.sweep.horizon:g} s (raise the horizon or drop the late "
+                             "onsets / long durations)")
     if "onset_phase" in names and cfg.sweep.settle + 1.5 >= cfg.sweep.horizon:
         raise ValueError(f"sweep.horizon = {cfg.sweep.horizon:g}: must exceed sweep.settle + 1.5 s "
                          "when onsets are given as phases")
@@ -249,10 +256,62 @@ def _check_axes(cfg: SweepConfig) -> None:
             if not math.isfinite(v):
                 raise ValueError(f"sensitivity.gains.{name} value {v!r}: must be finite")
     columns = names | set(cfg.sensitivity.gains) | ({"varied"} if cfg.sensitivity.gains else set())
-    for m in cfg.plot.maps:
+    for i, m in enumerate(cfg.plot.maps):
         for axis in (m.x, m.y, *m.where):
             if axis not in columns and axis not in axes_table.of_role(axes_table.STRENGTH):
                 raise ValueError(_unknown("plot.maps axis", axis, sorted(columns)))
+        for key, want in m.where.items():
+            grid = slice_values(cfg, key)
+            if on_grid(want, grid) is None:
+                shown = ", ".join(f"{v:g}" if isinstance(v, float) else repr(v) for v in grid)
+                raise ValueError(f"plot.maps[{i}].where.{key} = {want!r}: not a value of the grid; "
+                                 f"{key} takes {shown}")
+
+
+# Relative tolerance of a plot slice's value against the grid's values: above the rounding of
+# a {start, stop, num} range's values (a few 1e-16 relative), far below any grid spacing.
+SLICE_RTOL = 1e-9
+# [s] a push may end this far after the horizon and still fit: above the float64 rounding of
+# onset + duration, far below a control period
+PUSH_FIT_TOL = 1e-9
+
+
+def slice_values(cfg: SweepConfig, key: str) -> list:
+    """The distinct values the result column ``key`` takes in ``cfg``'s sweep (what a plot
+    slice ``where = {key = ...}`` may name), sorted: an axis' values, a derived strength
+    (magnitude = impulse / duration, or the reverse), ``varied``'s settings or a gain's values
+    (with its base value)."""
+    if key in cfg.axes:
+        values = cfg.axis_values(key)
+    elif key == "varied":
+        values = [name for name, _ in cfg.settings()]
+    elif key in cfg.sensitivity.gains:
+        from lipmjax.params import iter_leaves
+
+        base = float(dict(iter_leaves(cfg.base_params()))[key])
+        values = [base, *cfg.sensitivity.gains[key]]
+    elif key in axes_table.of_role(axes_table.STRENGTH):  # the strength the sweep derives
+        other = axes_table.axis_for(axes_table.STRENGTH, cfg.axes)
+        durations = cfg.axis_values("duration")
+        values = [v / d if key == "magnitude" else v * d for v in cfg.axis_values(other)
+                  for d in durations if key != "magnitude" or d > 0]
+    else:
+        return []
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+        return sorted(set(float(v) for v in values))
+    return sorted(set(values), key=str)
+
+
+def on_grid(want, grid: list):
+    """The value of ``grid`` that ``want`` names (numbers within :data:`SLICE_RTOL`
+    relative, else equal as text), or None."""
+    for v in grid:
+        if isinstance(v, float) and isinstance(want, (int, float)) and not isinstance(want, bool):
+            if math.isclose(v, float(want), rel_tol=SLICE_RTOL, abs_tol=SLICE_RTOL * 1e-3):
+                return v
+        elif str(v).lower() == str(want).lower():
+            return v
+    return None
 
 
 def _unknown(where: str, name: str, known: list[str]) -> str:
@@ -328,12 +387,32 @@ def parse_config(raw: dict, source: str = "<config>") -> SweepConfig:
 def load_config(path: str | Path, overrides: dict[str, Any] | None = None) -> SweepConfig:
     """Read, override and validate a TOML sweep config; raises :class:`ConfigError`."""
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"config file '{path}' does not exist")
-    try:
-        raw = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{path}: not valid TOML: {err}") from None
+    raw = _load_toml(path)
     for key, value in (overrides or {}).items():
         apply_override(raw, key, value)
     return parse_config(raw, str(path))
+
+
+def _load_toml(path: Path) -> dict:
+    """The TOML file ``path`` as a dict; a :class:`ConfigError` naming the file (and the line
+    and column of a decoding or syntax error) when it is missing, a folder, unreadable, not
+    UTF-8 or not TOML."""
+    if path.is_dir():
+        raise ConfigError(f"config file '{path}' is a folder; give a TOML file (see sweeps/)")
+    if not path.is_file():
+        raise ConfigError(f"config file '{path}' does not exist")
+    try:
+        data = path.read_bytes()
+    except OSError as err:
+        raise ConfigError(f"config file '{path}' cannot be read: {err.strerror}") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line = data.count(b"\n", 0, err.start) + 1
+        column = err.start - (data.rfind(b"\n", 0, err.start) + 1) + 1
+        raise ConfigError(f"{path}: not UTF-8 text: byte 0x{data[err.start]:02x} at line {line}, "
+                          f"column {column} (TOML files are UTF-8; save it as UTF-8)") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{path}: not valid TOML: {err}") from None

@@ -60,14 +60,30 @@ def scenario_grid(cfg: SweepConfig) -> pd.DataFrame:
 def resolve_onsets(df: pd.DataFrame, cycle_start: float, period: float, horizon: float) -> pd.DataFrame:
     """Absolute onsets [s]: ``onset`` as given, or cycle_start + phase * period; plus jitter.
 
-    Raises ValueError if any jittered onset leaves [0, horizon).
+    Raises ValueError if any jittered onset leaves [0, horizon), or any push (onset with its
+    jitter + duration) ends after the horizon: only part of it would be applied, and the row
+    would count the whole impulse as recovered (the config checks nominal absolute onsets
+    before any work; phases and jitter are known only here).
     """
+    from lipmjax.sweep.config import PUSH_FIT_TOL
+
     df = df.copy()
     if "onset_phase" in df:
         df["onset"] = cycle_start + df["onset_phase"] * period
     onset = df["onset"].to_numpy() + df["jitter_onset"].to_numpy()
     if (onset < 0).any() or (onset >= horizon).any():
         raise ValueError("jittered onsets leave [0, horizon): reduce jitter.onset")
+    end = onset + df["duration"].to_numpy(np.float64)
+    if (end > horizon + PUSH_FIT_TOL).any():
+        i = int(np.argmax(end))
+        row = df.iloc[i]
+        given = (f"onset_phase {row['onset_phase']:g} -> onset {row['onset']:g} s (cycle_start "
+                 f"{cycle_start:g} s, period {period:g} s)" if "onset_phase" in df
+                 else f"onset {row['onset']:g} s")
+        jit = f" + jitter {row['jitter_onset']:+.3g} s" if row["jitter_onset"] else ""
+        raise ValueError(f"a push ends after sweep.horizon = {horizon:g} s: {given}{jit} + "
+                         f"duration {row['duration']:g} s = {end[i]:g} s; raise sweep.horizon "
+                         "(or drop late onsets / long durations)")
     df["onset_applied"] = onset
     return df
 
