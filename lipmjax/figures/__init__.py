@@ -125,7 +125,7 @@ from lipmjax.params import Params  # noqa: E402
 
 __all__ = [
     # entry points
-    "main", "expected_files", "Figure",
+    "main", "expected_files", "Figure", "FIGURES",
     # parameters (common)
     "ANIM_FPS", "ANIM_STRIDE", "ANIM_WINDOW", "ANIM_WINDOW_QUICK", "FIG2_DT", "FIG2_RHOS",
     "FIG2_STARTS", "FIG2_T_END", "FIG2_WINDOW", "FIG5_COM0", "FIG5_DIRECTIONS", "FIG5_DT",
@@ -161,59 +161,110 @@ def expected_files(quick: bool) -> list[str]:
     return files
 
 
-def main(outdir: str, quick: bool = False) -> int:
-    """Regenerate every figure into ``outdir``; ``quick``: a tiny push-map sweep and no
-    rigid-body rendering (for tests). Returns the exit code."""
+# The figure groups :func:`main` writes, in order (``lipmjax figures --only NAME,...``).
+FIGURES = ("fig2", "fig4", "fig5", "fig10_11", "fig7", "fig8", "push_maps", "push_recovery",
+           "rigid_body")
+
+
+def main(outdir: str, quick: bool = False, only: tuple[str, ...] | None = None) -> int:
+    """Regenerate the figures of :data:`FIGURES` (or those named in ``only``) into ``outdir``;
+    ``quick``: a tiny push-map sweep and no rigid-body rendering (for tests).
+
+    A figure that fails is reported in one line (``NAME: FAILED - reason``) and the others
+    still run; the exit code is 1 if any failed, or if a figure named in ``only`` was skipped
+    (the rigid-body GIF where no OpenGL context exists, or in quick mode), else 0."""
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     params = Params()
     written: list[str] = []
+    failed: list[str] = []
+    skipped: list[str] = []
+    wanted = tuple(only) if only else FIGURES
     t_start = time.perf_counter()
 
     def log(msg):
         print(f"[figures {time.perf_counter() - t_start:6.1f} s] {msg}", flush=True)
 
-    for build in (lambda: fig2(params), lambda: fig4(params), fig5):
-        f = build()
+    def attempt(name, build):
+        """Run ``build`` if ``name`` is wanted; a failure is one line, not a traceback."""
+        if name not in wanted:
+            return
+        try:
+            build()
+        except Exception as err:  # noqa: BLE001 - any failure of one figure: report, go on
+            reason = (str(err).strip().splitlines() or [""])[0][:300]
+            log(f"{name}: FAILED - {type(err).__name__}: {reason}")
+            failed.append(name)
+
+    def save(f):
         _save(f, out, written)
         log(f"wrote {f.name}")
 
-    scan = contrast_push_scan(params)
-    choice = choose_contrast_push(scan)
-    loci, frames = figs10_11(params, scan, choice)
-    mag = choice["magnitude"]
-    for f in loci:
-        _save(f, out, written)
-        log(f"wrote {f.name}")
-    log(f"Figs. 10-11 push: {mag:g} N at {LOCI_ONSET:g} s for {LOCI_DURATION:g} / "
-        f"{LOCI_DURATION + LOCI_LONGER:g} s (paper's contrast found: {choice['exact']})")
+    shared: dict = {}
 
+    def loci():
+        """The contrast-push scan and the Figs. 10-11 rollouts (Figs. 8 and the GIFs use them)."""
+        if not shared:
+            scan = contrast_push_scan(params)
+            choice = choose_contrast_push(scan)
+            shared["figs"], shared["frames"] = figs10_11(params, scan, choice)
+            shared["choice"] = choice
+            log(f"Figs. 10-11 push: {choice['magnitude']:g} N at {LOCI_ONSET:g} s for "
+                f"{LOCI_DURATION:g} / {LOCI_DURATION + LOCI_LONGER:g} s (paper's contrast "
+                f"found: {choice['exact']})")
+        return shared
+
+    attempt("fig2", lambda: save(fig2(params)))
+    attempt("fig4", lambda: save(fig4(params)))
+    attempt("fig5", lambda: save(fig5()))
+    attempt("fig10_11", lambda: [save(f) for f in loci()["figs"]])
     h, dt = float(params.proposed.h), float(params.dt)
-    unpushed = loci_frames(params, 0.0, 0.0, LOCI_ONSET)["proposed"]
-    _save(fig7(params, air_segment(swing_paths(unpushed, h), 3.0, dt=dt)), out, written)
-    log("wrote fig7_vertical_velocity")
-    pushed = swing_paths(frames[LOCI_DURATION]["proposed"], h)
-    _save(fig8(params, air_segment(pushed, LOCI_ONSET, whole=False, dt=dt)), out, written)
-    log("wrote fig8_horizontal_velocity")
 
-    with tempfile.TemporaryDirectory() as tmp:
-        maps, _ = push_maps(params, quick, Path(tmp))
-    for f in maps:
+    def build_fig7():
+        unpushed = loci_frames(params, 0.0, 0.0, LOCI_ONSET)["proposed"]
+        save(fig7(params, air_segment(swing_paths(unpushed, h), 3.0, dt=dt)))
+
+    def build_fig8():
+        pushed = swing_paths(loci()["frames"][LOCI_DURATION]["proposed"], h)
+        save(fig8(params, air_segment(pushed, LOCI_ONSET, whole=False, dt=dt)))
+
+    attempt("fig7", build_fig7)
+    attempt("fig8", build_fig8)
+
+    def build_maps():
+        with tempfile.TemporaryDirectory() as tmp:
+            maps, _ = push_maps(params, quick, Path(tmp))
+        for f in maps:
+            save(f)
+
+    attempt("push_maps", build_maps)
+
+    def build_animation():
+        info = push_recovery_animation(params, loci()["frames"][LOCI_DURATION + LOCI_LONGER],
+                                       loci()["choice"]["magnitude"], out, quick)
+        written.extend(["push_recovery.gif", "push_recovery.txt"])
+        log(f"wrote push_recovery.gif ({info['bytes'] / 1024:.0f} KB)")
+
+    attempt("push_recovery", build_animation)
+
+    def build_rigid():
+        if quick:
+            log("rigid_body.gif: skipped in quick mode (MJX compilation takes minutes on a CPU)")
+            skipped.append("rigid_body")
+            return
+        f = rigid_animation(params, loci()["choice"]["magnitude"], LOCI_DURATION + LOCI_LONGER,
+                            out, log)
+        if f is None:  # no OpenGL context: the reason is logged
+            skipped.append("rigid_body")
+            return
         _save(f, out, written)
-        log(f"wrote {f.name}")
+        written.append("rigid_body.gif")
+        log("wrote rigid_body.gif")
 
-    info = push_recovery_animation(params, frames[LOCI_DURATION + LOCI_LONGER], mag, out,
-                                   quick)
-    written += ["push_recovery.gif", "push_recovery.txt"]
-    log(f"wrote push_recovery.gif ({info['bytes'] / 1024:.0f} KB)")
-
-    if quick:
-        log("rigid_body.gif: skipped in quick mode (MJX compilation takes minutes on a CPU)")
-    else:
-        f = rigid_animation(params, mag, LOCI_DURATION + LOCI_LONGER, out, log)
-        if f is not None:
-            _save(f, out, written)
-            written.append("rigid_body.gif")
-            log("wrote rigid_body.gif")
-    log(f"done: {len(written)} files in {out}")
-    return 0
+    attempt("rigid_body", build_rigid)
+    requested_skips = [n for n in skipped if only and n in only]
+    log(f"done: {len(written)} files in {out}"
+        + (f"; FAILED: {', '.join(failed)}" if failed else "")
+        + (f"; skipped although requested: {', '.join(requested_skips)}"
+           if requested_skips else ""))
+    return 1 if failed or requested_skips else 0

@@ -1,8 +1,8 @@
-"""``python -m lipmjax.figures OUTDIR [--quick]``: the same as ``lipmjax figures``."""
+"""``python -m lipmjax.figures OUTDIR [--quick] [--only NAME,...]``: ``lipmjax figures``."""
 
 import sys
 
-from lipmjax.figures import main
+from lipmjax.cli import main
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1], quick="--quick" in sys.argv[2:]))
+    sys.exit(main(["figures", *sys.argv[1:]]))

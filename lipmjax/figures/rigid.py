@@ -81,9 +81,8 @@ def render_rigid_gif(npz_path: str, gif_path: str) -> None:
     """Render the rigid-body qpos traces in ``npz_path`` (keys ``<method>_qpos``, ``_t``,
     ``_fell``, ``_force``) with MuJoCo's renderer, side by side, into a GIF. Run in a process
     whose MUJOCO_GL names a working backend (see :func:`gl_backend`)."""
-    import imageio.v2 as imageio
     import mujoco
-    from PIL import Image, ImageDraw
+    from PIL import Image, ImageDraw  # Pillow (a declared dependency) writes the GIF
 
     from lipmjax import mjx as mb
 
@@ -115,23 +114,18 @@ def render_rigid_gif(npz_path: str, gif_path: str) -> None:
     pal = [Image.fromarray(f).quantize(colors=64, method=Image.Quantize.MEDIANCUT) for f in frames]
     pal[0].save(gif_path, save_all=True, append_images=pal[1:], duration=int(1000 / ANIM_FPS),
                 loop=0, optimize=True)
-    del imageio
 
 
 def rigid_animation(params: Params, magnitude: float, duration: float, outdir: Path,
                     log=print) -> Figure | None:
     """``rigid_body.gif``: the MJX rigid body under the Figs. 10-11 push, rendered by MuJoCo,
-    if ``lipmjax.mjx`` imports and an OpenGL context (EGL / OSMesa) exists; otherwise
-    a clear skip message and None."""
+    if an OpenGL context (EGL / OSMesa) exists; otherwise a one-line skip message and None
+    (checked first, before the minutes of MJX compilation). A rendering that fails raises
+    RuntimeError with the renderer's last error line."""
     backend = gl_backend()
     if backend is None:
         log("rigid_body.gif: SKIPPED - no OpenGL context for MuJoCo's renderer "
             "(tried MUJOCO_GL=egl and osmesa)")
-        return None
-    try:
-        from lipmjax import mjx  # noqa: F401
-    except Exception as err:  # noqa: BLE001 - any import failure of the other backend
-        log(f"rigid_body.gif: SKIPPED - lipmjax.mjx does not import: {err!r}")
         return None
     t0 = time.perf_counter()
     traces = rigid_traces(params, magnitude, duration, LOCI_ONSET, RIGID_WINDOW[1])
@@ -149,8 +143,8 @@ def rigid_animation(params: Params, magnitude: float, duration: float, outdir: P
         res = subprocess.run([sys.executable, "-c", RIGID_RENDER_SCRIPT, str(npz), str(gif)],
                              env=env, capture_output=True, text=True, timeout=600)
         if res.returncode != 0:
-            log(f"rigid_body.gif: SKIPPED - rendering failed: {res.stderr.strip()[-500:]}")
-            return None
+            last = (res.stderr.strip().splitlines() or ["no message"])[-1][:300]
+            raise RuntimeError(f"MuJoCo's renderer (MUJOCO_GL={backend}) failed: {last}")
     title = "Rigid body (MJX backend) under the Figs. 10-11 push, rendered by MuJoCo"
     from lipmjax.outcome import Criterion
 

@@ -35,7 +35,16 @@ traced, so ``jax.vmap`` over a batched :class:`~lipmjax.params.Params` and/or
 :class:`MjxParams` works. Pure and un-jitted: callers jit (CONTRIBUTING.md, "Code conventions").
 """
 
-from lipmjax.mjx.ik import joint_targets, leg_ik, pose_com, pose_qpos, servo_inputs, torso_target
+# first: imports mujoco.mjx without its import-time prints on stdout (lipmjax/mjx/_quiet.py)
+from lipmjax.mjx import _quiet  # noqa: F401, I001
+from lipmjax.mjx.ik import (
+    joint_targets,
+    leg_ik,
+    pose_com,
+    pose_qpos,
+    servo_inputs,
+    torso_target,
+)
 from lipmjax.mjx.model import (
     MODEL_FILE,
     Geometry,
