@@ -1,4 +1,4 @@
-"""Command line: ``lipmjax rollout | sweep | plot | gap | figures``.
+"""Command line: ``lipmjax rollout | sweep | plot | gap | replay | figures``.
 
 The CLI is an entry point: it validates every input on the host (naming the field, the value
 and what is allowed) before any work starts, then jits (the library itself never jits:
@@ -13,7 +13,7 @@ import math
 import sys
 from collections.abc import Sequence
 
-from lipmjax.cli_common import UsageError, parse_assignments
+from lipmjax.cli_common import UsageError, check_figure_file, check_output_dir, parse_assignments
 from lipmjax.params import ParameterError
 from lipmjax.xla_flags import use_all_cpu_cores
 
@@ -50,48 +50,150 @@ def _direction(text: str):
     return value
 
 
-def _build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="lipmjax", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Help with every option's default (none shown for flags, lists and unset options: their
+    help says what happens without them), and epilogs (the examples) printed as written."""
 
-    r = sub.add_parser("rollout", help="simulate one pushed scenario of one or both methods")
+    def _get_help_string(self, action):
+        if action.default in (None, False, []) or isinstance(action, argparse._VersionAction):
+            return action.help
+        return super()._get_help_string(action)
+
+
+# Examples shown by ``--help``; tests/test_cli.py parses and checks every one of them.
+ROLLOUT_EXAMPLES = """examples:
+  lipmjax rollout --magnitude 25 --duration 0.1 --onset 2.03 --plot loci.png
+  lipmjax rollout --method proposed --magnitude 20 --duration 0.1 --onset 2.44 --json
+  lipmjax rollout --set proposed.k_p=80 --set landing.target=regulator_zmp --json
+"""
+SWEEP_EXAMPLES = """examples:
+  lipmjax sweep sweeps/default.toml
+  lipmjax sweep sweeps/paper_lateral.toml --out results/pl --set sweep.horizon=5
+  lipmjax sweep sweeps/default.toml --set params.proposed.k_p=80 --set axes.duration=[0.1,0.2]
+
+--set values are JSON (strings may go unquoted): sweep.KEY=VALUE, params.NAME=VALUE,
+axes.NAME=[...] or {"start": 0, "stop": 5, "num": 11}; docs/sweeps.md lists every key.
+"""
+REPLAY_EXAMPLES = """examples:
+  lipmjax replay results/default --row 0 --json
+  lipmjax replay results/default --where method=proposed scenario=12 replica=0 --plot loci.png
+"""
+FIGURES_EXAMPLES = """examples:
+  lipmjax figures docs/figures
+  lipmjax figures /tmp/figs --quick
+  lipmjax figures /tmp/figs --only fig2,fig7
+
+Exit code 1 if a figure failed (one line each says why), or if one named in --only was skipped
+(the rigid-body GIF needs an OpenGL context: EGL or OSMesa).
+"""
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    from lipmjax.cli_common import version_text
+
+    parser = argparse.ArgumentParser(
+        prog="lipmjax", formatter_class=_HelpFormatter,
+        description="Push-recovery maps of two biped stepping controllers (point mass and "
+        "MuJoCo MJX rigid body): one rollout, sweeps, their figures, the model gap, replays.",
+        epilog="Environment variables (LIPMJAX_CPU_DEVICES, LIPMJAX_COORDINATOR, ...): "
+               "docs/sweeps.md. Result columns and their units: docs/columns.md.")
+    parser.add_argument("--version", action="version", version=version_text())
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    r = sub.add_parser("rollout", help="simulate one pushed scenario of one or both methods",
+                       formatter_class=_HelpFormatter, epilog=ROLLOUT_EXAMPLES,
+                       description="Simulate one pushed scenario (point-mass backend) and print "
+                       "its outcome; SI units throughout.")
     from lipmjax.methods import names
 
     r.add_argument("--method", choices=(*names(), "both"), default="both",
-                   help="a registered stepping method, or both of the paper's (default)")
-    r.add_argument("--magnitude", type=_finite("--magnitude", 0.0), default=0.0, help="[N]")
-    r.add_argument("--duration", type=_finite("--duration", 0.0), default=0.0, help="[s]")
-    r.add_argument("--onset", type=_finite("--onset", 0.0), default=0.0, help="[s]")
+                   help="a registered stepping method, or 'both' of the paper's")
+    r.add_argument("--magnitude", type=_finite("--magnitude", 0.0), default=0.0,
+                   help="push force [N], >= 0")
+    r.add_argument("--duration", type=_finite("--duration", 0.0), default=0.0,
+                   help="push duration [s], >= 0; onset + duration must fit in the horizon")
+    r.add_argument("--onset", type=_finite("--onset", 0.0), default=0.0,
+                   help="push start [s] from the start of the rollout, >= 0")
     r.add_argument("--direction", type=_direction, default="toward_swing",
-                   help="degrees from +x toward +y, or 'toward_swing' (default)")
+                   help="[deg] from +x toward +y, or 'toward_swing' (lateral, from the pivot "
+                   "foot toward the swing foot at the onset)")
     r.add_argument("--horizon", type=_finite("--horizon", 0.0, lo_inclusive=False), default=5.0,
-                   help="simulated time [s]")
+                   help="simulated time [s], > 0 (rounded to whole control periods, params.dt)")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override any parameter by dotted name, e.g. proposed.k_p=80")
-    r.add_argument("--json", action="store_true", help="print the outcome(s) as JSON")
-    r.add_argument("--plot", metavar="FILE", help="write COM/ZMP/feet loci (PNG or PDF)")
+                   help="override any parameter by dotted name (lipmjax/params.py, SI units), "
+                   "e.g. proposed.k_p=80; repeatable")
+    r.add_argument("--json", action="store_true",
+                   help="print the outcome(s) as JSON (with a 'units' key), nothing else on stdout")
+    r.add_argument("--plot", metavar="FILE",
+                   help="write COM/ZMP/feet loci to FILE (.png, .pdf, .svg, ...: matplotlib's "
+                   "formats; the folder must exist)")
 
-    s = sub.add_parser("sweep", help="run a sweep config: result table, manifest, heatmaps")
+    s = sub.add_parser("sweep", help="run a sweep config: result table, manifest, heatmaps",
+                       formatter_class=_HelpFormatter, epilog=SWEEP_EXAMPLES,
+                       description="Run (or resume: the same command again) a TOML sweep "
+                       "config (docs/sweeps.md).")
     s.add_argument("config", help="TOML sweep config (see sweeps/)")
-    s.add_argument("--out", help="output folder (default: the config's `output`)")
+    s.add_argument("--out", help="output folder (default: the config's sweep.output)")
     s.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a config key by dotted name, e.g. horizon=4 or params.dt=0.005")
-    s.add_argument("--devices", help="comma-separated device indices to shard over "
-                   "(default: all local devices)")
+                   help="override a config key by dotted name, e.g. sweep.horizon=4 or "
+                   "params.dt=0.005; repeatable")
+    s.add_argument("--devices", help="comma-separated local device indices to shard over, "
+                   "e.g. 0,1 (default: all local devices)")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
 
-    p = sub.add_parser("plot", help="redraw every figure of a finished sweep from its results")
-    p.add_argument("results_dir")
+    p = sub.add_parser("plot", help="redraw every figure of a finished sweep from its results",
+                       formatter_class=_HelpFormatter,
+                       epilog="example:\n  lipmjax plot results/default\n")
+    p.add_argument("results_dir", help="a sweep's output folder (holds manifest.json and "
+                   "results.parquet)")
 
-    g = sub.add_parser("gap", help="model-gap map: point-mass vs rigid-body labels of two sweeps")
-    g.add_argument("point_mass_dir")
-    g.add_argument("rigid_dir")
+    g = sub.add_parser("gap", help="model-gap map: point-mass vs rigid-body labels of two sweeps",
+                       formatter_class=_HelpFormatter, epilog="example:\n  lipmjax gap "
+                       "results/mjx_smoke_pm results/mjx_smoke --out results/mjx_smoke_gap\n")
+    g.add_argument("point_mass_dir", help="output folder of the point-mass sweep")
+    g.add_argument("rigid_dir", help="output folder of the same sweep with sweep.backend = mjx")
     g.add_argument("--out", required=True, help="folder for gap.parquet, the summary and maps")
 
-    f = sub.add_parser("figures", help="regenerate the paper's figures from the package's code")
-    f.add_argument("outdir")
-    f.add_argument("--quick", action="store_true", help="small push maps (for tests)")
+    rp = sub.add_parser("replay", help="re-run one stored scenario of a sweep: outcome, check "
+                        "against the stored row, loci plot", formatter_class=_HelpFormatter,
+                        epilog=REPLAY_EXAMPLES,
+                        description="Re-run one row of a finished sweep's results.parquet with "
+                        "the sweep's own parameters, backend and dtype, print its outcome and "
+                        "whether it equals the stored row (exit 1 if it does not).")
+    rp.add_argument("results_dir", help="a sweep's output folder")
+    pick = rp.add_mutually_exclusive_group(required=True)
+    pick.add_argument("--row", type=_row_index, help="row index in results.parquet (0-based)")
+    pick.add_argument("--where", nargs="+", metavar="COLUMN=VALUE",
+                      help="select the one row whose columns have these values (numbers "
+                      "within 1e-9 relative), e.g. method=proposed scenario=12 replica=0")
+    rp.add_argument("--json", action="store_true",
+                    help="print the replayed outcome, the stored row and units as JSON")
+    rp.add_argument("--plot", metavar="FILE", help="write the loci plot of the replayed "
+                    "scenario to FILE (as rollout --plot)")
+
+    f = sub.add_parser("figures", help="regenerate the paper's figures from the package's code",
+                       formatter_class=_HelpFormatter, epilog=FIGURES_EXAMPLES)
+    f.add_argument("outdir", help="output folder (created if missing)")
+    f.add_argument("--quick", action="store_true",
+                   help="small push maps and no rigid-body GIF (for tests)")
+    f.add_argument("--only", metavar="NAME,...", help="only these figures: fig2, fig4, fig5, "
+                   "fig10_11, fig7, fig8, push_maps, push_recovery, rigid_body (default: all)")
     return parser
+
+
+def _row_index(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--row = {text!r}: must be an integer >= 0") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"--row = {text!r}: must be an integer >= 0")
+    return value
+
+
+# [s] a push may end this far after the horizon and still count as inside it: far above the
+# float64 rounding of onset + duration (1e-15 s), far below a control period (0.01 s)
+PUSH_FIT_TOL = 1e-9
 
 
 def _rollout_params(args):
@@ -107,11 +209,22 @@ def _rollout_params(args):
     for key, value in parse_assignments(args.set).items():
         params = set_by_name(params, key, value)
     validate(params)
-    if args.onset >= args.horizon:
-        raise UsageError(f"--onset = {args.onset:g}: must be before --horizon = {args.horizon:g}")
-    n_steps = int(round(args.horizon / float(params.dt)))
+    dt = float(params.dt)
+    n_steps = int(round(args.horizon / dt))
     if n_steps < 1:
-        raise UsageError(f"--horizon = {args.horizon:g}: shorter than one control period")
+        raise UsageError(f"--horizon = {args.horizon:g}: shorter than one control period "
+                         f"(params.dt = {dt:g} s)")
+    horizon = n_steps * dt
+    onset, duration = float(params.push.onset), float(params.push.duration)
+    if onset >= horizon:
+        raise UsageError(f"--onset = {onset:g}: must be before the horizon, {horizon:g} s "
+                         "(--horizon)")
+    if float(params.push.magnitude) > 0 and onset + duration > horizon + PUSH_FIT_TOL:
+        raise UsageError(f"--onset + --duration = {onset:g} + {duration:g} = "
+                         f"{onset + duration:g} s: the push must end within the horizon, "
+                         f"{horizon:g} s (--horizon); raise --horizon or shorten the push")
+    if args.plot:
+        check_figure_file(args.plot, "--plot")
     return params, n_steps
 
 
@@ -121,6 +234,7 @@ def cmd_rollout(args) -> int:
     import jax
 
     from lipmjax import push as push_lib
+    from lipmjax.columns import units_of
     from lipmjax.methods import Method
     from lipmjax.params import as_arrays
     from lipmjax.results import outcome_record, trace_frame
@@ -135,8 +249,9 @@ def cmd_rollout(args) -> int:
         _, out, trace = run(arrays, method, n_steps, args.plot is not None)
         impulse = push_lib.delivered_impulse(arrays.push, n_steps * arrays.dt)
         rec = {"method": name, **outcome_record(out, impulse), "horizon": n_steps * float(params.dt),
-               "magnitude": args.magnitude, "duration": args.duration, "onset": args.onset,
-               "direction": args.direction}
+               "magnitude": float(params.push.magnitude), "duration": float(params.push.duration),
+               "onset": float(params.push.onset), "direction": args.direction}
+        rec["units"] = units_of(rec)
         records.append(rec)
         if args.plot:
             frames[name] = trace_frame(trace)
@@ -144,14 +259,12 @@ def cmd_rollout(args) -> int:
         print(json.dumps(records[0] if len(records) == 1 else records))
     else:
         for rec in records:
-            state = f"FELL at {rec['fall_time']:.2f} s ({rec['criterion']})" if rec["fell"] else "no fall"
-            print(f"{rec['method']:>9}: {state}; {rec['steps']} steps; impulse {rec['impulse']:.3f} N s; "
-                  f"cycle regained: {rec['regained']}")
+            print(outcome_line(rec))
     if args.plot:
         from lipmjax.plotting import plot_loci
 
-        title = (f"push {args.magnitude:g} N x {args.duration:g} s at {args.onset:g} s, "
-                 f"direction {args.direction}")
+        title = (f"push {float(params.push.magnitude):g} N x {float(params.push.duration):g} s "
+                 f"at {float(params.push.onset):g} s, direction {args.direction}")
         fig = plot_loci(frames, title, sole_half_y=float(params.robot.sole_half[1]))
         fig.savefig(args.plot, dpi=130)
         if not args.json:
@@ -159,11 +272,25 @@ def cmd_rollout(args) -> int:
     return 0
 
 
+def outcome_line(rec: dict) -> str:
+    """One line of a rollout's outcome (``rec``: :func:`lipmjax.results.outcome_record`)."""
+    state = f"FELL at {rec['fall_time']:.2f} s ({rec['criterion']})" if rec["fell"] else "no fall"
+    return (f"{rec['method']:>9}: {state}; {rec['steps']} steps; impulse {rec['impulse']:.3f} N s; "
+            f"cycle regained: {rec['regained']}")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    use_all_cpu_cores()
+    from lipmjax import envvars
+
     parser = _build_parser()
     args = parser.parse_args(argv)
     try:
+        try:
+            for warning in envvars.check_all():
+                print(f"lipmjax: warning: {warning}", file=sys.stderr)
+            use_all_cpu_cores()
+        except envvars.EnvError as err:
+            raise UsageError(str(err)) from None
         if args.command == "rollout":
             return cmd_rollout(args)
         if args.command == "sweep":
@@ -175,17 +302,24 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             return cmd_plot(args)
         if args.command == "gap":
-            from lipmjax.sweep.gap import write_gap
+            from lipmjax.sweep.cli import cmd_gap
 
-            try:
-                write_gap(args.point_mass_dir, args.rigid_dir, args.out)
-            except (FileNotFoundError, ValueError) as err:
-                raise UsageError(str(err)) from None
-            return 0
+            return cmd_gap(args)
+        if args.command == "replay":
+            from lipmjax.replay import cmd_replay
+
+            return cmd_replay(args)
         if args.command == "figures":
+            check_output_dir(args.outdir, "figures OUTDIR")
+            from lipmjax.figures import FIGURES
             from lipmjax.figures import main as figures_main
 
-            return figures_main(args.outdir, quick=args.quick)
+            only = tuple(n.strip() for n in (args.only or "").split(",") if n.strip())
+            bad = [n for n in only if n not in FIGURES]
+            if bad:
+                raise UsageError(f"--only {args.only!r}: unknown figure {bad[0]!r}; allowed: "
+                                 f"{', '.join(FIGURES)}")
+            return figures_main(args.outdir, quick=args.quick, only=only or None)
     except (UsageError, ParameterError) as err:
         print(f"lipmjax: error: {err}", file=sys.stderr)
         return 2

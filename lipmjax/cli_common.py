@@ -1,5 +1,7 @@
 """Host-side helpers shared by the command-line entry points (``lipmjax.cli`` and
-``lipmjax.sweep.cli``): the usage error and the parsers of ``--set`` and ``--devices``.
+``lipmjax.sweep.cli``): the usage error, the parsers of ``--set`` and ``--devices``, the
+checks of output folders and files (before any work), reading a result table with a message
+instead of a traceback, and the version line.
 
 Both CLI modules import this one and never each other (``lipmjax.cli`` only dispatches to
 ``lipmjax.sweep.cli`` lazily), so it imports nothing from JAX or from the CLIs.
@@ -8,7 +10,9 @@ Both CLI modules import this one and never each other (``lipmjax.cli`` only disp
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Sequence
+from pathlib import Path
 
 
 class UsageError(Exception):
@@ -39,3 +43,98 @@ def parse_device_ids(text: str | None) -> list[int] | None:
         raise UsageError(
             f"--devices {text!r}: expected comma-separated integers, e.g. 0,1"
         ) from None
+
+
+def check_output_dir(path: str | Path, field: str) -> Path:
+    """``path`` as an output folder: an existing writable folder, or one that can be created
+    (its nearest existing ancestor is a writable folder). Raises :class:`UsageError` naming
+    ``field`` (e.g. ``--out``), the path and what is wrong, before any work starts."""
+    path = Path(path)
+    if path.exists():
+        if not path.is_dir():
+            raise UsageError(f"{field} '{path}': is a file, not a folder; give a folder (it is "
+                             "created if missing)")
+        if not os.access(path, os.W_OK | os.X_OK):
+            raise UsageError(f"{field} '{path}': folder is not writable; give a writable folder")
+        return path
+    parent = path.absolute().parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise UsageError(f"{field} '{path}': cannot be created, '{parent}' is a file, not a "
+                         "folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UsageError(f"{field} '{path}': cannot be created, folder '{parent}' is not "
+                         "writable")
+    return path
+
+
+def check_figure_file(path: str | Path, field: str) -> Path:
+    """``path`` as a figure file matplotlib can write: its folder exists and is writable and
+    its extension is one of matplotlib's formats. Raises :class:`UsageError` (before the
+    simulation, not after it)."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    path = Path(path)
+    formats = sorted(FigureCanvasBase.get_supported_filetypes())
+    ext = path.suffix.lower().lstrip(".")
+    if ext not in formats:
+        shown = f"extension '.{ext}'" if ext else "no extension"
+        raise UsageError(f"{field} '{path}': {shown}; must end in one of "
+                         + ", ".join(f".{f}" for f in formats))
+    folder = path.parent
+    if path.is_dir():
+        raise UsageError(f"{field} '{path}': is a folder; give a file name, e.g. {path / 'loci.png'}")
+    if not folder.is_dir():
+        raise UsageError(f"{field} '{path}': folder '{folder}' does not exist; create it first")
+    if not os.access(folder, os.W_OK | os.X_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise UsageError(f"{field} '{path}': not writable")
+    return path
+
+
+def read_table(path: str | Path, rebuild: str):
+    """``pandas.read_parquet(path)``, or a :class:`UsageError` saying the file is missing or
+    unreadable (truncated, not Parquet) and how to rebuild it (``rebuild``, a sentence)."""
+    import pandas as pd
+
+    path = Path(path)
+    if not path.is_file():
+        raise UsageError(f"'{path}' does not exist; {rebuild}")
+    try:
+        return pd.read_parquet(path)
+    except Exception as err:  # noqa: BLE001 - pyarrow raises several types for a bad file
+        first = (str(err).strip().splitlines() or [type(err).__name__])[0][:200]
+        raise UsageError(f"'{path}' is not a readable Parquet table ({first}); {rebuild}") from None
+
+
+def read_json(path: str | Path, rebuild: str) -> dict:
+    """A JSON file (a sweep's ``manifest.json``) or a :class:`UsageError` like
+    :func:`read_table`'s."""
+    path = Path(path)
+    if not path.is_file():
+        raise UsageError(f"'{path}' does not exist; {rebuild}")
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise UsageError(f"'{path}' is not readable JSON ({err}); {rebuild}") from None
+
+
+def version_text() -> str:
+    """``lipmjax X (jax Y, jaxlib Z, mujoco W, python V)`` from the installed packages'
+    metadata (no import of JAX); a source checkout that is not installed shows
+    ``lipmjax.__version__``."""
+    import platform
+    from importlib.metadata import PackageNotFoundError, version
+
+    def of(name: str) -> str | None:
+        try:
+            return version(name)
+        except PackageNotFoundError:
+            return None
+
+    own = of("lipmjax")
+    if own is None:
+        from lipmjax import __version__ as own
+    deps = ", ".join(f"{n} {v}" for n in ("jax", "jaxlib", "mujoco", "mujoco-mjx")
+                     if (v := of(n)) is not None)
+    return f"lipmjax {own} ({deps}, python {platform.python_version()})"

@@ -1,11 +1,24 @@
-"""``lipmjax sweep`` and ``lipmjax plot``: the sweep's host entry points."""
+"""``lipmjax sweep``, ``lipmjax plot`` and ``lipmjax gap``: the sweep's host entry points.
+
+Every input is checked before any work: the config (file, TOML, keys, values), ``--set``,
+``--devices`` and the output folder (a file, or a folder that is not writable, is refused);
+``plot`` and ``gap`` read saved tables through :func:`lipmjax.cli_common.read_table`, so a
+missing or truncated table is one message saying how to rebuild it, not a traceback.
+"""
 
 from __future__ import annotations
 
 import sys
 from pathlib import Path
 
-from lipmjax.cli_common import UsageError, parse_assignments, parse_device_ids
+from lipmjax.cli_common import (
+    UsageError,
+    check_output_dir,
+    parse_assignments,
+    parse_device_ids,
+    read_json,
+    read_table,
+)
 from lipmjax.sweep.config import ConfigError, load_config
 from lipmjax.xla_flags import avoid_mjx_cpu_deadlock
 
@@ -13,9 +26,12 @@ from lipmjax.xla_flags import avoid_mjx_cpu_deadlock
 def cmd_sweep(args) -> int:
     try:
         cfg = load_config(args.config, parse_assignments(args.set))
-        out = Path(args.out or cfg.sweep.output)
-        from lipmjax.sweep.runner import check_output
+        out = check_output_dir(args.out or cfg.sweep.output,
+                               "--out" if args.out else f"{args.config}: sweep.output")
+        from lipmjax.sweep.runner import STAMP, check_output
 
+        if (out / STAMP).exists():  # a damaged stamp: a message, not a JSON traceback
+            read_json(out / STAMP, f"delete the folder '{out}' or choose another --out")
         check_output(out, cfg)
         ids = parse_device_ids(args.devices)
     except ConfigError as err:
@@ -60,12 +76,46 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+def rebuild_hint(results_dir) -> str:
+    """How to rebuild a sweep's tables (for messages about a missing or unreadable one)."""
+    return (f"re-run the sweep that wrote it (lipmjax sweep CONFIG --out {results_dir}: "
+            "finished chunks in parts/ are kept)")
+
+
+def check_saved_tables(results_dir: Path) -> None:
+    """Refuse, with a message, a sweep folder whose manifest or Parquet tables are missing or
+    unreadable (a truncated ``results.parquet``), before drawing anything."""
+    hint = rebuild_hint(results_dir)
+    if not results_dir.is_dir():
+        raise UsageError(f"'{results_dir}' is not a folder holding a finished sweep")
+    read_json(results_dir / "manifest.json", hint)
+    read_table(results_dir / "results.parquet", hint)
+    for name in ("acceptance.parquet", "boundary.parquet"):
+        if (results_dir / name).exists():
+            read_table(results_dir / name, hint)
+
+
 def cmd_plot(args) -> int:
     from lipmjax.sweep.report import write_report
 
+    out = Path(args.results_dir)
+    check_saved_tables(out)
     try:
-        res = write_report(Path(args.results_dir))
-    except (FileNotFoundError, ConfigError) as err:
+        res = write_report(out)
+    except (FileNotFoundError, ValueError) as err:  # ConfigError, a slice off the grid
         raise UsageError(str(err)) from None
     print(f"wrote {len(res['written'])} files in {args.results_dir}")
+    return 0
+
+
+def cmd_gap(args) -> int:
+    from lipmjax.sweep.gap import write_gap
+
+    for folder in (args.point_mass_dir, args.rigid_dir):
+        read_table(Path(folder) / "results.parquet", rebuild_hint(folder))
+    check_output_dir(args.out, "--out")
+    try:
+        write_gap(args.point_mass_dir, args.rigid_dir, args.out)
+    except (FileNotFoundError, ValueError) as err:
+        raise UsageError(str(err)) from None
     return 0
