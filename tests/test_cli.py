@@ -356,3 +356,7 @@ def test_parse_config_of_a_stored_manifest(tiny_run):
     _, out = tiny_run
     manifest = json.loads((out / "manifest.json").read_text())
     assert parse_config(manifest["config"]).sweep.name == "tiny"
+
+
+def test_docs_list_every_environment_variable():
+    assert envvars.markdown_table() in (ROOT / "docs" / "sweeps.md").read_text()
