@@ -54,7 +54,7 @@ def small_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("small")
     cfg = _config(tmp)
     out = tmp / "out"
-    assert _sweep(cfg, out) == 0
+    assert _sweep(cfg, out, "--devices", "0") == 0  # one device: the reference of the sharded runs
     return cfg, out
 
 
@@ -241,16 +241,16 @@ def test_boundary_mode_matches_the_dense_grid(tmp_path):
             assert first_fall - step - 1e-6 <= row["magnitude_boundary"] <= first_fall + 1e-6
 
 
-def test_sharded_sweep_equals_single_device(tmp_path):
-    """Four forced CPU devices give the same table as one (NamedSharding over scenarios)."""
-    cfg = _config(tmp_path)
-    one, four = tmp_path / "one", tmp_path / "four"
-    env = dict(os.environ, JAX_PLATFORMS="cpu")
+def test_sharded_sweep_equals_single_device(small_run, tmp_path):
+    """Four forced CPU devices give the same table as one (NamedSharding over scenarios; the
+    single-device table is ``small_run``'s, run in this process with ``--devices 0``)."""
+    cfg, one = small_run
+    four = tmp_path / "four"
+    env4 = dict(os.environ, JAX_PLATFORMS="cpu",
+                XLA_FLAGS="--xla_force_host_platform_device_count=4")
     base = [sys.executable, "-m", "lipmjax", "sweep", str(cfg), "--no-progress"]
-    subprocess.run(base + ["--out", str(one), "--devices", "0"], env=env, check=True,
-                   capture_output=True)
-    env4 = dict(env, XLA_FLAGS="--xla_force_host_platform_device_count=4")
     r = subprocess.run(base + ["--out", str(four)], env=env4, check=True, capture_output=True, text=True)
+    assert len(json.loads((one / "manifest.json").read_text())["devices"]) == 1
     m4 = json.loads((four / "manifest.json").read_text())
     assert len(m4["devices"]) == 4 and m4["chunk_size"] % 4 == 0, r.stdout
     pd.testing.assert_frame_equal(pd.read_parquet(one / "results.parquet"),
