@@ -79,6 +79,8 @@ def _build_parser() -> argparse.ArgumentParser:
     s.add_argument("--devices", help="comma-separated device indices to shard over "
                    "(default: all local devices)")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.add_argument("--dry-run", action="store_true", help="print scenarios, chunks, memory and "
+                   "an estimated time from a short measured run; compute nothing else")
 
     p = sub.add_parser("plot", help="redraw every figure of a finished sweep from its results")
     p.add_argument("results_dir")

@@ -112,7 +112,12 @@ def _edges(values: np.ndarray) -> np.ndarray:
 
 
 def no_fall_grid(df: pd.DataFrame, x: str, y: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """No-fall fraction on the (x, y) grid, aggregated over every other axis and replica."""
+    """No-fall fraction on the (x, y) grid, aggregated over every other axis and replica:
+    from result rows (``fell``) or from a cells table (counts ``no_fall`` of ``n``)."""
+    if "fell" not in df and {"no_fall", "n"} <= set(df.columns):
+        g = df.groupby([y, x])[["no_fall", "n"]].sum()
+        frac = (g["no_fall"] / g["n"]).unstack(x)
+        return frac.columns.to_numpy(float), frac.index.to_numpy(float), frac.to_numpy(float)
     frac = (~df["fell"].astype(bool)).groupby([df[y], df[x]]).mean().unstack(x)
     return frac.columns.to_numpy(float), frac.index.to_numpy(float), frac.to_numpy(float)
 

@@ -64,3 +64,48 @@ def outcome_columns(out, impulse) -> dict[str, np.ndarray]:
         "regained": np.asarray(out.regained),
         "impulse_delivered": np.asarray(impulse, np.float64),
     }
+
+
+def cell_sums_from_rows(cols: dict, cell: np.ndarray, n_cells: int):
+    """The counts and sums of :func:`lipmjax.sweep.cells.reduce_cells` from result rows on the
+    host (a scenarios-mode table's columns ``cols``; ``cell`` the row's cell index in
+    0..n_cells-1): (counts (n_cells, len(COUNTS)) int64, sums (n_cells, len(SUMS)) float64)."""
+    from lipmjax.sweep.cells import COUNTS, SUMS
+
+    fell = np.asarray(cols["fell"], bool)
+    crit = np.asarray(cols["criterion"])
+    flags = {"n": np.ones(len(fell), bool), "no_fall": ~fell,
+             "regained": np.asarray(cols["regained"], bool)}
+    for c in Criterion:
+        if c != Criterion.NONE:
+            flags[f"fell_{c.name.lower()}"] = fell & (crit == c.name.lower())
+    counts = np.stack([np.bincount(cell, flags[k], n_cells) for k in COUNTS], -1)
+    values = {"fall_time": np.where(fell, np.asarray(cols["fall_time"], np.float64), 0.0),
+              **{k: np.asarray(cols[k], np.float64) for k in SUMS if k != "fall_time"}}
+    sums = np.stack([np.bincount(cell, values[k], n_cells) for k in SUMS], -1)
+    return np.rint(counts).astype(np.int64), sums
+
+
+def cells_frame(identity: pd.DataFrame, counts: np.ndarray, sums: np.ndarray) -> pd.DataFrame:
+    """The cells table (``cells.parquet``): per cell its identity columns (method, axes,
+    resolved onset...), the counts of :data:`lipmjax.sweep.cells.COUNTS`, the means of
+    :data:`~lipmjax.sweep.cells.SUMS` (``mean_fall_time`` over the fallen scenarios, NaN if
+    none), the no-fall fraction, and the largest recovered / smallest fallen magnitude and
+    impulse of the cell (NaN where none)."""
+    from lipmjax.sweep.cells import COUNTS, SUMS
+
+    df = identity.reset_index(drop=True).copy()
+    for i, k in enumerate(COUNTS):
+        df[k] = counts[:, i]
+    n = counts[:, 0].astype(np.float64)
+    fallen = n - counts[:, 1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for i, k in enumerate(SUMS):
+            df[f"mean_{k}"] = sums[:, i] / (fallen if k == "fall_time" else n)
+        df["no_fall_fraction"] = counts[:, 1] / n
+    rec, fell = counts[:, 1] > 0, fallen > 0
+    for what in ("magnitude", "impulse"):
+        v = df[what].to_numpy(np.float64)
+        df[f"largest_recovered_{what}"] = np.where(rec, v, np.nan)
+        df[f"smallest_fallen_{what}"] = np.where(fell, v, np.nan)
+    return df

@@ -2,7 +2,8 @@
 recoverable push magnitude, by vectorised bisection instead of a dense grid.
 
 All cells bisect together: each iteration is one batched rollout of every cell at its current
-midpoint. The result brackets the boundary to (magnitude_max / 2^iterations); where the fall
+midpoint, through the sweep's own compiled chunk function where the cells fill at least half a
+chunk (or on an accelerator), else through one compiled for the cells (once per method). The result brackets the boundary to (magnitude_max / 2^iterations); where the fall
 region is not monotonic in magnitude, bisection finds *a* boundary inside the first bracket
 (compare with a dense grid, tests/test_sweep.py).
 """
@@ -16,12 +17,13 @@ import pandas as pd
 
 from lipmjax.sweep import axes as axes_table
 from lipmjax.sweep.config import SweepConfig
-from lipmjax.sweep.grid import resolve_onsets, scenario_grid
+from lipmjax.sweep.grid import resolve_onsets
 from lipmjax.sweep.runner import (
+    ChunkRunner,
     batched_params,
-    compile_chunk_fn,
-    cycle_reference,
+    method_reference,
     plan_devices,
+    reduced_grid,
     swept_leaf_columns,
     write_parquet_atomic,
 )
@@ -29,8 +31,7 @@ from lipmjax.sweep.runner import (
 
 def boundary_cells(cfg: SweepConfig) -> pd.DataFrame:
     """One row per cell (replica 0, magnitude to be searched)."""
-    grid = scenario_grid(cfg)
-    grid = grid[grid["replica"] == 0]
+    grid = reduced_grid(cfg, (axes_table.STRENGTH,))  # the strength axis at one value
     strength = axes_table.of_role(axes_table.STRENGTH)  # what bisection searches
     keys = [c for c in grid.columns if c not in ("scenario", *strength, "replica",
                                                   "jitter_com_x", "jitter_com_y", "jitter_onset")]
@@ -40,33 +41,39 @@ def boundary_cells(cfg: SweepConfig) -> pd.DataFrame:
 
 
 def bisect_method(cfg: SweepConfig, method: str, cells: pd.DataFrame, device_ids=None,
-                  dtype=None) -> pd.DataFrame:
-    import jax
+                  dtype=None, plan=None, runner: ChunkRunner | None = None,
+                  ref: dict | None = None) -> pd.DataFrame:
+    """Bisect every cell of ``method``. ``plan``, ``runner``, ``ref``: the sweep's device plan,
+    compiled chunk function and cycle reference (:func:`lipmjax.sweep.runner.run_sweep`), reused
+    when given."""
     import jax.numpy as jnp
 
     dtype = dtype or (jnp.float64 if cfg.sweep.x64 else jnp.float32)
     horizon = cfg.sweep.horizon
     n_steps = int(round(horizon / float(cfg.base_params().dt)))
-    ref = (cycle_reference(cfg, method, dtype) if "onset_phase" in cfg.axes
-           else {"cycle_start": 0.0, "period": 0.0})
+    ref = ref or method_reference(cfg, method, dtype)[0]
     table = resolve_onsets(cells, ref["cycle_start"], ref["period"], horizon)
-    plan = plan_devices(cfg.model_copy(update={"sweep": cfg.sweep.model_copy(
-        update={"chunk_size": 0})}), device_ids, len(table))
     n = len(table)
-    size = int(np.ceil(n / len(plan.devices)) * len(plan.devices))
-    compiled = None
+    if plan is None:
+        plan, runner = plan_devices(cfg, device_ids, n), None
+    if runner is None or (plan.devices[0].platform == "cpu" and n < plan.chunk_size // 2):
+        # cells far fewer than a CPU chunk: a chunk function of the cells' size (one call for
+        # all of them, as before) costs less than padding every iteration to the sweep's chunk
+        plan = _resized(plan, n)
+        runner = ChunkRunner(cfg, method, n_steps, plan, {})
+    size = plan.chunk_size
 
     def fell_at(mag: np.ndarray) -> np.ndarray:
-        nonlocal compiled
         rows = table.assign(magnitude=mag)
-        rows = pd.concat([rows, rows.iloc[[-1] * (size - n)]]) if size > n else rows
-        params, in_axes = batched_params(cfg, swept_leaf_columns(rows, cfg), dtype)
-        if compiled is None:  # as the sweep compiles it (engine auto may fall back to xla)
-            fn, shard, _ = compile_chunk_fn(cfg, method, n_steps, in_axes, plan, params, {})
-            compiled = (fn, shard)
-        fn, shard = compiled
-        out, _ = fn(jax.device_put(params, shard))
-        return np.asarray(out.fell)[:n]
+        fell = []
+        for a in range(0, n, size):  # chunks of the compiled size, the last one padded
+            part = rows.iloc[a:a + size]
+            pad = size - len(part)
+            part = pd.concat([part, part.iloc[[-1] * pad]]) if pad else part
+            params, in_axes = batched_params(cfg, swept_leaf_columns(part, cfg), dtype)
+            out, _ = runner(params, in_axes)
+            fell.append(np.asarray(out.fell)[:size - pad])
+        return np.concatenate(fell)
 
     lo = np.zeros(n)
     hi = np.full(n, cfg.boundary.magnitude_max)
@@ -88,9 +95,22 @@ def bisect_method(cfg: SweepConfig, method: str, cells: pd.DataFrame, device_ids
     return res
 
 
-def run_boundary(cfg: SweepConfig, out: Path, device_ids=None) -> pd.DataFrame:
+def _resized(plan, n: int):
+    """``plan`` with a chunk of ``n`` rows rounded up to a multiple of its devices."""
+    import dataclasses
+
+    k = len(plan.devices)
+    return dataclasses.replace(plan, chunk_size=int(np.ceil(n / k) * k))
+
+
+def run_boundary(cfg: SweepConfig, out: Path, device_ids=None, plan=None, runners=None,
+                 refs=None) -> pd.DataFrame:
+    """Boundary mode of every method into ``out/boundary.parquet``; ``plan``, ``runners``,
+    ``refs``: the sweep's (:func:`bisect_method`)."""
     cells = boundary_cells(cfg)
-    df = pd.concat([bisect_method(cfg, m, cells, device_ids) for m in cfg.sweep.methods],
+    runners, refs = runners or {}, refs or {}
+    df = pd.concat([bisect_method(cfg, m, cells, device_ids, plan=plan, runner=runners.get(m),
+                                  ref=refs.get(m)) for m in cfg.sweep.methods],
                    ignore_index=True)
     write_parquet_atomic(df, Path(out) / "boundary.parquet")
     return df

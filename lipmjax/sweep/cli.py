@@ -31,15 +31,14 @@ def cmd_sweep(args) -> int:
     x64_before = jax.config.jax_enable_x64
     if cfg.sweep.x64:
         jax.config.update("jax_enable_x64", True)
-    from lipmjax.sweep.report import write_report
-    from lipmjax.sweep.runner import run_sweep
+    from lipmjax.sweep.runner import dry_run, run_sweep
 
     try:
-        manifest = run_sweep(cfg, out, ids, progress=not args.no_progress)
-        if cfg.boundary.enabled:
-            from lipmjax.sweep.boundary import run_boundary
-
-            run_boundary(cfg, out, ids)
+        if getattr(args, "dry_run", False):
+            print(dry_run(cfg, out, ids))
+            return 0
+        # rows, tables, boundary mode and the report, each a stage of the progress bar
+        manifest = run_sweep(cfg, out, ids, progress=not args.no_progress, report=True)
     except ConfigError as err:
         raise UsageError(str(err)) from None
     except KeyboardInterrupt:
@@ -55,7 +54,7 @@ def cmd_sweep(args) -> int:
           + ", ".join(f"{m} {t:.1f} s" for m, t in manifest["compile_s"].items() if t)
           + (f"; run {manifest['run_s']:.1f} s, {manifest['scenario_steps_per_s']:.3g} "
              "scenario-steps/s" if manifest["run_s"] else ""))
-    write_report(out)
+    print(manifest["report"]["text"])
     print(f"wrote {out}/results.parquet, manifest.json, summary.csv and the maps")
     return 0
 

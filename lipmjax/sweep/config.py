@@ -73,6 +73,14 @@ class SweepSection(_Strict):
     chunk_size: int = Field(0, ge=0, description="scenarios per chunk; 0 = sized to the device")
     settle: float = Field(2.0, ge=0.0, description="[s] reference time for onset_phase")
     x64: bool = False
+    table: Literal["scenarios", "cells"] = Field(
+        "scenarios", description="'scenarios': one row per scenario in results.parquet; "
+        "'cells': per map cell (scenario of the axes' product, over its replicas) counts and "
+        "means reduced on the device, cells.parquet only (host memory and output size "
+        "independent of the replicas)")
+    memory_check: bool = Field(
+        True, description="refuse a sweep whose estimated host memory or output size exceeds "
+        "what the machine has, before any work (false: run anyway)")
 
     @field_validator("methods")
     @classmethod
@@ -176,7 +184,7 @@ class SweepConfig(_Strict):
         """Hash of everything that determines the results (not the output folder)."""
         d = self.as_dict()
         # execution details that do not change the results' labels
-        ignored = ("output", "chunk_size", "engine")
+        ignored = ("output", "chunk_size", "engine", "table", "memory_check")
         d["sweep"] = {k: v for k, v in d["sweep"].items() if k not in ignored}
         d.pop("plot")
         blob = json.dumps(d, sort_keys=True).encode()

@@ -1,6 +1,9 @@
 """Figures and summaries of a finished sweep, from its saved results alone (no JAX).
 
-Used by ``lipmjax sweep`` after running and by ``lipmjax plot RESULTS_DIR`` to redraw.
+Used by ``lipmjax sweep`` after running and by ``lipmjax plot RESULTS_DIR`` to redraw. Maps and
+the summary read the cells table (``cells.parquet``, both table modes: counts per cell), so
+their cost follows the cells, not the rows; the sensitivity table reads the rows where there
+are (scenarios mode).
 """
 
 from __future__ import annotations
@@ -25,26 +28,68 @@ def default_maps(cfg: SweepConfig) -> list[dict]:
     return maps
 
 
+class TableError(FileNotFoundError):
+    """A sweep's table is missing or unreadable; the message says how to rebuild it."""
+
+
+def _rebuild_hint(out: Path, manifest: dict | None) -> str:
+    argv = (manifest or {}).get("argv") or []
+    config = next((a for a in argv[1:] if a.endswith(".toml")), "CONFIG")
+    return (f"rebuild it with `lipmjax sweep {config} --out {out}` (the finished chunks in "
+            f"{out}/parts are reused; only missing or unreadable ones run again)")
+
+
+def read_table(out: Path, name: str, manifest: dict | None = None) -> pd.DataFrame:
+    """``out/name`` as a DataFrame, or a :class:`TableError` saying how to rebuild it."""
+    path = Path(out) / name
+    if not path.exists():
+        raise TableError(f"'{path}' does not exist: {_rebuild_hint(out, manifest)}")
+    try:
+        return pd.read_parquet(path)
+    except Exception as err:  # noqa: BLE001 - pyarrow raises several types for a bad file
+        raise TableError(f"'{path}' is unreadable ({type(err).__name__}: "
+                         f"{str(err).splitlines()[0][:200]}): {_rebuild_hint(out, manifest)}"
+                         ) from None
+
+
+def as_cells(df: pd.DataFrame) -> pd.DataFrame:
+    """A cells table as is; result rows as one-scenario cells (``n`` 1, ``no_fall``), so that
+    the map and summary code reads both."""
+    if {"n", "no_fall"} <= set(df.columns):
+        return df
+    return df.assign(n=1, no_fall=(~df["fell"].astype(bool)).astype(np.int64))
+
+
 def summary_table(df: pd.DataFrame, methods: list[str]) -> pd.DataFrame:
     """No-fall fraction per method (scope 'overall') and, per (duration, onset), the no-fall
     fraction, the largest recovered impulse and the smallest impulse that fell (scope 'cell');
-    a smallest-fall below the largest-recovered marks a non-monotonic boundary."""
+    a smallest-fall below the largest-recovered marks a non-monotonic boundary.
+    ``recovered_clipped``: the largest recovered impulse is the largest impulse of the grid (of
+    the method, or of the cell's line), so the true limit lies beyond the grid. ``df``: a cells
+    table or result rows (:func:`as_cells`)."""
+    df = as_cells(df)
     onset = axes_table.axis_for(axes_table.TIMING, df.columns)
     parts = []
     for m in methods:
         d = df[df["method"] == m]
-        fell = d["fell"].to_numpy(bool)
+        no_fall, n = d["no_fall"].to_numpy(np.int64), d["n"].to_numpy(np.int64)
+        imp = d["impulse"].to_numpy(np.float64)
         d = pd.DataFrame({"duration": d["duration"].to_numpy(), onset: d[onset].to_numpy(),
-                          "no_fall": ~fell, "recovered": d["impulse"].where(~fell).to_numpy(),
-                          "fallen": d["impulse"].where(fell).to_numpy()})
+                          "no_fall": no_fall, "n": n, "impulse": imp,
+                          "recovered": np.where(no_fall > 0, imp, np.nan),
+                          "fallen": np.where(n - no_fall > 0, imp, np.nan)})
+        top = d["recovered"].max()
         parts.append(pd.DataFrame([{
             "scope": "overall", "method": m, "duration": np.nan, onset: np.nan,
-            "no_fall_fraction": float(d["no_fall"].mean()),
-            "largest_recovered_impulse": d["recovered"].max(),
-            "smallest_fallen_impulse": d["fallen"].min()}]))
+            "no_fall_fraction": float(d["no_fall"].sum() / d["n"].sum()),
+            "largest_recovered_impulse": top,
+            "smallest_fallen_impulse": d["fallen"].min(),
+            "recovered_clipped": bool(top == d["impulse"].max())}]))
         cells = d.groupby(["duration", onset], sort=True).agg(
-            no_fall_fraction=("no_fall", "mean"), largest_recovered_impulse=("recovered", "max"),
-            smallest_fallen_impulse=("fallen", "min")).reset_index()
+            no_fall=("no_fall", "sum"), n=("n", "sum"), largest_recovered_impulse=("recovered", "max"),
+            smallest_fallen_impulse=("fallen", "min"), top=("impulse", "max")).reset_index()
+        cells.insert(2, "no_fall_fraction", cells.pop("no_fall") / cells.pop("n"))
+        cells["recovered_clipped"] = cells.pop("top") == cells["largest_recovered_impulse"]
         cells.insert(0, "scope", "cell")
         cells.insert(1, "method", m)
         parts.append(cells)
@@ -54,13 +99,21 @@ def summary_table(df: pd.DataFrame, methods: list[str]) -> pd.DataFrame:
 def overall_text(summary: pd.DataFrame, methods: list[str]) -> str:
     o = summary[summary["scope"] == "overall"].set_index("method")
     lines = ["method      no-fall   largest recovered impulse [N s]"]
+    clipped = False
     for m in methods:
+        flag = bool(o.loc[m].get("recovered_clipped", False))
+        clipped |= flag
         lines.append(f"{m:<10} {o.loc[m, 'no_fall_fraction']:8.1%}   "
-                     f"{o.loc[m, 'largest_recovered_impulse']:.3f}")
+                     f"{o.loc[m, 'largest_recovered_impulse']:.3f}"
+                     + (" (clipped: the grid's largest impulse)" if flag else ""))
     if len(methods) == 2:
         a, b = (o.loc[m, "no_fall_fraction"] for m in methods)
         ratio = b / a if a > 0 else float("inf")
         lines.append(f"ratio {methods[1]}/{methods[0]}: {ratio:.3f}")
+    if clipped:
+        lines.append("clipped: every push of the grid up to its largest impulse was recovered "
+                     "somewhere, so the true largest recoverable impulse lies beyond the grid; "
+                     "extend the strength axis (impulse or magnitude) to find it")
     return "\n".join(lines)
 
 
@@ -133,9 +186,25 @@ def write_report(out: Path, log=print) -> dict:
     manifest_path = out / "manifest.json"
     if not manifest_path.exists():
         raise FileNotFoundError(f"'{out}' holds no finished sweep (no manifest.json)")
-    manifest = json.loads(manifest_path.read_text())
+    try:
+        manifest = json.loads(manifest_path.read_text())
+    except ValueError as err:
+        raise TableError(f"'{manifest_path}' is unreadable ({err}): "
+                         f"{_rebuild_hint(out, None)}") from None
+    stage = manifest.get("stage", "finished")  # manifests before stages: finished
     cfg = parse_config(manifest["config"], str(manifest_path))
-    df = pd.read_parquet(out / "results.parquet")
+    if stage == "running":
+        raise TableError(f"'{out}' holds an unfinished sweep (stage 'running': its chunks are "
+                         "not all done, no table yet); run the same sweep command again to "
+                         "finish it")
+    if stage != "finished":
+        log(f"note: the sweep in '{out}' is unfinished (stage '{stage}'): drawing its tables; "
+            + ("the boundary stage has not finished, so boundary figures are missing or old"
+               if cfg.boundary.enabled else "") + "; run the same sweep command to finish it")
+    if (out / "cells.parquet").exists() or cfg.sweep.table == "cells":
+        df = read_table(out, "cells.parquet", manifest)
+    else:  # a sweep written before the cells table
+        df = as_cells(read_table(out, "results.parquet", manifest))
     methods = cfg.sweep.methods
     bound = map_bounds(manifest, df)
     written = []
@@ -161,7 +230,9 @@ def write_report(out: Path, log=print) -> dict:
     if cfg.sensitivity.gains:
         accept = (pd.read_parquet(out / "acceptance.parquet")
                   if (out / "acceptance.parquet").exists() else None)
-        sens = sensitivity_table(df, cfg, accept)
+        rows = (read_table(out, "results.parquet", manifest) if cfg.sweep.table == "scenarios"
+                else cells_as_rows(df))
+        sens = sensitivity_table(rows, cfg, accept)
         sens.to_csv(out / "sensitivity.csv", index=False)
         written.append("sensitivity.csv")
         from lipmjax.proposed import stability_limits
@@ -177,7 +248,7 @@ def write_report(out: Path, log=print) -> dict:
                 written.append(f"sensitivity_{metric}.{ext}")
             plotting.plt.close(fig)
     if (out / "boundary.parquet").exists():
-        bdf = pd.read_parquet(out / "boundary.parquet")
+        bdf = read_table(out, "boundary.parquet", manifest)
         x = axes_table.axis_for(axes_table.TIMING, bdf.columns)
         fig = plotting.plot_boundary(bdf, x, methods, f"{cfg.sweep.name}: boundary mode")
         for ext in ("png", "pdf"):
@@ -185,4 +256,11 @@ def write_report(out: Path, log=print) -> dict:
             written.append(f"boundary_{x}.{ext}")
         plotting.plt.close(fig)
     log(overall_text(summary, methods))
-    return {"written": written, "summary": summary}
+    return {"written": written, "summary": summary, "stage": stage}
+
+
+def cells_as_rows(cells: pd.DataFrame) -> pd.DataFrame:
+    """A cells table as one row per cell for the row-based tables (sensitivity, model gap):
+    ``replica`` 0 and ``fell`` where any replica of the cell fell (with one replica: the
+    scenario's own label)."""
+    return cells.assign(replica=0, fell=cells["no_fall"] < cells["n"])

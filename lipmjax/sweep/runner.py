@@ -1,20 +1,30 @@
 """The sweep runner: chunked, sharded over local devices, resumable, deterministic.
 
-Scenarios are the rows of :func:`lipmjax.sweep.grid.scenario_grid`, per method. They run in
-fixed-size chunks (the last one padded, so one compilation serves every chunk), each chunk a
-``jit(vmap(rollout))`` whose scenario axis is sharded over a 1-D mesh of the chosen local
-devices (``NamedSharding``). Every finished chunk is written at once as its own Parquet part
-(named by its row range, written atomically), so an interrupted sweep loses at most the chunk in
-flight and a re-run computes only the missing rows. In a multi-process run (``jax.distributed``)
-each process takes every ``process_count``-th chunk and writes its own parts; process 0 merges.
+Scenarios are the rows of :func:`lipmjax.sweep.grid.scenario_grid`, per method, built a chunk
+at a time (:class:`lipmjax.sweep.chunks.LazyGrid`: host memory follows the chunk, not the
+grid). They run in fixed-size chunks (the last one padded, so one compilation serves every
+chunk), each chunk a ``jit(vmap(rollout))`` whose scenario axis is sharded over a 1-D mesh of
+the chosen local devices (``NamedSharding``). Every finished chunk is written at once as its own
+Parquet part (named by its row range, written atomically): its rows (``table = "scenarios"``)
+or its per-cell sums reduced on the device (``table = "cells"``, :mod:`lipmjax.sweep.cells`).
+An interrupted sweep loses at most the chunk in flight and a re-run computes only the missing
+chunks (a part that does not read back is recomputed). In a multi-process run
+(``jax.distributed``) each process takes every ``process_count``-th chunk and writes its own
+parts; process 0 streams them into the tables.
+
+Stages (``manifest.json`` ``stage``): ``running`` (chunks), ``rows`` (tables written),
+``boundary`` (bisection running), ``finished``. The output folder is locked for the run
+(:mod:`lipmjax.sweep.lock`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
 import platform
+import shutil
 import subprocess
 import sys
 import time
@@ -27,8 +37,9 @@ import pandas as pd
 
 from lipmjax import backends
 from lipmjax.sweep import axes as axes_table
+from lipmjax.sweep.chunks import LazyGrid
 from lipmjax.sweep.config import ConfigError, SweepConfig
-from lipmjax.sweep.grid import resolve_onsets, scenario_grid, swept_columns
+from lipmjax.sweep.grid import resolve_onsets, swept_columns
 
 PARTS = "parts"
 STAMP = "sweep.json"
@@ -193,6 +204,9 @@ def make_chunk_fn(cfg: SweepConfig, method_name: str, n_steps: int, in_axes, pla
 
 # --------------------------------------------------------------------------- cycles
 
+_CYCLE_ROLLOUT = None  # jit(rollout) of the unpushed cycles, built on first use
+
+
 def unpushed_cycle(cfg: SweepConfig, method_name: str, dtype) -> dict:
     """The unpushed rollout of a method with the sweep's base parameters, as NumPy arrays per
     tick (start of the tick): ``t``, lateral COM offset from d_y ``com_y``, ICP ``icp_y``,
@@ -204,11 +218,13 @@ def unpushed_cycle(cfg: SweepConfig, method_name: str, dtype) -> dict:
     from lipmjax.params import as_arrays
     from lipmjax.rollout import rollout
 
+    global _CYCLE_ROLLOUT
     params = as_arrays(cfg.base_params(), dtype)
     dt = float(params.dt)
     n = int(round(max(cfg.sweep.settle + 6.0, cfg.sweep.horizon) / dt))
-    _, _, trace = jax.jit(rollout, static_argnums=(1, 2, 3))(params, Method[method_name.upper()],
-                                                             n, True)
+    if _CYCLE_ROLLOUT is None:  # one jit for every call: compiled once per method and dtype
+        _CYCLE_ROLLOUT = jax.jit(rollout, static_argnums=(1, 2, 3))
+    _, _, trace = _CYCLE_ROLLOUT(params, Method[method_name.upper()], n, True)
     feet = np.asarray(trace.foot_pos, np.float64)
     pivot = np.asarray(trace.pivot)
     rows = np.arange(len(pivot))
@@ -263,15 +279,63 @@ def capture_by_onset(cfg: SweepConfig, cycle: dict, onsets: np.ndarray) -> dict:
 
 # ------------------------------------------------------------------------ the sweep
 
+# Host memory model of a sweep (the estimate of --dry-run and the check before work). Measured
+# on this project's 2-core CPU machine with the default sweep (benchmarks/bench_e2e.py): the
+# interpreter with JAX, pandas, pyarrow and matplotlib loaded and the rollouts compiled, the
+# chunk's host columns, parameter leaves and outcome (about 2 KB per row in flight, with a
+# margin), a cell's accumulators and table row (about 0.5 KB), and the per-row resume masks.
+HOST_BASE_BYTES = 600 << 20
+HOST_BYTES_PER_CHUNK_ROW = 2048
+HOST_BYTES_PER_CELL = 512
+HOST_BYTES_PER_ROW = 2  # the done mask and the merge's owner marks of scenarios mode
+# [B] on disk per result row (scenarios mode): the part plus its copy in results.parquet;
+# the default sweep's table is about 9 B per row compressed, a margin for noisier metrics
+DISK_BYTES_PER_ROW = 64
+DISK_BYTES_PER_CELL = 128
+
+
 def _part_name(method: str, start: int, stop: int) -> str:
     return f"{method}_{start:09d}_{stop:09d}.parquet"
 
 
-def _done_rows(parts: Path, method: str, n: int) -> np.ndarray:
+def _part_range(f: Path) -> tuple[int, int]:
+    _, a, b = f.stem.rsplit("_", 2)
+    return int(a), int(b)
+
+
+def _part_rows(cfg: SweepConfig, start: int, stop: int) -> int:
+    """Rows a part of the chunk [start, stop) holds: its scenarios, or in cells mode its cells."""
+    if cfg.sweep.table == "cells":
+        reps = cfg.sweep.replicas
+        return (stop - 1) // reps - start // reps + 1
+    return stop - start
+
+
+def _done_rows(cfg: SweepConfig, parts: Path, method: str, n: int, chunk: int,
+               log=print) -> np.ndarray:
+    """Rows of ``method`` whose part is saved and reads back; a part that does not (a file
+    truncated by a crash or a full disk) is deleted, so that its chunk runs again. In cells
+    mode a part of another chunk grid (a resumed run with another chunk size) is deleted too:
+    its sums cannot be split by rows."""
+    import pyarrow.parquet as pq
+
     done = np.zeros(n, bool)
-    for f in parts.glob(f"{method}_*.parquet"):
-        _, a, b = f.stem.rsplit("_", 2)
-        done[int(a):int(b)] = True
+    for f in sorted(parts.glob(f"{method}_*.parquet")):
+        a, b = _part_range(f)
+        why = None
+        try:
+            rows = pq.read_metadata(f).num_rows
+            if rows != _part_rows(cfg, a, b):
+                why = f"holds {rows} rows, not {_part_rows(cfg, a, b)}"
+        except Exception as err:  # noqa: BLE001 - any unreadable file
+            why = f"does not read back ({type(err).__name__})"
+        if why is None and cfg.sweep.table == "cells" and (a % chunk or b != min(a + chunk, n)):
+            why = f"belongs to another chunk size than this run's {chunk}"
+        if why:
+            log(f"lipmjax: part {f.name} {why}: deleted, its chunk runs again")
+            f.unlink()
+            continue
+        done[a:b] = True
     return done
 
 
@@ -283,8 +347,17 @@ def write_parquet_atomic(df: pd.DataFrame, path: Path) -> None:
     os.replace(tmp, path)
 
 
+def write_json_atomic(obj, path: Path) -> None:
+    tmp = path.with_suffix(f".tmp{os.getpid()}")
+    tmp.write_text(json.dumps(obj, indent=1, default=str))
+    os.replace(tmp, path)
+
+
 def check_output(out: Path, cfg: SweepConfig) -> None:
-    """Refuse an output folder that holds a different sweep's results."""
+    """Refuse an output folder that holds a different sweep's results, results of the other
+    table mode, or that a running sweep holds (its lock, :mod:`lipmjax.sweep.lock`)."""
+    from lipmjax.sweep import lock
+
     stamp = out / STAMP
     if stamp.exists():
         old = json.loads(stamp.read_text())
@@ -293,75 +366,300 @@ def check_output(out: Path, cfg: SweepConfig) -> None:
                 f"output folder '{out}' holds results of a different sweep "
                 f"('{old.get('name')}', config hash {old.get('hash')}; this one {cfg.hash()}): "
                 "choose another --out or delete the folder")
-    elif out.exists() and any(p.name not in (PARTS, STAMP) for p in out.iterdir()):
+        table = old.get("config", {}).get("sweep", {}).get("table", "scenarios")
+        if table != cfg.sweep.table:
+            raise ConfigError(
+                f"output folder '{out}' holds a sweep run with [sweep] table = '{table}', and "
+                f"this one has table = '{cfg.sweep.table}': choose another --out, or the same "
+                "table mode to resume it")
+    elif out.exists() and any(p.name not in (PARTS, STAMP, lock.LOCK, lock.SIDECAR)
+                              for p in out.iterdir()):
         # (a folder holding only parts/ is another process of the same run starting up)
         raise ConfigError(f"output folder '{out}' is not empty and holds no lipmjax sweep: "
                           "choose another --out")
+    if not _distributed_env():  # other processes of a distributed run share the folder
+        try:
+            lock.check_free(out)
+        except lock.FolderInUse as err:
+            raise ConfigError(str(err)) from None
+
+
+def _distributed_env() -> bool:
+    return bool(os.environ.get("LIPMJAX_COORDINATOR")
+                or os.environ.get("LIPMJAX_DISTRIBUTED") == "1")
+
+
+def _available_memory() -> int | None:
+    """[B] host memory available to a new process (MemAvailable), or None if unknown."""
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def estimate(cfg: SweepConfig, plan: DevicePlan, grid: LazyGrid) -> dict:
+    """What a sweep will take, from its config and device plan alone: scenarios and chunks per
+    method, device memory per device, host memory and output size (the constants above)."""
+    rows, methods = grid.n_rows, len(cfg.sweep.methods)
+    cells = grid.n_scenarios
+    chunk = plan.chunk_size
+    n_chunks = math.ceil(rows / chunk)
+    spec = backends.get(cfg.sweep.backend)
+    cells_mode = cfg.sweep.table == "cells"
+    host = (HOST_BASE_BYTES + chunk * HOST_BYTES_PER_CHUNK_ROW
+            + methods * cells * HOST_BYTES_PER_CELL
+            + (0 if cells_mode else rows * HOST_BYTES_PER_ROW))
+    disk = methods * cells * DISK_BYTES_PER_CELL * (2 if cells_mode else 1) + (
+        0 if cells_mode else 2 * methods * rows * DISK_BYTES_PER_ROW)
+    return {"scenarios_per_method": rows, "cells_per_method": cells, "methods": methods,
+            "chunk_size": chunk, "chunks_per_method": n_chunks,
+            "devices": len(plan.devices), "engine": plan.engine,
+            "device_bytes_per_device": chunk // len(plan.devices) * spec.bytes_per_scenario,
+            "host_bytes": int(host), "disk_bytes": int(disk), "table": cfg.sweep.table}
+
+
+def _gb(b: float) -> str:
+    return f"{b / 1e9:.2f} GB" if b >= 1e8 else f"{b / 1e6:.0f} MB"
+
+
+def check_resources(cfg: SweepConfig, est: dict, out: Path) -> None:
+    """Refuse, before any work, a sweep whose estimated host memory or output size exceeds
+    what this machine has, naming the config keys that would fix it (``[sweep] memory_check =
+    false`` skips the check)."""
+    if not cfg.sweep.memory_check:
+        return
+    fixes = ("set [sweep] table = \"cells\" (per-cell counts reduced on the device: memory and "
+             "output follow the cells, not the replicas), or lower [sweep] chunk_size, "
+             "sweep.replicas or the number of axis values" if cfg.sweep.table == "scenarios"
+             else "lower [sweep] chunk_size or the number of axis values (cells)")
+    avail = _available_memory()
+    if avail is not None and est["host_bytes"] > avail:
+        raise ConfigError(
+            f"this sweep needs about {_gb(est['host_bytes'])} of host memory "
+            f"({est['scenarios_per_method']:,} scenarios x {est['methods']} methods, "
+            f"table = '{cfg.sweep.table}', chunk_size {est['chunk_size']:,}) and this machine "
+            f"has {_gb(avail)} available: {fixes}; or [sweep] memory_check = false to run "
+            "anyway (lipmjax sweep CONFIG --dry-run shows the estimate)")
+    probe = out if out.exists() else next((p for p in out.parents if p.exists()), Path("."))
+    free = shutil.disk_usage(probe).free
+    if est["disk_bytes"] > free:
+        raise ConfigError(
+            f"this sweep writes about {_gb(est['disk_bytes'])} into '{out}' "
+            f"(table = '{cfg.sweep.table}') and its filesystem has {_gb(free)} free: {fixes}; "
+            "or [sweep] memory_check = false to run anyway")
+
+
+class Progress:
+    """The progress bar: scenarios done per chunk, an ETA, and the stage in its postfix
+    (``compiling``, ``running``, ``boundary``, ``report``)."""
+
+    def __init__(self, total: int, name: str, enabled: bool):
+        from tqdm.auto import tqdm
+
+        self.bar = tqdm(total=total, unit="scen", disable=not enabled, smoothing=0.3,
+                        desc=name, unit_scale=True, dynamic_ncols=True)
+
+    def stage(self, text: str) -> None:
+        self.bar.set_postfix_str(text, refresh=True)
+
+    def update(self, n: int) -> None:
+        self.bar.update(n)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def _manifest_stage(out: Path, manifest: dict, stage: str) -> dict:
+    manifest = dict(manifest, stage=stage)
+    if stage == "finished":
+        manifest["finished"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+    write_json_atomic(manifest, out / "manifest.json")
+    return manifest
+
+
+class ChunkRunner:
+    """The compiled chunk function of one method (:func:`compile_chunk_fn`), compiled on first
+    use and shared by the rows stage and boundary mode; and the jitted cell reduction."""
+
+    def __init__(self, cfg, method, n_steps, plan, info, progress=None):
+        self.cfg, self.method, self.n_steps, self.plan = cfg, method, n_steps, plan
+        self.info, self.progress = info, progress
+        self.compiled = self.shardings = None
+        self._reduce = None
+
+    def __call__(self, params, in_axes):
+        """(outcome, delivered impulse) of one chunk's params, on the devices."""
+        import jax
+
+        if self.compiled is None:
+            if self.progress:
+                self.progress.stage(f"compiling {self.method}")
+            t0 = time.perf_counter()
+            self.compiled, self.shardings, self.info["engine"] = compile_chunk_fn(
+                self.cfg, self.method, self.n_steps, in_axes, self.plan, params, self.info)
+            self.info["compile_s"] = self.info.get("compile_s", 0.0) + time.perf_counter() - t0
+            if self.progress:
+                self.progress.stage(f"running {self.method}")
+        return self.compiled(jax.device_put(params, self.shardings))
+
+    def reduce(self, out, impulse, cell: np.ndarray, valid: np.ndarray):
+        """Per-cell (counts, sums) of a chunk's outcome on the devices
+        (:func:`lipmjax.sweep.cells.reduce_cells`), as NumPy."""
+        import jax
+        from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+        from lipmjax.sweep import cells
+
+        if self._reduce is None:
+            k = cells.local_cells(self.plan.chunk_size, self.cfg.sweep.replicas)
+            mesh = Mesh(np.array(self.plan.devices), ("scenarios",))
+            self._row = NamedSharding(mesh, PartitionSpec("scenarios"))
+            self._reduce = jax.jit(lambda o, i, c, v: cells.reduce_cells(o, i, c, v, k),
+                                   out_shardings=NamedSharding(mesh, PartitionSpec()))
+        cell = jax.device_put(cell.astype(np.int32), self._row)
+        valid = jax.device_put(valid, self._row)
+        return jax.device_get(self._reduce(out, impulse, cell, valid))
 
 
 def run_sweep(cfg: SweepConfig, out: Path, device_ids: list[int] | None = None,
-              progress: bool = True, log: Callable[[str], None] = print) -> dict:
-    """Run (or resume) a sweep into ``out``; returns the manifest dict."""
-    import jax
+              progress: bool = True, log: Callable[[str], None] = print,
+              report: bool = False) -> dict:
+    """Run (or resume) a sweep into ``out``: the rows stage, the tables, boundary mode (if
+    enabled) and, with ``report``, the figures and summary (:func:`lipmjax.sweep.report.write_report`;
+    its result under the returned dict's ``"report"``). Returns the manifest dict ({} on a
+    process other than 0 of a multi-process run)."""
     import jax.numpy as jnp
 
+    from lipmjax.sweep import lock
+
     dtype = jnp.float64 if cfg.sweep.x64 else jnp.float32
-    grid = scenario_grid(cfg)
-    plan = plan_devices(cfg, device_ids, len(grid))  # validates --devices before any output
+    grid = LazyGrid(cfg)
+    plan = plan_devices(cfg, device_ids, grid.n_rows)  # validates --devices before any output
+    est = estimate(cfg, plan, grid)
+    check_resources(cfg, est, out)
+    holder = lock.FolderLock(out) if plan.process_index == 0 else contextlib.nullcontext()
+    try:
+        with holder:
+            return _run_locked(cfg, out, grid, plan, est, dtype, progress, log, report)
+    except lock.FolderInUse as err:
+        raise ConfigError(str(err)) from None
+
+
+def _run_locked(cfg, out, grid, plan, est, dtype, progress, log, report) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     parts = out / PARTS
     parts.mkdir(exist_ok=True)
-    if jax.process_index() == 0:
-        (out / STAMP).write_text(json.dumps({"name": cfg.sweep.name, "hash": cfg.hash(),
-                                             "config": cfg.as_dict()}, indent=1))
+    started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+    if plan.process_index == 0:
+        write_json_atomic({"name": cfg.sweep.name, "hash": cfg.hash(), "config": cfg.as_dict()},
+                          out / STAMP)
+        # the manifest says from the start that the sweep is not finished
+        _manifest_stage(out, {"name": cfg.sweep.name, "config": cfg.as_dict(),
+                              "config_hash": cfg.hash(), "started": started, "estimate": est},
+                        "running")
 
     horizon = cfg.sweep.horizon
     dt = float(cfg.base_params().dt)
     n_steps = int(round(horizon / dt))
-    cycles, timing, capture = {}, {}, {}
-    total_rows = len(grid) * len(cfg.sweep.methods)
+    cycles, refs, timing, capture, runners = {}, {}, {}, {}, {}
+    total_rows = grid.n_rows * len(cfg.sweep.methods)
     done_before = 0
-    from tqdm.auto import tqdm
-
-    bar = tqdm(total=total_rows, unit="scen", disable=not progress, smoothing=0.1,
-               desc=cfg.sweep.name)
+    bar = Progress(total_rows, cfg.sweep.name, progress)
     try:
+        lateral = _lateral(cfg)
         for method in cfg.sweep.methods:
-            lateral = bool((grid["direction"] == "toward_swing").any())
-            cycle = (unpushed_cycle(cfg, method, dtype)
-                     if lateral or "onset_phase" in cfg.axes else None)
+            bar.stage(f"cycle {method}")
+            ref, cycle = method_reference(cfg, method, dtype)
+            refs[method] = ref
             if "onset_phase" in cfg.axes:
-                cycles[method] = cycle_reference(cfg, method, dtype, cycle)
-                ref = cycles[method]
-            else:
-                ref = {"cycle_start": 0.0, "period": 0.0}
-            try:
-                table = resolve_onsets(grid, ref["cycle_start"], ref["period"], horizon)
-            except ValueError as err:
-                raise ConfigError(f"method {method}: {err}") from None
+                cycles[method] = ref
             if lateral:
                 capture[method] = _capture_table(cfg, cycle, ref)
-            done = _done_rows(parts, method, len(table))
+            done = _done_rows(cfg, parts, method, grid.n_rows, plan.chunk_size,
+                              log=lambda m: bar.bar.write(m, file=sys.stderr))
             done_before += int(done.sum())
             bar.update(int(done.sum()))
-            todo = np.nonzero(~done)[0]
-            timing[method] = _run_method(cfg, method, table, todo, n_steps, dtype, plan, parts, bar)
+            timing[method] = {}
+            runners[method] = ChunkRunner(cfg, method, n_steps, plan, timing[method], bar)
+            _run_method(cfg, method, grid, ref, ~done, dtype, plan, parts, bar,
+                        runners[method], timing[method])
+        if plan.process_count > 1:
+            from jax.experimental import multihost_utils
+
+            multihost_utils.sync_global_devices("lipmjax-sweep-parts-written")
+            if plan.process_index != 0:
+                return {}
+        bar.stage("tables")
+        if cfg.param_axes():
+            write_parquet_atomic(acceptance_table(cfg, dtype), out / "acceptance.parquet")
+        n_rows = merge_parts(cfg, out, grid, refs)
+        manifest = build_manifest(cfg, plan, timing, cycles, grid.n_rows, done_before, n_rows)
+        manifest.update(capture=capture, started=started, estimate=est)
+        manifest = _manifest_stage(out, manifest, "rows")
+        if cfg.boundary.enabled:
+            bar.stage("boundary")
+            manifest = _manifest_stage(out, manifest, "boundary")
+            from lipmjax.sweep.boundary import run_boundary
+
+            t0 = time.perf_counter()
+            run_boundary(cfg, out, plan=plan, runners=runners, refs=refs)
+            manifest["boundary_s"] = time.perf_counter() - t0
+        manifest = _manifest_stage(out, manifest, "finished")
+        if report:
+            bar.stage("report")
+            from lipmjax.sweep.report import write_report
+
+            t0 = time.perf_counter()
+            lines = []
+            res = write_report(out, log=lines.append)
+            manifest["report_s"] = time.perf_counter() - t0
+            write_json_atomic(manifest, out / "manifest.json")
+            manifest = dict(manifest, report=dict(res, text="\n".join(lines)))
     finally:
         bar.close()
-
-    if plan.process_count > 1:
-        from jax.experimental import multihost_utils
-
-        multihost_utils.sync_global_devices("lipmjax-sweep-parts-written")
-        if plan.process_index != 0:
-            return {}
-    if cfg.param_axes():
-        write_parquet_atomic(acceptance_table(cfg, grid, dtype), out / "acceptance.parquet")
-    results = merge_parts(cfg, out)
-    manifest = build_manifest(cfg, plan, timing, cycles, len(grid), done_before, results)
-    manifest["capture"] = capture
-    (out / "manifest.json").write_text(json.dumps(manifest, indent=1, default=str))
     return manifest
+
+
+def _lateral(cfg: SweepConfig) -> bool:
+    """Whether any push of the sweep is toward the swing foot."""
+    return "direction" not in cfg.axes or "toward_swing" in map(str, cfg.axis_values("direction"))
+
+
+def method_reference(cfg: SweepConfig, method: str, dtype) -> tuple[dict, dict | None]:
+    """(cycle reference {cycle_start, period}, unpushed cycle or None) of a method: what its
+    onsets and capture bounds need (the unpushed rollout runs only if they need it)."""
+    cycle = (unpushed_cycle(cfg, method, dtype)
+             if _lateral(cfg) or "onset_phase" in cfg.axes else None)
+    if "onset_phase" in cfg.axes:
+        return cycle_reference(cfg, method, dtype, cycle), cycle
+    return {"cycle_start": 0.0, "period": 0.0}, cycle
+
+
+def _resolve(rows: pd.DataFrame, ref: dict, cfg: SweepConfig, method: str) -> pd.DataFrame:
+    try:
+        return resolve_onsets(rows, ref["cycle_start"], ref["period"], cfg.sweep.horizon)
+    except ValueError as err:
+        raise ConfigError(f"method {method}: {err}") from None
+
+
+def reduced_grid(cfg: SweepConfig, drop_roles: tuple = ()) -> pd.DataFrame:
+    """The grid of ``cfg`` with one replica and the push axes of ``drop_roles`` (all push
+    axes if None) at their first value: its distinct parameter settings or boundary cells, in
+    the whole grid's order of first occurrence, without building the whole grid."""
+    axes = {}
+    for name, spec in cfg.axes.items():
+        role = axes_table.AXES[name].role if name in axes_table.AXES else None
+        drop = role is not None and (drop_roles is None or role in drop_roles)
+        axes[name] = [cfg.axis_values(name)[0]] if drop else spec
+    small = cfg.model_copy(update={"axes": axes, "sweep": cfg.sweep.model_copy(
+        update={"replicas": 1})})
+    return LazyGrid(small).rows(0, LazyGrid(small).n_rows)
 
 
 def _param_leaves(cfg: SweepConfig, df: pd.DataFrame) -> dict[str, np.ndarray]:
@@ -377,7 +675,7 @@ def _param_leaves(cfg: SweepConfig, df: pd.DataFrame) -> dict[str, np.ndarray]:
     return cols
 
 
-def acceptance_table(cfg: SweepConfig, grid: pd.DataFrame, dtype) -> pd.DataFrame:
+def acceptance_table(cfg: SweepConfig, dtype) -> pd.DataFrame:
     """The in-place acceptance (:mod:`lipmjax.acceptance`) of every parameter setting of the
     sweep (each distinct combination of its parameter axes and sensitivity gains), per
     method: one row per (method, setting)."""
@@ -387,7 +685,7 @@ def acceptance_table(cfg: SweepConfig, grid: pd.DataFrame, dtype) -> pd.DataFram
     from lipmjax.methods import Method
 
     keys = (["varied"] if cfg.sensitivity.gains else []) + cfg.param_axes()
-    settings = grid[keys].drop_duplicates().reset_index(drop=True)
+    settings = reduced_grid(cfg, None)[keys].drop_duplicates().reset_index(drop=True)
     params, in_axes = batched_params(cfg, _param_leaves(cfg, settings), dtype)
     n_steps, settle = acceptance.ticks(float(cfg.base_params().dt))
     parts = []
@@ -435,64 +733,152 @@ def compile_chunk_fn(cfg, method, n_steps, in_axes, plan, params, info):
     return fn.lower(params).compile(), shardings, "xla"
 
 
-def _run_method(cfg, method, table, todo, n_steps, dtype, plan, parts, bar) -> dict:
-    import jax
-
+def _run_method(cfg, method, grid, ref, need, dtype, plan, parts, bar, runner, info) -> dict:
+    """Run the chunks of ``method`` that hold a row not done (``need``) and belong to this
+    process; write each one's part as it finishes."""
     from lipmjax.results import outcome_columns
 
-    chunk = plan.chunk_size
+    chunk, n = plan.chunk_size, grid.n_rows
+    reps = cfg.sweep.replicas
+    cells_mode = cfg.sweep.table == "cells"
     # a fixed grid of chunks (independent of what is done, so every process of a multi-process
     # run agrees on it); a chunk is skipped when its rows are all done, else run whole
-    need = np.zeros(len(table), bool)
-    need[todo] = True
-    grid = [(a, min(a + chunk, len(table))) for a in range(0, len(table), chunk)]
-    grid = [(a, b) for a, b in grid if need[a:b].any()]
-    mine = grid[plan.process_index::plan.process_count]
-    info = {"chunks": len(mine), "chunk_size": chunk, "compile_s": 0.0, "run_s": 0.0,
-            "scenarios": int(sum(b - a for a, b in mine))}
+    chunks = [(a, min(a + chunk, n)) for a in range(0, n, chunk)]
+    chunks = [(a, b) for a, b in chunks if need[a:b].any()]
+    mine = chunks[plan.process_index::plan.process_count]
+    info.update({"chunks": len(mine), "chunk_size": chunk, "compile_s": 0.0, "run_s": 0.0,
+                 "scenarios": int(sum(b - a for a, b in mine))})
     if not mine:
         return info
-    compiled = None
+    keep = [c for c in swept_columns(cfg) if c != "method"]
     for start, stop in mine:
-        rows = table.iloc[start:stop]
+        rows = _resolve(grid.rows(start, stop), ref, cfg, method)
         pad = chunk - len(rows)
         padded = pd.concat([rows, rows.iloc[[-1] * pad]]) if pad else rows
         params, in_axes = batched_params(cfg, swept_leaf_columns(padded, cfg), dtype)
-        if compiled is None:
-            t0 = time.perf_counter()
-            compiled, shardings, info["engine"] = compile_chunk_fn(cfg, method, n_steps, in_axes,
-                                                                   plan, params, info)
-            info["compile_s"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        params = jax.device_put(params, shardings)
-        out, impulse = compiled(params)
-        out = jax.device_get((out, impulse))
-        info["run_s"] += time.perf_counter() - t0
-        cols = outcome_columns(out[0], out[1])
-        res = rows[[c for c in swept_columns(cfg) if c in rows and c != "method"]].copy()
-        res.insert(0, "method", method)
-        res.insert(1, "backend", cfg.sweep.backend)
-        res["onset_applied"] = rows["onset_applied"].to_numpy()
-        for k, v in cols.items():
-            res[k] = v[: len(rows)]
-        write_parquet_atomic(res, parts / _part_name(method, start, stop))
-        bar.update(len(rows))
+        t0, compile0 = time.perf_counter(), info["compile_s"]
+        out, impulse = runner(params, in_axes)
+        t0 += info["compile_s"] - compile0  # a first call's compile is timed apart
+        if cells_mode:
+            r = np.arange(start, start + chunk)
+            cell = r // reps - start // reps
+            counts, sums = runner.reduce(out, impulse, cell, r < stop)
+            info["run_s"] += time.perf_counter() - t0
+            k = _part_rows(cfg, start, stop)
+            part = pd.DataFrame(counts[:k].astype(np.int64), columns=list(_cells().COUNTS))
+            for i, name in enumerate(_cells().SUMS):
+                part[f"sum_{name}"] = sums[:k, i].astype(np.float64)
+            part.insert(0, "cell", np.arange(start // reps, start // reps + k, dtype=np.int64))
+        else:
+            import jax
+
+            out, impulse = jax.device_get((out, impulse))
+            info["run_s"] += time.perf_counter() - t0
+            cols = outcome_columns(out, impulse)
+            part = rows[[c for c in keep if c in rows]].copy()
+            part.insert(0, "method", method)
+            part.insert(1, "backend", cfg.sweep.backend)
+            part["onset_applied"] = rows["onset_applied"].to_numpy()
+            for k, v in cols.items():
+                part[k] = v[: len(rows)]
+        write_parquet_atomic(part, parts / _part_name(method, start, stop))
+        bar.update(stop - start)
     info["scenarios_per_s"] = info["scenarios"] / info["run_s"] if info["run_s"] else None
-    info["scenario_steps_per_s"] = (info["scenarios_per_s"] or 0) * n_steps
+    info["scenario_steps_per_s"] = (info["scenarios_per_s"] or 0) * runner.n_steps
     return info
 
 
-def merge_parts(cfg: SweepConfig, out: Path) -> pd.DataFrame:
-    """Concatenate the parts into ``results.parquet`` (sorted, so resumed == uninterrupted)."""
-    files = sorted((out / PARTS).glob("*.parquet"))
-    df = pd.concat([pd.read_parquet(f) for f in files], ignore_index=True)
-    # a chunk re-run over a partly finished range repeats rows: keep one of each
-    df = df.drop_duplicates(["method", "scenario", "replica"], keep="last")
-    order = {m: i for i, m in enumerate(cfg.sweep.methods)}
-    df = df.sort_values(["method", "scenario", "replica"], key=lambda s: s.map(order)
-                        if s.name == "method" else s, kind="stable").reset_index(drop=True)
-    write_parquet_atomic(df, out / "results.parquet")
+def _cells():
+    from lipmjax.sweep import cells
+
+    return cells
+
+
+def cell_identity(cfg: SweepConfig, grid: LazyGrid, method: str, ref: dict) -> pd.DataFrame:
+    """The identity columns of ``method``'s cells (one per scenario of the axes' product):
+    method, backend and the swept values (onsets resolved, no jitter)."""
+    df = grid.scenarios(0, grid.n_scenarios)
+    df["jitter_onset"] = 0.0
+    df = _resolve(df, ref, cfg, method)
+    keep = [c for c in swept_columns(cfg) if c in df and c not in ("method", "replica")]
+    df = df[keep]
+    df.insert(0, "method", method)
+    df.insert(1, "backend", cfg.sweep.backend)
     return df
+
+
+def _pieces(files: list[Path], n: int) -> list[tuple[int, int, Path, int]]:
+    """(start, stop, part, offset in the part) of each row range, the later-starting part
+    winning where parts overlap (a chunk re-run over a partly finished range), in row order;
+    raises if a row is in no part."""
+    spans = sorted((*_part_range(f), f) for f in files)
+    owner = np.full(n, -1, np.int32)
+    for i, (a, b, _) in enumerate(spans):
+        owner[a:b] = i
+    if (owner < 0).any():
+        missing = int((owner < 0).sum())
+        raise ConfigError(f"{missing} rows have no part in parts/: run the same sweep command "
+                          "again to compute them")
+    edges = np.flatnonzero(np.diff(owner)) + 1
+    starts = np.concatenate([[0], edges])
+    stops = np.concatenate([edges, [n]])
+    return [(int(a), int(b), spans[owner[a]][2], int(a - spans[owner[a]][0]))
+            for a, b in zip(starts, stops)]
+
+
+def merge_parts(cfg: SweepConfig, out: Path, grid: LazyGrid, refs: dict) -> int:
+    """Stream the parts into the tables, one part at a time (host memory O(part + cells)):
+    ``results.parquet`` (scenarios mode: every row, sorted by method, scenario and replica, so
+    resumed == uninterrupted; one row group per piece) and ``cells.parquet`` (both modes: the
+    per-cell counts and means, :func:`lipmjax.results.cells_frame`). Returns the table's rows."""
+    import pyarrow.parquet as pq
+
+    from lipmjax.results import cell_sums_from_rows, cells_frame
+
+    cells = _cells()
+    reps, n = cfg.sweep.replicas, grid.n_rows
+    cells_mode = cfg.sweep.table == "cells"
+    tables, writer, schema, rows_out = [], None, None, 0
+    tmp = out / f"results.parquet.tmp{os.getpid()}"
+    try:
+        for method in cfg.sweep.methods:
+            counts = np.zeros((grid.n_scenarios, len(cells.COUNTS)), np.int64)
+            sums = np.zeros((grid.n_scenarios, len(cells.SUMS)), np.float64)
+            files = sorted((out / PARTS).glob(f"{method}_*.parquet"))
+            for a, b, f, off in _pieces(files, n):
+                t = pq.read_table(f)
+                if cells_mode:
+                    d = t.to_pandas()
+                    c = d["cell"].to_numpy()
+                    counts[c] += d[list(cells.COUNTS)].to_numpy(np.int64)
+                    sums[c] += d[[f"sum_{k}" for k in cells.SUMS]].to_numpy(np.float64)
+                    continue
+                t = t.slice(off, b - a)
+                if writer is None:
+                    schema = t.schema
+                    writer = pq.ParquetWriter(tmp, schema)
+                writer.write_table(t.cast(schema).replace_schema_metadata(schema.metadata))
+                rows_out += t.num_rows
+                cols = {k: t.column(k).to_numpy(zero_copy_only=False)
+                        for k in ("fell", "criterion", "regained", *cells.SUMS)}
+                c0, c1 = a // reps, (b - 1) // reps + 1
+                scen = t.column("scenario").to_numpy()
+                pc, ps = cell_sums_from_rows(cols, scen - c0, c1 - c0)
+                counts[c0:c1] += pc
+                sums[c0:c1] += ps
+            tables.append(cells_frame(cell_identity(cfg, grid, method, refs[method]),
+                                      counts, sums))
+        if writer is not None:
+            writer.close()
+            writer = None
+            os.replace(tmp, out / "results.parquet")
+    finally:
+        if writer is not None:
+            writer.close()
+        tmp.unlink(missing_ok=True)
+    table = pd.concat(tables, ignore_index=True)
+    write_parquet_atomic(table, out / "cells.parquet")
+    return rows_out if not cells_mode else len(table)
 
 
 def _git_commit() -> str | None:
@@ -531,7 +917,7 @@ def versions() -> dict:
     return v
 
 
-def build_manifest(cfg, plan, timing, cycles, n_grid, done_before, results) -> dict:
+def build_manifest(cfg, plan, timing, cycles, n_grid, done_before, n_rows) -> dict:
 
     run_s = sum(t.get("run_s", 0.0) for t in timing.values())
     computed = sum(t.get("scenarios", 0) for t in timing.values())
@@ -552,7 +938,8 @@ def build_manifest(cfg, plan, timing, cycles, n_grid, done_before, results) -> d
         "dtype": "float64" if cfg.sweep.x64 else "float32",
         "n_steps": n_steps,
         "scenarios_per_method": n_grid,
-        "rows": len(results),
+        "table": cfg.sweep.table,
+        "rows": n_rows,  # rows of results.parquet (scenarios), of cells.parquet (cells)
         "rows_resumed": done_before,
         "rows_computed": computed,
         "chunk_size": plan.chunk_size,
@@ -565,5 +952,76 @@ def build_manifest(cfg, plan, timing, cycles, n_grid, done_before, results) -> d
         "scenario_steps_per_s": computed * n_steps / run_s if run_s else None,
         "timing": timing,
         "cycles": cycles,
-        "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
+
+
+# scenarios per device of the dry run's measured chunk: a CPU runs near its steady rate from
+# a few thousand per device (BENCHMARKS.md); a GPU needs about 10^5 to leave its fixed cost
+PROBE_ROWS_CPU = 4096
+PROBE_ROWS_ACCELERATOR = 1 << 17
+
+
+def dry_run(cfg: SweepConfig, out: Path, device_ids: list[int] | None = None) -> str:
+    """``lipmjax sweep CONFIG --dry-run``: scenarios and chunks per method, the estimated device
+    and host memory and output size (:func:`estimate`), whether the sweep would be refused
+    (:func:`check_resources`), and the time estimated from one short measured chunk of the first
+    method (its compile, and its run rate; a small chunk runs no faster than a large one, so
+    the estimate is an upper bound). Writes nothing."""
+    import dataclasses
+
+    import jax
+    import jax.numpy as jnp
+
+    dtype = jnp.float64 if cfg.sweep.x64 else jnp.float32
+    grid = LazyGrid(cfg)
+    plan = plan_devices(cfg, device_ids, grid.n_rows)
+    est = estimate(cfg, plan, grid)
+    try:
+        check_resources(cfg, est, out)
+        verdict = "fits this machine"
+    except ConfigError as err:
+        verdict = f"REFUSED before work: {err}"
+    n_dev = len(plan.devices)
+    per_dev = PROBE_ROWS_CPU if plan.devices[0].platform == "cpu" else PROBE_ROWS_ACCELERATOR
+    k = int(min(plan.chunk_size, per_dev * n_dev, math.ceil(grid.n_rows / n_dev) * n_dev))
+    method = cfg.sweep.methods[0]
+    n_steps = int(round(cfg.sweep.horizon / float(cfg.base_params().dt)))
+    t0 = time.perf_counter()
+    ref, _ = method_reference(cfg, method, dtype)
+    cycle_s = time.perf_counter() - t0
+    info = {}
+    runner = ChunkRunner(cfg, method, n_steps, dataclasses.replace(plan, chunk_size=k), info)
+    rows = _resolve(grid.rows(0, min(k, grid.n_rows)), ref, cfg, method)
+    pad = k - len(rows)
+    rows = pd.concat([rows, rows.iloc[[-1] * pad]]) if pad else rows
+    params, in_axes = batched_params(cfg, swept_leaf_columns(rows, cfg), dtype)
+    jax.block_until_ready(runner(params, in_axes))  # compiles
+    t0 = time.perf_counter()
+    jax.block_until_ready(runner(params, in_axes))
+    run_s = time.perf_counter() - t0
+    rate = k / run_s
+    methods = len(cfg.sweep.methods)
+    compute_s = methods * grid.n_rows / rate
+    total_s = methods * (info["compile_s"] + cycle_s) + compute_s
+    avail = _available_memory()
+    lines = [
+        f"dry run of sweep '{cfg.sweep.name}' into '{out}' (nothing written)",
+        f"  scenarios per method: {grid.n_rows:,} ({grid.n_scenarios:,} cells x "
+        f"{cfg.sweep.replicas} replicas), methods: {', '.join(cfg.sweep.methods)}",
+        f"  table: {cfg.sweep.table}; devices: {n_dev} x {plan.devices[0].device_kind} "
+        f"({plan.devices[0].platform}), engine {plan.engine}",
+        f"  chunks per method: {est['chunks_per_method']:,} of {plan.chunk_size:,} scenarios "
+        f"(ceil({grid.n_rows:,} / {plan.chunk_size:,}))",
+        f"  estimated device memory: {_gb(est['device_bytes_per_device'])} per device "
+        f"(chunk / devices x {backends.get(cfg.sweep.backend).bytes_per_scenario:,} B per "
+        "scenario, a wide margin)",
+        f"  estimated host memory: {_gb(est['host_bytes'])} (available: "
+        f"{_gb(avail) if avail else 'unknown'}); output: about {_gb(est['disk_bytes'])}",
+        f"  measured: {k:,}-scenario chunk of '{method}': compile {info['compile_s']:.1f} s, "
+        f"run {run_s:.3f} s ({rate * n_steps:.3g} scenario-steps/s); unpushed cycle "
+        f"{cycle_s:.1f} s",
+        f"  estimated time: {total_s:.0f} s ({methods} x compile and cycle, "
+        f"{compute_s:.0f} s of rollouts at the measured rate), plus host work",
+        f"  verdict: {verdict}",
+    ]
+    return "\n".join(lines)

@@ -1,0 +1,119 @@
+"""The scenario grid by row range, without building it whole.
+
+:func:`lipmjax.sweep.grid.scenario_grid` builds every row of a sweep at once: about 100 B per
+row on the host, 10 GB for 10^8 rows. :class:`LazyGrid` gives the same rows (same columns,
+dtypes and values, the replica jitter included) for any range ``[start, stop)`` in O(stop -
+start) memory: row r is scenario ``r // replicas`` (its axis values by ``np.unravel_index`` of
+the axes' product, in ``itertools.product`` order) and replica ``r % replicas``. The jitter is
+the same seeded NumPy stream as the whole grid's (three blocks of ``n`` normals, one per jittered
+value); a range is read by advancing that stream (:class:`_NormalStream`), cheapest in row order.
+Pure NumPy / pandas: no JAX.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from lipmjax.sweep.config import SweepConfig
+
+# normals drawn per call while advancing a jitter stream (memory of the skip, 8 MB)
+_SKIP_BLOCK = 1 << 20
+
+
+class _NormalStream:
+    """``rng.normal(0, sd, n)`` of ``np.random.default_rng(seed)`` after ``offset`` earlier
+    normals, read by range: :meth:`take` (a, b) returns the normals a..b-1 of the block.
+    Reading forward continues the stream; reading backward restarts it."""
+
+    def __init__(self, seed: int, offset: int, sd: float):
+        self.seed, self.offset, self.sd = seed, offset, sd
+        self._restart()
+
+    def _restart(self):
+        self.rng = np.random.default_rng(self.seed)
+        self.pos = -self.offset  # position relative to the block's first normal
+        self._skip(0)
+
+    def _skip(self, to: int):
+        while self.pos < to:
+            k = min(to - self.pos, _SKIP_BLOCK)
+            self.rng.normal(0.0, self.sd, k)
+            self.pos += k
+
+    def take(self, a: int, b: int) -> np.ndarray:
+        if a < self.pos:
+            self._restart()
+        self._skip(a)
+        self.pos = b
+        return self.rng.normal(0.0, self.sd, b - a)
+
+
+class LazyGrid:
+    """The rows of :func:`~lipmjax.sweep.grid.scenario_grid` by range (:meth:`rows`), and the
+    grid's size (:attr:`n_rows`, :attr:`n_scenarios`) without building it."""
+
+    def __init__(self, cfg: SweepConfig):
+        self.cfg = cfg
+        self.names = list(cfg.axes)
+        # each axis' values as the whole grid's DataFrame(rows) constructor infers them
+        self.columns = [pd.DataFrame([(v,) for v in cfg.axis_values(n)], columns=[n])[n]
+                        for n in self.names]
+        self.shape = tuple(len(c) for c in self.columns)
+        self.n_product = math.prod(self.shape)
+        self.settings = cfg.settings() if cfg.sensitivity.gains else None
+        self.n_scenarios = self.n_product * (len(self.settings) if self.settings else 1)
+        self.replicas = cfg.sweep.replicas
+        self.n_rows = self.n_scenarios * self.replicas
+        n, seed, jit = self.n_rows, cfg.sweep.seed, cfg.jitter
+        self._jitter = None
+        if self.replicas > 1:  # replica 0 is nominal; with one replica no row is jittered
+            self._jitter = [_NormalStream(seed, 0, jit.com_pos) if jit.com_pos else None,
+                            _NormalStream(seed, n, jit.com_pos) if jit.com_pos else None,
+                            _NormalStream(seed, 2 * n, jit.onset) if jit.onset else None]
+
+    def scenarios(self, start: int, stop: int) -> pd.DataFrame:
+        """The scenarios ``start .. stop - 1`` (replica 0, no jitter columns): the axes, the
+        sensitivity columns, ``direction``, ``magnitude`` and ``impulse``, ``scenario``."""
+        s = np.arange(start, stop, dtype=np.int64)
+        inner = s % self.n_product
+        idx = np.unravel_index(inner, self.shape) if self.names else ()
+        df = pd.DataFrame({n: col.to_numpy()[i] for n, col, i in zip(self.names, self.columns, idx)})
+        if self.settings:
+            from lipmjax.params import iter_leaves
+
+            base = dict(iter_leaves(self.cfg.base_params()))
+            which = s // self.n_product
+            varied = np.array([v for v, _ in self.settings], dtype=object)
+            df["varied"] = varied[which]
+            for name in self.cfg.sensitivity.gains:
+                vals = np.array([float(change.get(name, base[name])) for _, change in self.settings])
+                df[name] = vals[which]
+        if "direction" not in df:
+            df["direction"] = "toward_swing"
+        df["direction"] = df["direction"].astype(str)
+        if "impulse" in df:
+            df["magnitude"] = df["impulse"] / df["duration"]
+        else:
+            df["impulse"] = df["magnitude"] * df["duration"]
+        df.insert(0, "scenario", s)
+        return df
+
+    def rows(self, start: int, stop: int) -> pd.DataFrame:
+        """Rows ``start .. stop - 1`` of the grid, equal to ``scenario_grid(cfg).iloc[start:stop]``
+        (with a fresh RangeIndex from ``start``)."""
+        reps = self.replicas
+        r = np.arange(start, stop, dtype=np.int64)
+        s0, s1 = start // reps, (stop - 1) // reps + 1 if stop > start else start // reps
+        df = self.scenarios(s0, s1)
+        df = df.iloc[r // reps - s0].reset_index(drop=True)
+        df["replica"] = r % reps
+        jit = df["replica"].to_numpy() > 0
+        for name, stream in zip(("jitter_com_x", "jitter_com_y", "jitter_onset"),
+                                self._jitter or (None, None, None)):
+            df[name] = (np.where(jit, stream.take(start, stop), 0.0) if stream is not None
+                        else np.zeros(len(df)))
+        df.index = pd.RangeIndex(start, stop)
+        return df
