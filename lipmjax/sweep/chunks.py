@@ -30,7 +30,7 @@ class _NormalStream:
 
     def __init__(self, seed: int, offset: int, sd: float):
         self.seed, self.offset, self.sd = seed, offset, sd
-        self._restart()
+        self.rng, self.pos = None, 0  # started on the first take (a dry run takes nothing)
 
     def _restart(self):
         self.rng = np.random.default_rng(self.seed)
@@ -44,7 +44,7 @@ class _NormalStream:
             self.pos += k
 
     def take(self, a: int, b: int) -> np.ndarray:
-        if a < self.pos:
+        if self.rng is None or a < self.pos:
             self._restart()
         self._skip(a)
         self.pos = b

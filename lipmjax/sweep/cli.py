@@ -55,7 +55,8 @@ def cmd_sweep(args) -> int:
           + (f"; run {manifest['run_s']:.1f} s, {manifest['scenario_steps_per_s']:.3g} "
              "scenario-steps/s" if manifest["run_s"] else ""))
     print(manifest["report"]["text"])
-    print(f"wrote {out}/results.parquet, manifest.json, summary.csv and the maps")
+    table = "results.parquet, cells.parquet" if cfg.sweep.table == "scenarios" else "cells.parquet"
+    print(f"wrote {out}/{table}, manifest.json, summary.csv and the maps")
     return 0
 
 

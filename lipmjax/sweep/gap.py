@@ -2,7 +2,9 @@
 
 Both sweeps must hold the same scenarios (same axes, seed and replicas; only
 ``sweep.backend`` differs; onset phases are resolved on the point-mass cycle in both, so the
-pushes are identical in absolute time). Rows are matched on (method, scenario, replica).
+pushes are identical in absolute time). Rows are matched on (method, scenario, replica); a
+sweep run with ``table = "cells"`` gives one row per cell (fell where any replica fell), so
+compare two sweeps of the same table mode.
 """
 
 from __future__ import annotations
@@ -34,11 +36,22 @@ def gap_table(point_mass: pd.DataFrame, rigid: pd.DataFrame) -> pd.DataFrame:
     return df
 
 
+def load_labels(folder: Path) -> pd.DataFrame:
+    """A sweep's labels for the gap: its result rows (scenarios mode) or, in cells mode, one
+    row per cell (:func:`lipmjax.sweep.report.cells_as_rows`: fell where any replica fell)."""
+    from lipmjax.sweep.report import cells_as_rows, read_table
+
+    folder = Path(folder)
+    if (folder / "results.parquet").exists() or not (folder / "cells.parquet").exists():
+        return read_table(folder, "results.parquet")
+    return cells_as_rows(read_table(folder, "cells.parquet"))
+
+
 def write_gap(point_mass_dir: Path, rigid_dir: Path, out: Path, log=print) -> dict:
     from lipmjax import plotting
 
-    pm = pd.read_parquet(Path(point_mass_dir) / "results.parquet")
-    rb = pd.read_parquet(Path(rigid_dir) / "results.parquet")
+    pm = load_labels(point_mass_dir)
+    rb = load_labels(rigid_dir)
     df = gap_table(pm, rb)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

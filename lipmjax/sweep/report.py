@@ -34,7 +34,8 @@ class TableError(FileNotFoundError):
 
 def _rebuild_hint(out: Path, manifest: dict | None) -> str:
     argv = (manifest or {}).get("argv") or []
-    config = next((a for a in argv[1:] if a.endswith(".toml")), "CONFIG")
+    sweep_cmd = len(argv) > 2 and argv[1] == "sweep"  # run from the CLI (not in-process)
+    config = argv[2] if sweep_cmd else "CONFIG"
     return (f"rebuild it with `lipmjax sweep {config} --out {out}` (the finished chunks in "
             f"{out}/parts are reused; only missing or unreadable ones run again)")
 
@@ -263,4 +264,11 @@ def cells_as_rows(cells: pd.DataFrame) -> pd.DataFrame:
     """A cells table as one row per cell for the row-based tables (sensitivity, model gap):
     ``replica`` 0 and ``fell`` where any replica of the cell fell (with one replica: the
     scenario's own label)."""
-    return cells.assign(replica=0, fell=cells["no_fall"] < cells["n"])
+    from lipmjax.sweep.cells import FALL_COUNTS
+
+    counts = cells[list(FALL_COUNTS)].to_numpy()
+    names = np.array([k.removeprefix("fell_") for k in FALL_COUNTS], dtype=object)
+    fell = (cells["no_fall"] < cells["n"]).to_numpy()
+    # the cell's most frequent fall criterion ("none" where no replica fell)
+    criterion = np.where(fell, names[counts.argmax(axis=1)], "none")
+    return cells.assign(replica=0, fell=fell, criterion=criterion)

@@ -1,0 +1,268 @@
+"""Sweeps at scale and their safety (issue 14): the row-range grid, the two table modes, the
+output-folder lock and its stale-lock takeover, the dry run, the host-memory refusal, the
+manifest's stages, and resume with a corrupted part or table."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from lipmjax.cli import main as cli_main
+from lipmjax.sweep.config import load_config
+
+# A reduced default grid: the default sweep's axes (magnitude x duration x onset phase,
+# toward-swing pushes) with fewer values, replicas with jitter, and chunks of 16 rows, so that
+# cells of 3 replicas straddle chunk boundaries.
+REDUCED_DEFAULT = """
+[sweep]
+name = "reduced_default"
+methods = ["previous", "proposed"]
+horizon = 4.0
+output = "unused"
+chunk_size = 16
+replicas = 3
+seed = 2
+
+[jitter]
+com_pos = 0.0005
+onset = 0.003
+
+[axes]
+magnitude = { start = 0.0, stop = 60.0, num = 7 }
+duration = [0.1, 0.2]
+onset_phase = [0.0, 0.25]
+direction = ["toward_swing"]
+"""
+
+
+def _config(tmp_path: Path, body: str = REDUCED_DEFAULT, name: str = "reduced.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(body)
+    return path
+
+
+def _sweep(cfg: Path, out: Path, *more: str) -> int:
+    return cli_main(["sweep", str(cfg), "--out", str(out), "--no-progress", *more])
+
+
+def _cli(*args: str, **kw) -> subprocess.CompletedProcess:
+    env = dict(os.environ, JAX_PLATFORMS="cpu")
+    return subprocess.run([sys.executable, "-m", "lipmjax", *args], env=env, capture_output=True,
+                          text=True, **kw)
+
+
+@pytest.fixture(scope="module")
+def both_modes(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("modes")
+    cfg = _config(tmp)
+    rows, cells = tmp / "scenarios", tmp / "cells"
+    assert _sweep(cfg, rows) == 0
+    assert _sweep(cfg, cells, "--set", 'sweep.table="cells"') == 0
+    return cfg, rows, cells
+
+
+def test_lazy_grid_equals_the_whole_grid():
+    """Any row range of the row-range grid equals the whole grid's rows, jitter included, read
+    forward, backward and across settings (sensitivity) and mixed directions."""
+    from lipmjax.sweep.chunks import LazyGrid
+    from lipmjax.sweep.grid import scenario_grid
+
+    for path, sets in [("sweeps/paper_lateral.toml", {}),
+                       ("sweeps/default.toml", {"axes.direction": [90.0, "toward_swing"],
+                                                "sweep.replicas": 3, "jitter.com_pos": 0.001,
+                                                "axes.magnitude": [0.0, 40.0]}),
+                       ("sweeps/sensitivity.toml", {"sweep.replicas": 2, "jitter.onset": 0.001,
+                                                    "axes.impulse": [1.0, 2.0]})]:
+        cfg = load_config(path, sets)
+        whole, lazy = scenario_grid(cfg), LazyGrid(cfg)
+        n = len(whole)
+        assert lazy.n_rows == n
+        for a, b in [(0, 7), (7, 1000), (n // 2, n - 5), (n - 5, n), (100, 200)]:
+            pd.testing.assert_frame_equal(whole.iloc[a:b], lazy.rows(a, b))
+
+
+def test_cells_mode_counts_equal_scenarios_mode(both_modes):
+    """Per-cell counts reduced on the device (cells mode) equal those of the rows (scenarios
+    mode) and of a groupby of the result table; means agree to float32 rounding; the summary
+    is the same."""
+    from lipmjax.sweep.cells import COUNTS, SUMS
+
+    _, rows, cells = both_modes
+    assert not (cells / "results.parquet").exists()
+    a, b = pd.read_parquet(rows / "cells.parquet"), pd.read_parquet(cells / "cells.parquet")
+    assert len(a) == len(b) == 2 * 7 * 2 * 2
+    pd.testing.assert_frame_equal(a[list(COUNTS)], b[list(COUNTS)])
+    identity = ["method", "scenario", "magnitude", "duration", "onset", "onset_phase", "impulse"]
+    pd.testing.assert_frame_equal(a[identity], b[identity])
+    # float32 sums on the device against float64 sums on the host: 600-tick metrics, the sum
+    # of 3 float32 values of order 1 s / 0.1 m / 3 N s rounds at about 1e-6 relative
+    means = [f"mean_{k}" for k in SUMS]
+    np.testing.assert_allclose(b[means].to_numpy(), a[means].to_numpy(), rtol=1e-5, atol=1e-6)
+    df = pd.read_parquet(rows / "results.parquet")
+    g = df.groupby(["method", "scenario"], sort=False)["fell"]
+    np.testing.assert_array_equal(g.size().to_numpy(), a["n"].to_numpy())
+    np.testing.assert_array_equal((~df["fell"]).groupby([df["method"], df["scenario"]],
+                                                        sort=False).sum().to_numpy(),
+                                  a["no_fall"].to_numpy())
+    assert 0 < a["no_fall"].sum() < a["n"].sum()
+    pd.testing.assert_frame_equal(pd.read_csv(rows / "summary.csv"),
+                                  pd.read_csv(cells / "summary.csv"))
+    for stem in ("map_magnitude_duration", "map_onset_phase_magnitude"):
+        assert (cells / f"{stem}.png").stat().st_size > 5000
+    assert json.loads((cells / "manifest.json").read_text())["stage"] == "finished"
+
+
+def test_plot_and_gap_read_the_cells_table(both_modes, tmp_path):
+    _, _, cells = both_modes
+    (cells / "map_magnitude_duration.png").unlink()
+    assert cli_main(["plot", str(cells)]) == 0
+    assert (cells / "map_magnitude_duration.png").exists()
+    assert cli_main(["gap", str(cells), str(cells), "--out", str(tmp_path / "gap")]) == 0
+    summary = json.loads((tmp_path / "gap" / "gap_summary.json").read_text())
+    assert summary["all"]["agree"] == 1.0 and summary["all"]["n"] == 56
+
+
+def test_resume_recomputes_a_corrupted_part(both_modes, tmp_path, capsys):
+    """A part truncated by a crash is deleted and recomputed on resume, giving the
+    uninterrupted table."""
+    import shutil
+
+    cfg, rows, _ = both_modes
+    out = tmp_path / "resumed"
+    shutil.copytree(rows, out)
+    (out / "results.parquet").unlink()
+    part = sorted((out / "parts").glob("proposed_*.parquet"))[2]
+    part.write_bytes(part.read_bytes()[:200])  # truncated: no Parquet footer
+    capsys.readouterr()
+    assert _sweep(cfg, out) == 0
+    err = capsys.readouterr().err
+    assert f"part {part.name} does not read back" in err and "runs again" in err
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["rows_computed"] == 16 and manifest["rows_resumed"] == 2 * 84 - 16
+    pd.testing.assert_frame_equal(pd.read_parquet(rows / "results.parquet"),
+                                  pd.read_parquet(out / "results.parquet"))
+
+
+def test_corrupted_table_names_the_rebuild_command(both_modes, tmp_path, capsys):
+    import shutil
+
+    _, rows, cells = both_modes
+    for src, name in ((rows, "cells.parquet"), (cells, "cells.parquet")):
+        out = tmp_path / f"bad_{src.name}"
+        shutil.copytree(src, out)
+        table = out / name
+        table.write_bytes(table.read_bytes()[:100])
+        assert cli_main(["plot", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert f"'{table}' is unreadable" in err, err
+        # (argv here is pytest's, so the command names CONFIG; from the CLI it is the config)
+        assert "rebuild it with `lipmjax sweep CONFIG --out " in err and "parts are reused" in err
+        assert "Traceback" not in err
+
+
+def test_lock_refuses_a_second_sweep_and_a_stale_lock_is_taken_over(both_modes, tmp_path):
+    """A sweep into a folder that a running sweep holds is refused at once, naming the
+    process; after that process is killed, the next sweep takes the lock over."""
+    cfg, rows, _ = both_modes
+    out = tmp_path / "locked"
+    holder = subprocess.Popen(
+        [sys.executable, "-c", textwrap.dedent(f"""
+            import sys, time
+            from lipmjax.sweep.lock import FolderLock
+            sys.argv = ["lipmjax", "sweep", "other.toml"]
+            with FolderLock({str(out)!r}):
+                print("held", flush=True)
+                time.sleep(120)
+            """)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        start = time.time()
+        r = _cli("sweep", str(cfg), "--out", str(out), "--no-progress", timeout=120)
+        assert r.returncode == 2, r.stderr[-2000:]
+        assert f"output folder '{out}' is in use by another sweep: process {holder.pid}" in r.stderr
+        assert "lipmjax sweep other.toml" in r.stderr and "Traceback" not in r.stderr
+        assert time.time() - start < 30  # refused before JAX starts any work
+        assert not (out / "manifest.json").exists()
+    finally:
+        holder.kill()
+        holder.wait()
+    r = _cli("sweep", str(cfg), "--out", str(out), "--no-progress", timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert f"taking over the stale lock of '{out}' left by process {holder.pid}" in r.stderr
+    pd.testing.assert_frame_equal(pd.read_parquet(rows / "results.parquet"),
+                                  pd.read_parquet(out / "results.parquet"))
+    lock = json.loads((out / "lock.json").read_text())
+    assert lock["pid"] != holder.pid and lock["released"]
+
+
+def test_dry_run_prints_the_plan_and_writes_nothing(tmp_path):
+    cfg = _config(tmp_path)
+    out = tmp_path / "dry"
+    r = _cli("sweep", str(cfg), "--out", str(out), "--dry-run", timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    text = r.stdout
+    for want in ("scenarios per method: 84 (28 cells x 3 replicas)",
+                 "chunks per method: 6 of 16 scenarios", "estimated device memory",
+                 "estimated host memory", "estimated time", "verdict: fits this machine"):
+        assert want in text, text
+    assert not out.exists()
+
+
+def test_a_sweep_too_large_for_host_memory_is_refused_before_work(tmp_path):
+    """2e12 scenarios per method: refused at once, naming the keys that would fix it."""
+    body = REDUCED_DEFAULT.replace("num = 7 }", "num = 1000000 }").replace(
+        "onset_phase = [0.0, 0.25]", "onset_phase = { start = 0.0, stop = 0.99, num = 1000000 }")
+    cfg = _config(tmp_path, body)
+    out = tmp_path / "huge"
+    start = time.time()
+    r = _cli("sweep", str(cfg), "--out", str(out), "--no-progress", timeout=120)
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr[-2000:]
+    assert "of host memory" in r.stderr and 'table = "cells"' in r.stderr
+    assert "memory_check = false" in r.stderr
+    assert time.time() - start < 60 and not (out / "manifest.json").exists()
+    r = _cli("sweep", str(cfg), "--out", str(out), "--dry-run", timeout=300,
+             input="")
+    assert r.returncode == 0 and "REFUSED before work" in r.stdout, r.stderr[-2000:]
+
+
+def test_manifest_stages_and_plot_of_an_unfinished_sweep(tmp_path, monkeypatch, capsys):
+    """The manifest says 'boundary' while boundary mode runs (not 'finished'); a sweep
+    interrupted there is drawn with a note saying it is unfinished."""
+    from lipmjax.sweep import boundary
+
+    body = REDUCED_DEFAULT.replace("replicas = 3", "replicas = 1") + textwrap.dedent("""
+        [boundary]
+        enabled = true
+        magnitude_max = 80.0
+        iterations = 3
+        """)
+    cfg = _config(tmp_path, body)
+    out = tmp_path / "staged"
+    seen = []
+
+    def interrupted(cfg, out, **kw):
+        seen.append(json.loads((Path(out) / "manifest.json").read_text())["stage"])
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(boundary, "run_boundary", interrupted)
+    assert _sweep(cfg, out) == 130
+    assert seen == ["boundary"]
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["stage"] == "boundary" and "finished" not in manifest
+    capsys.readouterr()
+    assert cli_main(["plot", str(out)]) == 0
+    assert "unfinished (stage 'boundary')" in capsys.readouterr().out
+    monkeypatch.undo()
+    assert _sweep(cfg, out) == 0  # resumes: all chunks done, runs the boundary stage
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["stage"] == "finished" and manifest["rows_computed"] == 0
+    assert (out / "boundary.parquet").exists()
