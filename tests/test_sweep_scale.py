@@ -90,6 +90,31 @@ def test_lazy_grid_equals_the_whole_grid():
             pd.testing.assert_frame_equal(whole.iloc[a:b], lazy.rows(a, b))
 
 
+def test_leaves_from_row_indices_equal_the_table_path():
+    """Cells mode's leaves (:func:`chunk_leaves`, from the row indices) equal the scenarios
+    path's (rows -> onsets -> :func:`swept_leaf_columns`), bit for bit."""
+    from lipmjax.sweep import runner
+    from lipmjax.sweep.chunks import LazyGrid, chunk_leaves
+    from lipmjax.sweep.grid import resolve_onsets
+
+    for path, sets in [("sweeps/paper_lateral.toml", {}),
+                       ("sweeps/sensitivity.toml", {"sweep.replicas": 2, "jitter.onset": 0.001,
+                                                    "axes.impulse": [1.0, 2.0]}),
+                       ("sweeps/default.toml", {"axes.direction": [90.0, "toward_swing"],
+                                                "sweep.replicas": 3, "jitter.com_pos": 0.001,
+                                                "axes.magnitude": [0.0, 40.0]})]:
+        cfg = load_config(path, sets)
+        a, b = LazyGrid(cfg), LazyGrid(cfg)
+        for lo, hi in [(0, 100), (100, a.n_rows)]:
+            old = runner.swept_leaf_columns(
+                resolve_onsets(a.rows(lo, hi), 2.1, 0.7, cfg.sweep.horizon), cfg)
+            new = chunk_leaves(b, lo, hi, 2.1, 0.7)
+            assert old.keys() == new.keys()
+            for k in old:
+                assert old[k].dtype == new[k].dtype, k
+                np.testing.assert_array_equal(old[k], new[k], err_msg=k)
+
+
 def test_cells_mode_counts_equal_scenarios_mode(both_modes):
     """Per-cell counts reduced on the device (cells mode) equal those of the rows (scenarios
     mode) and of a groupby of the result table; means agree to float32 rounding; the summary

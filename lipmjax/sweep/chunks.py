@@ -117,3 +117,66 @@ class LazyGrid:
                         else np.zeros(len(df)))
         df.index = pd.RangeIndex(start, stop)
         return df
+
+
+def chunk_leaves(grid: LazyGrid, start: int, stop: int, cycle_start: float,
+                 period: float) -> dict[str, np.ndarray]:
+    """The swept parameter leaves of rows ``start .. stop - 1`` (what
+    ``swept_leaf_columns(resolve_onsets(grid.rows(start, stop), ...))`` gives, equal to the
+    last bit) straight from the row indices: per-axis value tables gathered by
+    ``np.unravel_index``, no DataFrame, nothing per row in Python. Raises ValueError where a
+    jittered onset leaves [0, horizon), as :func:`~lipmjax.sweep.grid.resolve_onsets`."""
+    from lipmjax.params import encode, field_meta
+
+    cfg, reps = grid.cfg, grid.replicas
+    r = np.arange(start, stop, dtype=np.int64)
+    s = r // reps
+    idx = dict(zip(grid.names, np.unravel_index(s % grid.n_product, grid.shape)
+                   if grid.names else ()))
+
+    def axis(name, kind="real"):
+        col = grid.columns[grid.names.index(name)].to_numpy()
+        if kind == "choice":
+            table = np.asarray(encode(name, col))
+        elif kind == "flag":
+            table = col.astype(bool)
+        else:
+            table = col.astype(np.float64)
+        return table[idx[name]]
+
+    duration = axis("duration")
+    magnitude = (axis("impulse") / duration if "impulse" in grid.names else axis("magnitude"))
+    onset = (cycle_start + axis("onset_phase") * period if "onset_phase" in grid.names
+             else axis("onset"))
+    jit = (r % reps) > 0
+    jitter = [np.where(jit, st.take(start, stop), 0.0) if st is not None else np.zeros(len(r))
+              for st in (grid._jitter or (None, None, None))]
+    onset = onset + jitter[2]
+    if (onset < 0).any() or (onset >= cfg.sweep.horizon).any():
+        raise ValueError("jittered onsets leave [0, horizon): reduce jitter.onset")
+    if "direction" in grid.names:
+        col = grid.columns[grid.names.index("direction")].to_numpy().astype(str)
+        toward_t = col == "toward_swing"
+        deg_t = np.array([90.0 if t else float(v) for v, t in zip(col, toward_t)])
+        toward, deg = toward_t[idx["direction"]], deg_t[idx["direction"]]
+    else:
+        toward, deg = np.ones(len(r), bool), np.full(len(r), 90.0)
+    com0 = np.asarray(cfg.base_params().initial.com_pos, np.float64)
+    leaves = {
+        "push.magnitude": magnitude, "push.duration": duration, "push.onset": onset,
+        "push.direction": deg, "push.toward_swing": toward,
+        "initial.com_pos": com0 + np.stack(jitter[:2], axis=-1),
+    }
+    if grid.settings:
+        from lipmjax.params import iter_leaves
+
+        base = dict(iter_leaves(cfg.base_params()))
+        which = s // grid.n_product
+    for name in cfg.param_axes():
+        kind = field_meta(name)["kind"]
+        if name in grid.names:
+            leaves[name] = axis(name, kind)
+        else:  # a sensitivity gain: its value in each setting
+            vals = np.array([float(change.get(name, base[name])) for _, change in grid.settings])
+            leaves[name] = vals[which]
+    return leaves

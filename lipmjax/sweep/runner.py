@@ -37,7 +37,7 @@ import pandas as pd
 
 from lipmjax import backends
 from lipmjax.sweep import axes as axes_table
-from lipmjax.sweep.chunks import LazyGrid
+from lipmjax.sweep.chunks import LazyGrid, chunk_leaves
 from lipmjax.sweep.config import ConfigError, SweepConfig
 from lipmjax.sweep.grid import resolve_onsets, swept_columns
 
@@ -126,11 +126,14 @@ def swept_leaf_columns(df: pd.DataFrame, cfg: SweepConfig) -> dict[str, np.ndarr
     com0 = np.asarray(base.initial.com_pos, np.float64)
     direction = df["direction"].to_numpy()
     toward = direction == "toward_swing"
+    # degrees per distinct direction (a handful), not per row
+    codes, uniques = pd.factorize(direction)
+    degrees = np.array([90.0 if u == "toward_swing" else float(u) for u in uniques], np.float64)
     cols = {
         "push.magnitude": df["magnitude"].to_numpy(np.float64),
         "push.duration": df["duration"].to_numpy(np.float64),
         "push.onset": df["onset_applied"].to_numpy(np.float64),
-        "push.direction": np.where(toward, 90.0, pd.to_numeric(np.where(toward, "0", direction))),
+        "push.direction": degrees[codes],
         "push.toward_swing": toward,
         "initial.com_pos": com0 + df[["jitter_com_x", "jitter_com_y"]].to_numpy(np.float64),
     }
@@ -752,10 +755,19 @@ def _run_method(cfg, method, grid, ref, need, dtype, plan, parts, bar, runner, i
         return info
     keep = [c for c in swept_columns(cfg) if c != "method"]
     for start, stop in mine:
-        rows = _resolve(grid.rows(start, stop), ref, cfg, method)
-        pad = chunk - len(rows)
-        padded = pd.concat([rows, rows.iloc[[-1] * pad]]) if pad else rows
-        params, in_axes = batched_params(cfg, swept_leaf_columns(padded, cfg), dtype)
+        pad = chunk - (stop - start)
+        if cells_mode:  # the leaves straight from the row indices (no table of the rows)
+            try:
+                leaves = chunk_leaves(grid, start, stop, ref["cycle_start"], ref["period"])
+            except ValueError as err:
+                raise ConfigError(f"method {method}: {err}") from None
+            leaves = {k: np.concatenate([v, np.repeat(v[-1:], pad, axis=0)]) if pad else v
+                      for k, v in leaves.items()}
+        else:
+            rows = _resolve(grid.rows(start, stop), ref, cfg, method)
+            padded = pd.concat([rows, rows.iloc[[-1] * pad]]) if pad else rows
+            leaves = swept_leaf_columns(padded, cfg)
+        params, in_axes = batched_params(cfg, leaves, dtype)
         t0, compile0 = time.perf_counter(), info["compile_s"]
         out, impulse = runner(params, in_axes)
         t0 += info["compile_s"] - compile0  # a first call's compile is timed apart
