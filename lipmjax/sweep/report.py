@@ -40,13 +40,20 @@ def _rebuild_hint(out: Path, manifest: dict | None) -> str:
             f"{out}/parts are reused; only missing or unreadable ones run again)")
 
 
-def read_table(out: Path, name: str, manifest: dict | None = None) -> pd.DataFrame:
-    """``out/name`` as a DataFrame, or a :class:`TableError` saying how to rebuild it."""
+def read_table(out: Path, name: str, manifest: dict | None = None,
+               columns: list[str] | None = None) -> pd.DataFrame:
+    """``out/name`` as a DataFrame (only ``columns`` of it, those it has, if given), or a
+    :class:`TableError` saying how to rebuild it."""
     path = Path(out) / name
     if not path.exists():
         raise TableError(f"'{path}' does not exist: {_rebuild_hint(out, manifest)}")
     try:
-        return pd.read_parquet(path)
+        if columns is not None:
+            import pyarrow.parquet as pq
+
+            have = pq.read_schema(path).names
+            columns = [c for c in dict.fromkeys(columns) if c in have]
+        return pd.read_parquet(path, columns=columns)
     except Exception as err:  # noqa: BLE001 - pyarrow raises several types for a bad file
         raise TableError(f"'{path}' is unreadable ({type(err).__name__}: "
                          f"{str(err).splitlines()[0][:200]}): {_rebuild_hint(out, manifest)}"
@@ -202,14 +209,18 @@ def write_report(out: Path, log=print) -> dict:
         log(f"note: the sweep in '{out}' is unfinished (stage '{stage}'): drawing its tables; "
             + ("the boundary stage has not finished, so boundary figures are missing or old"
                if cfg.boundary.enabled else "") + "; run the same sweep command to finish it")
+    maps = [m.model_dump() for m in cfg.plot.maps] or default_maps(cfg)
+    # what the maps and the summary read of the cells table (all of it for the sensitivity)
+    needed = None if cfg.sensitivity.gains else (
+        ["method", "n", "no_fall", "impulse", "magnitude", "duration", "onset", "onset_phase",
+         "direction"] + [k for m in maps for k in (m["x"], m["y"], *m["where"])])
     if (out / "cells.parquet").exists() or cfg.sweep.table == "cells":
-        df = read_table(out, "cells.parquet", manifest)
+        df = read_table(out, "cells.parquet", manifest, needed)
     else:  # a sweep written before the cells table
         df = as_cells(read_table(out, "results.parquet", manifest))
     methods = cfg.sweep.methods
     bound = map_bounds(manifest, df)
     written = []
-    maps = [m.model_dump() for m in cfg.plot.maps] or default_maps(cfg)
     for spec in maps:
         sub = plotting.select(df, spec["where"])
         if sub.empty:

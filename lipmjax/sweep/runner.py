@@ -843,6 +843,7 @@ def merge_parts(cfg: SweepConfig, out: Path, grid: LazyGrid, refs: dict) -> int:
     ``results.parquet`` (scenarios mode: every row, sorted by method, scenario and replica, so
     resumed == uninterrupted; one row group per piece) and ``cells.parquet`` (both modes: the
     per-cell counts and means, :func:`lipmjax.results.cells_frame`). Returns the table's rows."""
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
     from lipmjax.results import cell_sums_from_rows, cells_frame
@@ -850,8 +851,10 @@ def merge_parts(cfg: SweepConfig, out: Path, grid: LazyGrid, refs: dict) -> int:
     cells = _cells()
     reps, n = cfg.sweep.replicas, grid.n_rows
     cells_mode = cfg.sweep.table == "cells"
-    tables, writer, schema, rows_out = [], None, None, 0
+    writer = cells_writer = schema = None
+    rows_out = n_cells = 0
     tmp = out / f"results.parquet.tmp{os.getpid()}"
+    cells_tmp = out / f"cells.parquet.tmp{os.getpid()}"
     try:
         for method in cfg.sweep.methods:
             counts = np.zeros((grid.n_scenarios, len(cells.COUNTS)), np.int64)
@@ -878,19 +881,29 @@ def merge_parts(cfg: SweepConfig, out: Path, grid: LazyGrid, refs: dict) -> int:
                 pc, ps = cell_sums_from_rows(cols, scen - c0, c1 - c0)
                 counts[c0:c1] += pc
                 sums[c0:c1] += ps
-            tables.append(cells_frame(cell_identity(cfg, grid, method, refs[method]),
-                                      counts, sums))
-        if writer is not None:
-            writer.close()
-            writer = None
-            os.replace(tmp, out / "results.parquet")
+            # one method's cells at a time, one row group each
+            frame = cells_frame(cell_identity(cfg, grid, method, refs[method]), counts, sums)
+            del counts, sums
+            t = pa.Table.from_pandas(frame, preserve_index=False)
+            del frame
+            if cells_writer is None:
+                cells_writer = pq.ParquetWriter(cells_tmp, t.schema)
+            cells_writer.write_table(t.cast(cells_writer.schema))
+            n_cells += t.num_rows
+            del t
+        for w, path, final in ((writer, tmp, "results.parquet"),
+                               (cells_writer, cells_tmp, "cells.parquet")):
+            if w is not None:
+                w.close()
+                os.replace(path, out / final)
+        writer = cells_writer = None
     finally:
-        if writer is not None:
-            writer.close()
+        for w in (writer, cells_writer):
+            if w is not None:
+                w.close()
         tmp.unlink(missing_ok=True)
-    table = pd.concat(tables, ignore_index=True)
-    write_parquet_atomic(table, out / "cells.parquet")
-    return rows_out if not cells_mode else len(table)
+        cells_tmp.unlink(missing_ok=True)
+    return rows_out if not cells_mode else n_cells
 
 
 def _git_commit() -> str | None:
