@@ -10,7 +10,8 @@ folder first on ``PYTHONPATH``, as the cwd), so one command measures before and 
 
 Cases: ``default-cold`` / ``default-warm`` (``sweeps/default.toml`` with an empty, then the same
 filled, persistent compilation cache: ``JAX_COMPILATION_CACHE_DIR``), ``cells-cpu`` (the grid
-of ``sweeps/huge.toml`` with 4 replicas: 4,194,304 scenarios per method in cells mode),
+of ``sweeps/huge.toml`` with 4 replicas and a 4 s horizon: 4,194,304 scenarios per method in
+cells mode),
 ``gpu-large`` (``sweeps/gpu_large.toml``) and ``huge`` (``sweeps/huge.toml``); the cases of a
 repo share one cache in the order given, so ``--cases gpu-large gpu-large`` measures a cold,
 then a warm run. Prints JSON
@@ -36,7 +37,8 @@ from pathlib import Path
 CASES = {
     "default-cold": ("sweeps/default.toml", []),
     "default-warm": ("sweeps/default.toml", []),
-    "cells-cpu": ("sweeps/huge.toml", ["sweep.replicas=4"]),
+    # 4,194,304 scenarios per method; a 4 s horizon (400 ticks) keeps it to minutes on 2 cores
+    "cells-cpu": ("sweeps/huge.toml", ["sweep.replicas=4", "sweep.horizon=4.0"]),
     "gpu-large": ("sweeps/gpu_large.toml", []),
     "huge": ("sweeps/huge.toml", []),
 }
