@@ -181,7 +181,7 @@ def test_corrupted_table_names_the_rebuild_command(both_modes, tmp_path, capsys)
     import shutil
 
     _, rows, cells = both_modes
-    for src, name in ((rows, "cells.parquet"), (cells, "cells.parquet")):
+    for src, name in ((rows, "results.parquet"), (cells, "cells.parquet")):
         out = tmp_path / f"bad_{src.name}"
         shutil.copytree(src, out)
         table = out / name
@@ -192,6 +192,22 @@ def test_corrupted_table_names_the_rebuild_command(both_modes, tmp_path, capsys)
         # (argv here is pytest's, so the command names CONFIG; from the CLI it is the config)
         assert "rebuild it with `lipmjax sweep CONFIG --out " in err and "parts are reused" in err
         assert "Traceback" not in err
+
+
+def test_merge_pieces_take_the_later_part_where_parts_overlap(tmp_path):
+    """A resumed run with another chunk size leaves overlapping parts: each row comes from the
+    part latest in file-name order (as the old merge's drop_duplicates keep='last' over the
+    sorted parts: the later start, then the later stop); a missing row is an
+    error that says to run the sweep again."""
+    from lipmjax.sweep.config import ConfigError
+    from lipmjax.sweep.runner import _part_name, _pieces
+
+    files = [tmp_path / _part_name("m", a, b) for a, b in [(0, 4), (4, 8), (2, 6), (8, 10)]]
+    got = [(a, b, f.name, off) for a, b, f, off in _pieces(files, 10)]
+    assert got == [(0, 2, files[0].name, 0), (2, 4, files[2].name, 0),
+                   (4, 8, files[1].name, 0), (8, 10, files[3].name, 0)]
+    with pytest.raises(ConfigError, match="1 rows have no part"):
+        _pieces(files[:3], 9)
 
 
 def test_lock_refuses_a_second_sweep_and_a_stale_lock_is_taken_over(both_modes, tmp_path):

@@ -60,6 +60,22 @@ def read_table(out: Path, name: str, manifest: dict | None = None,
                          ) from None
 
 
+def check_table(out: Path, name: str, manifest: dict | None = None) -> None:
+    """A :class:`TableError` saying how to rebuild ``out/name`` unless its Parquet footer reads
+    back (a cheap check: the footer is the last thing written, so a truncated file fails it)."""
+    import pyarrow.parquet as pq
+
+    path = Path(out) / name
+    if not path.exists():
+        raise TableError(f"'{path}' does not exist: {_rebuild_hint(out, manifest)}")
+    try:
+        pq.read_metadata(path)
+    except Exception as err:  # noqa: BLE001 - pyarrow raises several types for a bad file
+        raise TableError(f"'{path}' is unreadable ({type(err).__name__}: "
+                         f"{str(err).splitlines()[0][:200]}): {_rebuild_hint(out, manifest)}"
+                         ) from None
+
+
 def as_cells(df: pd.DataFrame) -> pd.DataFrame:
     """A cells table as is; result rows as one-scenario cells (``n`` 1, ``no_fall``), so that
     the map and summary code reads both."""
@@ -214,6 +230,8 @@ def write_report(out: Path, log=print) -> dict:
     needed = None if cfg.sensitivity.gains else (
         ["method", "n", "no_fall", "impulse", "magnitude", "duration", "onset", "onset_phase",
          "direction"] + [k for m in maps for k in (m["x"], m["y"], *m["where"])])
+    if cfg.sweep.table == "scenarios" and (out / "cells.parquet").exists():
+        check_table(out, "results.parquet", manifest)  # the users' table: say if it is broken
     if (out / "cells.parquet").exists() or cfg.sweep.table == "cells":
         df = read_table(out, "cells.parquet", manifest, needed)
     else:  # a sweep written before the cells table
