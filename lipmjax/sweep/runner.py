@@ -428,7 +428,21 @@ def estimate(cfg: SweepConfig, plan: DevicePlan, grid: LazyGrid) -> dict:
 
 
 def _gb(b: float) -> str:
+    if b < 1e6:
+        return f"{b / 1e3:.0f} kB"
     return f"{b / 1e9:.2f} GB" if b >= 1e8 else f"{b / 1e6:.0f} MB"
+
+
+# a sweep of at least this many rows (all methods) says what it is about to do before it starts
+LARGE_SWEEP_ROWS = 1_000_000
+
+
+def plan_text(est: dict) -> str:
+    """One line of :func:`estimate`: scenarios, chunks, memory, output."""
+    return (f"{est['scenarios_per_method']:,} scenarios per method x {est['methods']} methods in "
+            f"{est['chunks_per_method']:,} chunks of {est['chunk_size']:,} per method "
+            f"(table = '{est['table']}'); estimated host memory {_gb(est['host_bytes'])}, "
+            f"output {_gb(est['disk_bytes'])}")
 
 
 def check_resources(cfg: SweepConfig, est: dict, out: Path) -> None:
@@ -546,6 +560,9 @@ def run_sweep(cfg: SweepConfig, out: Path, device_ids: list[int] | None = None,
     plan = plan_devices(cfg, device_ids, grid.n_rows)  # validates --devices before any output
     est = estimate(cfg, plan, grid)
     check_resources(cfg, est, out)
+    if plan.process_index == 0 and grid.n_rows * len(cfg.sweep.methods) >= LARGE_SWEEP_ROWS:
+        print(f"lipmjax: sweep '{cfg.sweep.name}': {plan_text(est)}; `--dry-run` estimates its "
+              "time", file=sys.stderr)
     holder = lock.FolderLock(out) if plan.process_index == 0 else contextlib.nullcontext()
     try:
         with holder:
@@ -1035,7 +1052,8 @@ def dry_run(cfg: SweepConfig, out: Path, device_ids: list[int] | None = None) ->
     lines = [
         f"dry run of sweep '{cfg.sweep.name}' into '{out}' (nothing written)",
         f"  scenarios per method: {grid.n_rows:,} ({grid.n_scenarios:,} cells x "
-        f"{cfg.sweep.replicas} replicas), methods: {', '.join(cfg.sweep.methods)}",
+        f"{cfg.sweep.replicas} replica{'s' if cfg.sweep.replicas > 1 else ''}), methods: "
+        f"{', '.join(cfg.sweep.methods)}",
         f"  table: {cfg.sweep.table}; devices: {n_dev} x {plan.devices[0].device_kind} "
         f"({plan.devices[0].platform}), engine {plan.engine}",
         f"  chunks per method: {est['chunks_per_method']:,} of {plan.chunk_size:,} scenarios "
