@@ -1,4 +1,4 @@
-"""Command line: ``lipmjax rollout | sweep | plot | gap | figures``.
+"""Command line: ``lipmjax rollout | sweep | plot | gap | figures | tune``.
 
 The CLI is an entry point: it validates every input on the host (naming the field, the value
 and what is allowed) before any work starts, then jits (the library itself never jits:
@@ -91,6 +91,10 @@ def _build_parser() -> argparse.ArgumentParser:
     f = sub.add_parser("figures", help="regenerate the paper's figures from the package's code")
     f.add_argument("outdir")
     f.add_argument("--quick", action="store_true", help="small push maps (for tests)")
+
+    from lipmjax.tune.cli import add_parser as add_tune
+
+    add_tune(sub)
     return parser
 
 
@@ -182,6 +186,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             except (FileNotFoundError, ValueError) as err:
                 raise UsageError(str(err)) from None
             return 0
+        if args.command == "tune":
+            from lipmjax.tune.cli import cmd_tune
+
+            return cmd_tune(args)
         if args.command == "figures":
             from lipmjax.figures import main as figures_main
 

@@ -1,0 +1,35 @@
+"""``lipmjax tune CONFIG --out DIR``: validate the tuning config, then tune."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from lipmjax.cli_common import UsageError, parse_assignments
+from lipmjax.sweep.config import ConfigError
+
+
+def add_parser(sub) -> None:
+    t = sub.add_parser("tune", help="tune a method's gains to grow its recoverable region")
+    t.add_argument("config", help="TOML tuning config (see sweeps/tune_*.toml)")
+    t.add_argument("--out", required=True, help="output folder")
+    t.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config key, e.g. tune.optimizer=cmaes or tune.budget=5000")
+    t.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def cmd_tune(args) -> int:
+    from lipmjax.tune.config import load_tune_config
+
+    try:
+        cfg = load_tune_config(args.config, parse_assignments(args.set))
+    except ConfigError as err:
+        raise UsageError(str(err)) from None
+    from lipmjax.tune.run import run_tune
+
+    out = Path(args.out)
+    try:
+        run_tune(cfg, out, progress=not args.no_progress)
+    except ConfigError as err:
+        raise UsageError(str(err)) from None
+    print(f"wrote {out}/tuned.json, tuned.toml, history.parquet and convergence.png")
+    return 0

@@ -1,0 +1,246 @@
+"""Tuning configs: TOML files validated with pydantic before any work starts, as sweep configs
+are (lipmjax/sweep/config.py): every error names the key, the value and what is allowed.
+
+See ``sweeps/tune_*.toml`` and docs/tune.md for the format.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import Field, ValidationError, field_validator, model_validator
+
+from lipmjax.params import (
+    LandingTarget,
+    ParameterError,
+    describe,
+    field_meta,
+    set_by_name,
+    validate,
+)
+from lipmjax.sweep import axes as axes_table
+from lipmjax.sweep.config import (
+    AxisValues,
+    ConfigError,
+    Range,
+    _params_with,
+    _Strict,
+    _unknown,
+    apply_override,
+)
+
+OPTIMIZERS = ("gradient", "cmaes", "random")
+LANDINGS = tuple(t.name.lower() for t in LandingTarget)
+# a gain whose bounds span this ratio or more (both > 0) is searched on a log scale
+LOG_RATIO = 10.0
+
+
+class TuneSection(_Strict):
+    name: str = Field(min_length=1)
+    methods: list[str] = Field(min_length=1, description="stepping methods to tune, each alone")
+    landing: Literal[LANDINGS] = Field("icp", description="landing.target of every rollout")
+    optimizer: Literal[OPTIMIZERS] = "gradient"
+    budget: int = Field(ge=1, le=10**9, description="training rollouts per method (one push "
+                        "under one candidate's gains, forward or forward+backward)")
+    seed: int = Field(0, ge=0)
+    horizon: float = Field(4.0, gt=0.0, le=60.0, description="[s] simulated time per push")
+    settle: float = Field(2.0, ge=0.0, description="[s] reference time for onset_phase")
+    batch: int = Field(0, ge=0, description="training pushes per evaluation; 0 = all")
+    learning_rate: float = Field(0.05, gt=0.0, le=1.0, description="gradient: Adam step in "
+                                 "the unit box of the bounds")
+    popsize: int = Field(0, ge=0, le=1000, description="cmaes / random: candidates per "
+                         "generation; 0 = CMA-ES's default 4 + 3 ln(dim)")
+    sigma0: float = Field(0.25, gt=0.0, le=1.0, description="cmaes: initial step in the unit box")
+
+    @field_validator("methods")
+    @classmethod
+    def _methods(cls, v):
+        from lipmjax.methods import names
+
+        for name in v:
+            if name not in names():
+                raise ValueError(_unknown("tune.methods", name, list(names())))
+        if len(set(v)) != len(v):
+            raise ValueError(f"methods {v} lists a method twice")
+        return v
+
+
+class PushSet(_Strict):
+    """A push set: the product of its axes, lateral toward the swing foot."""
+
+    magnitude: AxisValues | None = None
+    impulse: AxisValues | None = None
+    duration: AxisValues
+    onset: AxisValues | None = None
+    onset_phase: AxisValues | None = None
+
+    def axes(self) -> dict[str, list]:
+        out = {}
+        for name in ("magnitude", "impulse", "duration", "onset", "onset_phase"):
+            spec = getattr(self, name)
+            if spec is not None:
+                out[name] = spec.values() if isinstance(spec, Range) else list(spec)
+        return out
+
+
+class TuneConfig(_Strict):
+    tune: TuneSection
+    gains: dict[str, list[float]] = Field(min_length=1)
+    train: PushSet
+    heldout: PushSet
+    params: dict[str, Any] = {}
+
+    @model_validator(mode="after")
+    def _check(self):
+        _check_gains(self)
+        for where in ("train", "heldout"):
+            _check_pushes(where, getattr(self, where).axes(), self.tune)
+        _check_disjoint(self.train.axes(), self.heldout.axes())
+        if self.tune.optimizer == "cmaes" and len(self.gains) < 2:
+            raise ValueError(f"tune.optimizer = 'cmaes' with {len(self.gains)} gain: CMA-ES "
+                             "needs at least 2 gains (use 'gradient' or 'random')")
+        return self
+
+    def base_params(self):
+        """The defaults with ``[params]`` and ``tune.landing`` applied."""
+        import json
+
+        return set_by_name(_params_with(json.dumps(self.params, sort_keys=True)),
+                           "landing.target", self.tune.landing)
+
+    def as_dict(self) -> dict:
+        return self.model_dump(mode="json")
+
+
+def gain_scale(low: float, high: float) -> str:
+    """"log" for bounds spanning LOG_RATIO or more (both positive), else "linear"."""
+    return "log" if low > 0.0 and high / low >= LOG_RATIO else "linear"
+
+
+def _check_gains(cfg: TuneConfig) -> None:
+    tunable = tunable_names()
+    for name, bounds in cfg.gains.items():
+        if name not in tunable:
+            raise ValueError(_unknown("gains", name, tunable))
+        if len(bounds) != 2:
+            raise ValueError(f"gains.{name} = {bounds}: must be [low, high]")
+        low, high = bounds
+        if not (math.isfinite(low) and math.isfinite(high)) or not low < high:
+            raise ValueError(f"gains.{name} = {bounds}: must be two finite numbers, low < high")
+        meta = field_meta(name)
+        for v in (low, high):
+            try:
+                validate(set_by_name(_params_with("{}"), name, v))
+            except ParameterError:
+                raise ValueError(f"gains.{name} = {bounds}: bound {v:g} outside the "
+                                 f"parameter's range ({describe(meta)})") from None
+        if name in cfg.params:
+            raise ValueError(f"gains.{name}: is also set in [params]; give it in one place")
+        if name == "landing.target":
+            raise ValueError("gains.landing.target: the landing rule is tune.landing")
+
+
+def tunable_names() -> list[str]:
+    """The parameters ``[gains]`` may tune: every scalar real leaf but the push's and the
+    initial state's."""
+    import numpy as np
+
+    from lipmjax.params import iter_fields
+
+    return [n for n, value, meta in iter_fields(_params_with("{}"))
+            if meta["kind"] == "real" and np.ndim(value) == 0
+            and not n.startswith(("push.", "initial."))]
+
+
+def _check_pushes(where: str, axes: dict, tune: TuneSection) -> None:
+    for role in (axes_table.STRENGTH, axes_table.DURATION, axes_table.TIMING):
+        given = [n for n in axes_table.of_role(role) if n in axes]
+        options = " or ".join(f"'{n}' [{axes_table.AXES[n].unit}]"
+                              for n in axes_table.of_role(role))
+        if len(given) != 1:
+            raise ValueError(f"{where}: give exactly one {role} axis: {options}")
+    for name, values in axes.items():
+        if not values:
+            raise ValueError(f"{where}.{name} = []: must hold at least one value")
+        for v in values:
+            why = axes_table.AXES[name].check(v)
+            if why:
+                shown = f"{v:g}" if isinstance(v, float) else repr(v)
+                raise ValueError(f"{where}.{name} value {shown}: {why}")
+    if "impulse" in axes and min(axes["duration"]) <= 0:
+        raise ValueError(f"{where}.duration: must be > 0 when the pushes are given in impulse")
+    if "onset" in axes and max(axes["onset"]) >= tune.horizon:
+        raise ValueError(f"{where}.onset value {max(axes['onset']):g}: must be before "
+                         f"tune.horizon = {tune.horizon:g} s")
+    if "onset_phase" in axes and tune.settle + 1.5 >= tune.horizon:
+        raise ValueError(f"tune.horizon = {tune.horizon:g}: must exceed tune.settle + 1.5 s "
+                         "when onsets are given as phases")
+
+
+def _check_disjoint(train: dict, heldout: dict) -> None:
+    """The held-out set must use other durations, onsets and strengths than the training set."""
+    for role in (axes_table.STRENGTH, axes_table.DURATION, axes_table.TIMING):
+        a = next(n for n in axes_table.of_role(role) if n in train)
+        b = next(n for n in axes_table.of_role(role) if n in heldout)
+        if a != b:
+            continue  # different axes (e.g. impulse vs magnitude): no shared value to find
+        shared = sorted({round(float(v), 9) for v in train[a]}
+                        & {round(float(v), 9) for v in heldout[b]})
+        if shared:
+            raise ValueError(f"heldout.{b}: shares the value(s) {', '.join(f'{v:g}' for v in shared)} "
+                             f"with train.{a}; the held-out pushes must be disjoint (other "
+                             "durations, onsets and strengths)")
+
+
+def _format_validation(err: ValidationError) -> str:
+    lines = []
+    for e in err.errors():
+        loc = ".".join(str(p) for p in e["loc"])
+        if e["type"] == "extra_forbidden":
+            parent, key = e["loc"][:-1], str(e["loc"][-1])
+            model: Any = TuneConfig
+            for part in parent:
+                field = getattr(model, "model_fields", {}).get(str(part))
+                model = field.annotation if field is not None else None
+            fields = sorted(getattr(model, "model_fields", {}))
+            lines.append(_unknown(".".join(map(str, parent)) or "config", key, fields))
+        elif e["type"] == "missing":
+            lines.append(f"{loc}: missing (required)")
+        else:
+            msg = e["msg"].removeprefix("Value error, ")
+            lines.append(f"{loc} = {e.get('input')!r}: {msg}" if loc else msg)
+    return "; ".join(dict.fromkeys(lines))
+
+
+def parse_tune_config(raw: dict, source: str = "<config>") -> TuneConfig:
+    raw = copy.deepcopy(raw)
+    try:
+        cfg = TuneConfig.model_validate(raw)
+    except ValidationError as err:
+        raise ConfigError(f"{source}: {_format_validation(err)}") from None
+    try:
+        validate(cfg.base_params())
+    except ParameterError as err:
+        raise ConfigError(f"{source}: [params]: {err}") from None
+    except (TypeError, ValueError) as err:
+        raise ConfigError(f"{source}: [params]: {err}") from None
+    return cfg
+
+
+def load_tune_config(path: str | Path, overrides: dict[str, Any] | None = None) -> TuneConfig:
+    """Read, override (``--set tune.optimizer=cmaes``) and validate a TOML tuning config;
+    raises :class:`~lipmjax.sweep.config.ConfigError`."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"config file '{path}' does not exist")
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{path}: not valid TOML: {err}") from None
+    for key, value in (overrides or {}).items():
+        apply_override(raw, key, value)
+    return parse_tune_config(raw, str(path))

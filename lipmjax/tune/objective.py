@@ -1,0 +1,153 @@
+"""What the tuner evaluates: push sets as batched parameters, the smooth objective of
+:mod:`lipmjax.margin` and its gradient in the gains, the hard no-fall fraction of many
+candidates at once, and the constraints every candidate must meet (docs/tune.md).
+
+Gains are a vector ``x`` (one entry per dotted name of ``names``); the functions here are pure
+and un-jitted (the tuning run jits them once per shape).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pandas as pd
+
+from lipmjax import acceptance, margin
+from lipmjax.methods import get
+from lipmjax.params import Params, set_by_name
+from lipmjax.rollout import rollout
+
+
+@dataclasses.dataclass(frozen=True)
+class PushBatch:
+    """A push set of one method as a batched parameter tree (host-side container).
+
+    Attributes:
+      params: Params with the push leaves (and the initial COM) batched on axis 0.
+      in_axes: the matching in_axes tree (0 where batched, None elsewhere).
+      table: one row per push (magnitude, duration, onset, onset_applied, impulse, ...).
+      n_steps: ticks per rollout (static).
+    """
+
+    params: Any
+    in_axes: Any
+    table: pd.DataFrame
+    n_steps: int
+
+    def __len__(self) -> int:
+        return len(self.table)
+
+    def subset(self, rows: np.ndarray) -> PushBatch:
+        """The pushes ``rows`` (host indexing of the batched leaves)."""
+        leaves, treedef = jax.tree_util.tree_flatten(self.params)
+        axes = treedef.flatten_up_to(self.in_axes)
+        picked = [leaf[rows] if a == 0 else leaf for leaf, a in zip(leaves, axes)]
+        return PushBatch(jax.tree_util.tree_unflatten(treedef, picked), self.in_axes,
+                         self.table.iloc[rows].reset_index(drop=True), self.n_steps)
+
+
+def push_batch(cfg, method: str, pushes: dict, dtype=jnp.float32) -> PushBatch:
+    """The push set ``pushes`` (axes as in a ``[train]`` table) for ``method`` under the tuning
+    config's base parameters, built by the sweep's own grid and onset machinery (onset phases
+    on the method's unpushed cycle with its default gains)."""
+    from lipmjax.sweep.config import parse_config
+    from lipmjax.sweep.grid import resolve_onsets, scenario_grid
+    from lipmjax.sweep.runner import batched_params, cycle_reference, swept_leaf_columns
+
+    t = cfg.tune
+    sweep = parse_config({
+        "sweep": {"name": t.name, "methods": [method], "horizon": t.horizon, "output": "-",
+                  "settle": t.settle},
+        "axes": {**pushes, "direction": ["toward_swing"]},
+        "params": {**cfg.params, "landing.target": t.landing}})
+    grid = scenario_grid(sweep)
+    ref = (cycle_reference(sweep, method, dtype) if "onset_phase" in pushes
+           else {"cycle_start": 0.0, "period": 0.0})
+    table = resolve_onsets(grid, ref["cycle_start"], ref["period"], t.horizon)
+    params, in_axes = batched_params(sweep, swept_leaf_columns(table, sweep), dtype)
+    return PushBatch(params, in_axes, table, int(round(t.horizon / float(params.dt))))
+
+
+def with_gains(params: Params, names: tuple[str, ...], x) -> Params:
+    """``params`` with the leaf of each dotted name set to the matching entry of ``x``."""
+    for i, name in enumerate(names):
+        params = set_by_name(params, name, x[i])
+    return params
+
+
+def margins(x, batch_params, in_axes, names, method, n_steps, checkpoint=True) -> margin.Margin:
+    """The :class:`~lipmjax.margin.Margin` of every push of a batch under gains ``x``."""
+    p = with_gains(batch_params, names, x.astype(batch_params.dt.dtype))
+    return jax.vmap(lambda q: margin.rollout_margin(q, method, n_steps, checkpoint=checkpoint),
+                    in_axes=(in_axes,))(p)
+
+
+def mean_margin(x, batch_params, in_axes, names, method, n_steps):
+    """The mean smooth margin [m] over the batch (what ``jax.grad`` of docs/tune.md takes)."""
+    return jnp.mean(margins(x, batch_params, in_axes, names, method, n_steps).margin)
+
+
+def smooth_objective(x, batch_params, in_axes, names, method, n_steps):
+    """(smooth no-fall fraction, (hard no-fall fraction, mean margin)) over the batch: the
+    objective of the gradient optimiser, with the hard labels of the same rollouts as aux."""
+    m = margins(x, batch_params, in_axes, names, method, n_steps)
+    return jnp.mean(margin.soft_no_fall(m.margin)), (jnp.mean(~m.fell), jnp.mean(m.margin))
+
+
+def hard_scores(xs, batch_params, in_axes, names, method, n_steps):
+    """The hard no-fall fraction of each candidate (rows of ``xs``, (K, d)) over the batch."""
+
+    def one(x):
+        p = with_gains(batch_params, names, x.astype(batch_params.dt.dtype))
+        fell = jax.vmap(lambda q: rollout(q, method, n_steps)[1].fell, in_axes=(in_axes,))(p)
+        return jnp.mean(~fell)
+
+    return jax.vmap(one)(xs)
+
+
+def in_place(xs, base: Params, names, method, n_steps, settle) -> acceptance.Acceptance:
+    """The in-place acceptance (docs/tuning.md) of each candidate of ``xs`` (K, d)."""
+    return jax.vmap(lambda x: acceptance.in_place(
+        with_gains(base, names, x.astype(base.dt.dtype)), get(method), n_steps, settle))(xs)
+
+
+def stability_violation(x, names, base: Params, method: str) -> str:
+    """Why the gains ``x`` break the discrete stability limit of the foot-tracking loop
+    (:func:`lipmjax.proposed.stability_limits`), or "" (host side). The previous method's PD
+    loop (backward Euler) has no limit."""
+    if get(method).name != "proposed":
+        return ""
+    from lipmjax.proposed import stability_limits
+
+    params = with_gains(base, names, [float(v) for v in x])
+    pp = params.proposed
+    values = {"proposed.k_p": float(pp.k_p), "proposed.a": float(pp.a),
+              "proposed.v_max": float(pp.v_max), "proposed.k_d": float(pp.k_d)}
+    for name, limit in stability_limits(params).items():
+        if not values[name] < limit:
+            return f"{name} = {values[name]:.4g} >= stability limit {limit:.4g}"
+    return ""
+
+
+def acceptance_violation(acc: acceptance.Acceptance, i: int, h: float, r: float) -> str:
+    """Why candidate ``i`` fails the in-place acceptance, or "" (host side)."""
+    if bool(acc.fell[i]):
+        return "falls in place"
+    if int(acc.steps[i]) < acceptance.MIN_STEPS:
+        return f"{int(acc.steps[i])} steps < {acceptance.MIN_STEPS} in place"
+    amp = float(acc.zmp_amplitude[i]) / r
+    if not abs(amp - 1.0) < acceptance.ZMP_AMPLITUDE_TOL:
+        return f"ZMP amplitude {amp:.3f} r"
+    peak = float(acc.peak_height[i]) / h
+    if not acceptance.PEAK_LOW <= peak <= acceptance.PEAK_HIGH:
+        return f"peak foot height {peak:.3f} h"
+    return ""
+
+
+def is_finite_score(v: float) -> bool:
+    return isinstance(v, float) and math.isfinite(v)
