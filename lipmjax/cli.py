@@ -79,6 +79,8 @@ def _build_parser() -> argparse.ArgumentParser:
     s.add_argument("--devices", help="comma-separated device indices to shard over "
                    "(default: all local devices)")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.add_argument("--params", metavar="FILE", help="a TOML whose [params] table (e.g. `lipmjax "
+                   "tune`'s tuned.toml) is merged into the config's [params]")
 
     p = sub.add_parser("plot", help="redraw every figure of a finished sweep from its results")
     p.add_argument("results_dir")

@@ -12,7 +12,8 @@ from lipmjax.xla_flags import avoid_mjx_cpu_deadlock
 
 def cmd_sweep(args) -> int:
     try:
-        cfg = load_config(args.config, parse_assignments(args.set))
+        cfg = load_config(args.config, parse_assignments(args.set),
+                          getattr(args, "params", None))
         out = Path(args.out or cfg.sweep.output)
         from lipmjax.sweep.runner import check_output
 

@@ -325,8 +325,25 @@ def parse_config(raw: dict, source: str = "<config>") -> SweepConfig:
     return cfg
 
 
-def load_config(path: str | Path, overrides: dict[str, Any] | None = None) -> SweepConfig:
-    """Read, override and validate a TOML sweep config; raises :class:`ConfigError`."""
+def read_params_file(path: str | Path) -> dict[str, Any]:
+    """The ``[params]`` table of a TOML file (e.g. ``lipmjax tune``'s ``tuned.toml``)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"--params file '{path}' does not exist")
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"--params {path}: not valid TOML: {err}") from None
+    if not isinstance(raw.get("params"), dict):
+        raise ConfigError(f"--params {path}: has no [params] table")
+    return raw["params"]
+
+
+def load_config(path: str | Path, overrides: dict[str, Any] | None = None,
+                params_file: str | Path | None = None) -> SweepConfig:
+    """Read, override and validate a TOML sweep config; raises :class:`ConfigError`.
+    ``params_file``: a TOML whose ``[params]`` is merged into the config's own (a key in both
+    is an error)."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"config file '{path}' does not exist")
@@ -334,6 +351,13 @@ def load_config(path: str | Path, overrides: dict[str, Any] | None = None) -> Sw
         raw = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"{path}: not valid TOML: {err}") from None
+    if params_file is not None:
+        own = raw.setdefault("params", {})
+        for key, value in read_params_file(params_file).items():
+            if key in own:
+                raise ConfigError(f"--params {params_file}: '{key}' is also in {path}'s [params] "
+                                  "(give it in one place)")
+            own[key] = value
     for key, value in (overrides or {}).items():
         apply_override(raw, key, value)
     return parse_config(raw, str(path))
