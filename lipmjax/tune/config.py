@@ -100,9 +100,14 @@ class TuneConfig(_Strict):
         for where in ("train", "heldout"):
             _check_pushes(where, getattr(self, where).axes(), self.tune)
         _check_disjoint(self.train.axes(), self.heldout.axes())
-        if self.tune.optimizer == "cmaes" and len(self.gains) < 2:
-            raise ValueError(f"tune.optimizer = 'cmaes' with {len(self.gains)} gain: CMA-ES "
-                             "needs at least 2 gains (use 'gradient' or 'random')")
+        for method in self.tune.methods:
+            n = len(method_gains(self, method))
+            if n == 0:
+                raise ValueError(f"tune.methods: '{method}' has no gain in [gains] that acts on "
+                                 "it (its own section, or a shared parameter)")
+            if self.tune.optimizer == "cmaes" and n < 2:
+                raise ValueError(f"tune.optimizer = 'cmaes' with {n} gain for '{method}': "
+                                 "CMA-ES needs at least 2 gains (use 'gradient' or 'random')")
         return self
 
     def base_params(self):
@@ -114,6 +119,16 @@ class TuneConfig(_Strict):
 
     def as_dict(self) -> dict:
         return self.model_dump(mode="json")
+
+
+def method_gains(cfg: TuneConfig, method: str) -> dict[str, list[float]]:
+    """The ``[gains]`` that act on ``method``: all but those of another method's own section
+    (``previous.*`` does nothing to the proposed method), so one config may tune both."""
+    from lipmjax.methods import get, names
+
+    own = get(method).params_section
+    others = {get(n).params_section for n in names()} - {own, None}
+    return {n: b for n, b in cfg.gains.items() if n.split(".")[0] not in others}
 
 
 def gain_scale(low: float, high: float) -> str:

@@ -18,7 +18,7 @@ import pandas as pd
 
 from lipmjax.tune import objective as ob
 from lipmjax.tune import optimizers as opt
-from lipmjax.tune.config import TuneConfig
+from lipmjax.tune.config import TuneConfig, method_gains
 
 
 def _pad(xs: np.ndarray, k: int) -> np.ndarray:
@@ -39,7 +39,7 @@ def tune_method(cfg: TuneConfig, method: str, progress: bool = True, log=print) 
     t0 = time.perf_counter()
     t = cfg.tune
     m = Method[method]
-    space = opt.Space.from_bounds(cfg.gains)
+    space = opt.Space.from_bounds(method_gains(cfg, method))
     names = space.names
     base_host = cfg.base_params()
     defaults = dict(iter_leaves(base_host))

@@ -1,0 +1,184 @@
+"""The smooth fall margin (lipmjax/margin.py) and ``lipmjax tune`` (lipmjax/tune/): gradients
+against central finite differences (float64), the margin's sign against the hard label, config
+validation, a tiny tuning run and its tuned.toml in a sweep (docs/tune.md). Small sizes only."""
+
+from __future__ import annotations
+
+import json
+import textwrap
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pandas as pd
+import pytest
+
+from lipmjax import margin
+from lipmjax.cli import main as cli_main
+from lipmjax.methods import Method
+from lipmjax.params import Params, as_arrays
+from lipmjax.sweep.config import ConfigError, load_config
+from lipmjax.tune import objective as ob
+from lipmjax.tune.config import parse_tune_config
+
+# [-] relative agreement of jax.grad of the mean margin with central differences, float64,
+# 2.5 s of stepping: the rollout is piecewise smooth (pivot switches, touchdowns, clamps and
+# the fall tick happen on ticks, and a relative change of 1e-6 in a gain moves none of them),
+# the soft minimum and the interpolated fall time are smooth; what is left is the differences'
+# truncation (eps^2 terms) and rounding (1e-16 / eps relative to margins of 0.1 m), far below
+MARGIN_GRAD_RTOL = 1e-5
+FD_EPS = 1e-6  # relative step of the central differences
+# share of a pushed test set on which sign(margin) must equal the hard label (the issue's 95 %)
+AGREEMENT_MIN = 0.95
+
+P = Params()
+
+
+def _pushes(base, magnitudes, onset):
+    """A batch of 0.1 s toward-swing pushes at ``onset`` [s]: params and in_axes."""
+    n = len(magnitudes)
+    push = base.push.replace(
+        magnitude=jnp.asarray(magnitudes, base.dt.dtype),
+        duration=jnp.full((n,), 0.1, base.dt.dtype), onset=jnp.full((n,), onset, base.dt.dtype),
+        toward_swing=jnp.ones((n,), bool))
+    params = base.replace(push=push)
+    axes = jax.tree_util.tree_map(lambda _: None, base)
+    axes = axes.replace(push=axes.push.replace(magnitude=0, duration=0, onset=0, toward_swing=0))
+    return params, axes
+
+
+@pytest.mark.parametrize("method,names,x,magnitudes", [
+    # survivors: the soft-minimum branch
+    ("proposed", ("proposed.k_p", "proposed.c"), (120.0, 0.3), (10.0, 20.0)),
+    # falls: the interpolated fall-time branch (40-60 N x 0.1 s falls for the previous method)
+    ("previous", ("previous.kd", "previous.kp"), (50.0, 3000.0), (45.0, 60.0)),
+])
+def test_margin_gradient_matches_finite_differences(x64, method, names, x, magnitudes):
+    """jax.grad of the mean margin over a batch of pushes, with respect to gains by dotted
+    name, through the whole lax.scan (checkpointed body), equals central differences."""
+    base = as_arrays(P, jnp.float64)
+    params, axes = _pushes(base, magnitudes, 1.5)
+    m = Method[method]
+
+    def f(v):
+        return ob.mean_margin(v, params, axes, names, m, 250)
+
+    labels = jax.jit(lambda v: ob.margins(v, params, axes, names, m, 250).fell)(jnp.asarray(x))
+    assert bool(jnp.all(labels)) == (method == "previous")  # the branch the case means to test
+    fj, gj = jax.jit(f), jax.jit(jax.grad(f))
+    x0 = jnp.asarray(x, jnp.float64)
+    grad = np.asarray(gj(x0))
+    for i in range(len(names)):
+        h = FD_EPS * float(x0[i])
+        e = jnp.zeros_like(x0).at[i].set(h)
+        fd = (float(fj(x0 + e)) - float(fj(x0 - e))) / (2 * h)
+        assert np.isfinite(grad[i]) and abs(fd) > 0, (names[i], fd)
+        assert grad[i] == pytest.approx(fd, rel=MARGIN_GRAD_RTOL), names[i]
+
+
+def test_margin_sign_agrees_with_the_hard_label():
+    """On 64 pushes (4 onsets x 16 magnitudes, 0.1 s, toward the swing foot) of each method the
+    margin's sign equals the hard label of the same rollout (docs/tune.md has the larger set)."""
+    base = as_arrays(P)
+    mags = np.linspace(2.0, 62.0, 16)
+    for method in ("previous", "proposed"):
+        agree, falls = [], []
+        for onset in (2.0, 2.2, 2.4, 2.6):
+            params, axes = _pushes(base, mags, onset)
+            m = jax.jit(lambda p, a=axes, me=Method[method]: jax.vmap(
+                lambda q: margin.rollout_margin(q, me, 350), in_axes=(a,))(p))(params)
+            agree.append(np.asarray((m.margin > 0) == ~m.fell))
+            falls.append(np.asarray(m.fell))
+        assert 0.2 < np.mean(falls) < 0.8  # a pushed set: both labels occur
+        assert np.mean(agree) >= AGREEMENT_MIN, method
+
+
+TINY = """
+[tune]
+name = "tiny"
+methods = ["proposed"]
+optimizer = "gradient"
+budget = 8
+horizon = 3.0
+settle = 1.0
+learning_rate = 0.2
+
+[gains]
+"proposed.k_p" = [60.0, 250.0]
+"proposed.c" = [0.0, 1.0]
+
+[train]
+impulse = [2.5, 3.5]
+duration = [0.1]
+onset_phase = [0.0, 0.5]
+
+[heldout]
+impulse = [3.0, 4.0]
+duration = [0.15]
+onset_phase = [0.25, 0.75]
+"""
+
+
+def _write(tmp_path, text, name="t.toml"):
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+@pytest.mark.parametrize("change,msg", [
+    (('"proposed.c" = [0.0, 1.0]', '"proposed.c" = [0.0, 1.5]'),
+     "gains.proposed.c = [0.0, 1.5]: bound 1.5 outside the parameter's range (in [0, 1])"),
+    (('"proposed.c" = [0.0, 1.0]', '"proposed.kp" = [1.0, 2.0]'),
+     "gains: unknown name 'proposed.kp' (did you mean 'proposed.k_p'?)"),
+    (('"proposed.c" = [0.0, 1.0]', '"proposed.c" = [0.5, 0.2]'), "low < high"),
+    (('optimizer = "gradient"', 'optimizer = "adam"'),
+     "tune.optimizer = 'adam': Input should be 'gradient', 'cmaes' or 'random'"),
+    (("onset_phase = [0.25, 0.75]", "onset_phase = [0.5, 0.75]"),
+     "heldout.onset_phase: shares the value(s) 0.5 with train.onset_phase"),
+    (("budget = 8", "budget = 0"), "tune.budget = 0"),
+    (("impulse = [3.0, 4.0]", "impulse = [-3.0, 4.0]"), "heldout.impulse value -3: must be >= 0"),
+    (('methods = ["proposed"]', 'methods = ["proposd"]'),
+     "tune.methods: unknown name 'proposd' (did you mean 'proposed'?)"),
+    (('methods = ["proposed"]', 'methods = ["previous"]'),
+     "tune.methods: 'previous' has no gain in [gains]"),
+    (("learning_rate = 0.2", "learning_rat = 0.2"), "tune: unknown name 'learning_rat'"),
+])
+def test_bad_tune_configs_are_rejected_before_any_work(tmp_path, capsys, change, msg):
+    """Exit code 2, one line naming the field, the value and what is allowed; no traceback."""
+    path = _write(tmp_path, TINY.replace(*change))
+    assert cli_main(["tune", str(path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert msg in err and "Traceback" not in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_cmaes_needs_two_gains():
+    import tomllib
+
+    raw = tomllib.loads(TINY.replace('optimizer = "gradient"', 'optimizer = "cmaes"')
+                        .replace('"proposed.c" = [0.0, 1.0]', ""))
+    with pytest.raises(ConfigError, match="CMA-ES needs at least 2 gains"):
+        parse_tune_config(raw)
+
+
+def test_tiny_tune_run_writes_every_file_and_a_sweep_takes_tuned_toml(tmp_path):
+    out = tmp_path / "out"
+    assert cli_main(["tune", str(_write(tmp_path, TINY)), "--out", str(out),
+                     "--no-progress"]) == 0
+    res = json.loads((out / "tuned.json").read_text())
+    for key in ("method", "optimizer", "rollouts", "seconds", "gains", "train_before",
+                "train_after", "heldout_before", "heldout_after"):
+        assert key in res
+    assert res["rollouts"] == 8 and set(res["gains"]) == {"proposed.k_p", "proposed.c"}
+    for name, (lo, hi) in res["bounds"].items():
+        assert lo <= res["gains"][name] <= hi
+    assert 0.0 <= res["heldout_after"] <= 1.0
+    hist = pd.read_parquet(out / "history.parquet")
+    assert len(hist) == 2 and hist["rollouts"].tolist() == [4, 8]
+    assert (out / "convergence.png").stat().st_size > 0
+    # tuned.toml is a [params] table that a sweep accepts
+    cfg = load_config("sweeps/paper_lateral.toml", params_file=out / "tuned.toml")
+    assert cfg.params["proposed.k_p"] == pytest.approx(res["gains"]["proposed.k_p"])
+    clash = _write(tmp_path, '[params]\n"proposed.k_p" = 100.0\n', "clash.toml")
+    with pytest.raises(ConfigError, match="'proposed.k_p' is also in"):
+        load_config(clash, params_file=out / "tuned.toml")
