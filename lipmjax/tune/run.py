@@ -78,7 +78,9 @@ def tune_method(cfg: TuneConfig, method: str, progress: bool = True, log=print) 
     bar = tqdm(total=t.budget, unit="rollout", disable=not progress, desc=f"{t.name} {method}")
 
     def constraints(xs: np.ndarray) -> list[str]:
-        acc = jax.device_get(acc_fn(jnp.asarray(_pad(xs, max(len(xs), 1)))))
+        # one compiled shape per run: single candidates (gradient), generations (the others)
+        acc = jax.device_get(acc_fn(jnp.asarray(_pad(xs, 1 if t.optimizer == "gradient"
+                                                      else max(k, len(xs))))))
         out = []
         for i, x in enumerate(xs):
             why = ob.acceptance_violation(acc, i, h, r) or ob.stability_violation(
