@@ -40,8 +40,8 @@ def _batch(batch: int, seed: int = 0):
         duration=jnp.asarray(rng.uniform(0.05, 0.3, batch), jnp.float32),
         onset=jnp.asarray(rng.uniform(2.0, 2.85, batch), jnp.float32),
         toward_swing=jnp.ones(batch, bool))
-    axes = jax.tree_util.tree_map(lambda _: None, base).replace(
-        push=jax.tree_util.tree_map(lambda _: 0, push))
+    axes = jax.tree_util.tree_map(lambda _: None, base)
+    axes = axes.replace(push=axes.push.replace(magnitude=0, duration=0, onset=0, toward_swing=0))
     return base.replace(push=push), axes
 
 

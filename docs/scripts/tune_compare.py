@@ -79,7 +79,7 @@ def main(results: str, tune: str, out: str) -> int:
 
     print("| landing | method | gains (tuned) | held-out before -> after | paper grid before -> after "
           "| default grid before -> after | mean recoverable impulse (paper grid) before -> after "
-          "| of the one-step / any-step limit, after |")
+          "| of the one-step / any-step limit, before -> after |")
     print("|---|---|---|---|---|---|---|---|")
     for landing, tag in (("icp", "icp_cmaes"), ("regulator_zmp", "reg_cmaes")):
         for method in ("previous", "proposed"):
@@ -94,8 +94,9 @@ def main(results: str, tune: str, out: str) -> int:
 
             imp = (f"{pb['mean_recoverable_impulse']:.2f} -> {pa['mean_recoverable_impulse']:.2f} N s"
                    if pb and pa else "-")
-            lim = (f"{100 * pa['of_one_step_limit']:.0f} % / {100 * pa['of_any_step_limit']:.0f} %"
-                   if pa else "-")
+            lim = (f"{100 * pb['of_one_step_limit']:.0f} -> {100 * pa['of_one_step_limit']:.0f} % / "
+                   f"{100 * pb['of_any_step_limit']:.0f} -> {100 * pa['of_any_step_limit']:.0f} %"
+                   if pb and pa else "-")
             print(f"| {landing} | {method} | {gains} | {held} | {frac(pb, pa)} | {frac(db, da)} "
                   f"| {imp} | {lim} |")
 
