@@ -134,6 +134,31 @@ def stability_violation(x, names, base: Params, method: str) -> str:
     return ""
 
 
+# [-] relative distance below a stability limit that the gradient optimiser's projection keeps
+STABILITY_BACKOFF = 1e-3
+
+
+def project_stable(x, names, base: Params, method: str) -> np.ndarray:
+    """``x`` with every tuned gain that breaks its stability limit
+    (:func:`lipmjax.proposed.stability_limits`) moved just below it (``STABILITY_BACKOFF``),
+    the other gains kept: the projection that lets a gradient step slide along the limit
+    instead of stopping at it (host side; the limits depend on each other, hence the loop)."""
+    x = np.array(x, np.float64)
+    if get(method).name != "proposed":
+        return x
+    from lipmjax.proposed import stability_limits
+
+    for _ in range(3):
+        limits = stability_limits(with_gains(base, names, [float(v) for v in x]))
+        moved = False
+        for i, name in enumerate(names):
+            if name in limits and not x[i] < limits[name]:
+                x[i], moved = limits[name] * (1.0 - STABILITY_BACKOFF), True
+        if not moved:
+            break
+    return x
+
+
 def acceptance_violation(acc: acceptance.Acceptance, i: int, h: float, r: float) -> str:
     """Why candidate ``i`` fails the in-place acceptance, or "" (host side)."""
     if bool(acc.fell[i]):

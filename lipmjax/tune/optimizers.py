@@ -6,8 +6,10 @@ factor 10 or more), start by evaluating the default gains (clipped into the boun
 history; they stop before a step would exceed the budget.
 
 - ``gradient``: Adam (optax) ascending the smooth no-fall fraction of :mod:`lipmjax.margin`,
-  each step projected back onto the box (the bounds are enforced by clipping). A step to a
-  candidate that fails a constraint is undone and the step size halved.
+  each step projected back onto the box (the bounds are enforced by clipping) and below the
+  tracking loop's stability limits (``objective.project_stable``), so that it slides along them.
+  A step to a candidate that fails the in-place acceptance is undone and the step size halved
+  (doubled again after an accepted one).
 - ``cmaes``: CMA-ES (the maintained ``cma`` package, its own box bounds) on the hard no-fall
   fraction; a candidate that fails a constraint scores below every feasible one.
 - ``random``: uniform samples in the box, the floor any optimiser must beat.
@@ -58,9 +60,13 @@ class Space:
         return xp.where(self.log, lg, lin)
 
 
-def run_gradient(space: Space, u0, budget: int, batch: int, lr: float, gradient, accept):
+def run_gradient(space: Space, u0, budget: int, batch: int, lr: float, gradient, accept,
+                 project=None):
     """Adam on the unit box. ``gradient(u) -> (smooth, hard, grad_u)`` runs ``batch`` rollouts;
-    ``accept(u, smooth, hard) -> bool`` checks the constraints and records the candidate."""
+    ``accept(u, smooth, hard) -> bool`` checks the constraints and records the candidate;
+    ``project(u) -> u`` (optional) moves a step back inside the analytic constraints (the
+    stability limits). A rejected step is undone and the step size halved; an accepted one
+    doubles it again, up to the learning rate."""
     import optax
 
     opt = optax.adam(lr)
@@ -72,12 +78,14 @@ def run_gradient(space: Space, u0, budget: int, batch: int, lr: float, gradient,
         used += batch
         ok = accept(u, smooth, hard, used)
         if ok:
-            last_ok = u
+            last_ok, scale = u, min(1.0, scale * 2.0)
         elif last_ok is not None:
             u, scale = last_ok, scale * 0.5
         g = np.nan_to_num(np.asarray(g, np.float64))
         updates, state = opt.update(-g, state, u)  # ascent
         u = np.clip(u + scale * np.asarray(updates), 0.0, 1.0)
+        if project is not None:
+            u = project(u)
     return used
 
 

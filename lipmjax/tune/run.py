@@ -124,7 +124,12 @@ def tune_method(cfg: TuneConfig, method: str, progress: bool = True, log=print) 
 
     try:
         if t.optimizer == "gradient":
-            used = opt.run_gradient(space, u0, t.budget, batch_n, t.learning_rate, gradient, accept)
+            def project(u):
+                x = ob.project_stable(space.from_unit(np.asarray(u)), names, base_host, method)
+                return space.to_unit(x)
+
+            used = opt.run_gradient(space, u0, t.budget, batch_n, t.learning_rate, gradient,
+                                    accept, project)
         elif t.optimizer == "cmaes":
             used = opt.run_cmaes(space, u0, t.budget, batch_n, t.popsize, t.sigma0, t.seed,
                                  evaluate)
