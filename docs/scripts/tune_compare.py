@@ -57,6 +57,40 @@ def summarize(path: Path) -> dict:
     return out
 
 
+def onset_figure(table: dict, path: Path) -> None:
+    """Mean largest recoverable impulse per onset (paper grid), before and after tuning, with
+    each method's one-step and any-step capture limits of that onset."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    for ax, landing in zip(axes, ("icp", "regulator_zmp")):
+        for i, method in enumerate(("previous", "proposed")):
+            for when, style in (("before", ":"), ("after", "-")):
+                res = table.get(f"paper/{landing}/{when}", {}).get(method)
+                if not res:
+                    continue
+                phases = [float(p) for p in res["per_onset"]]
+                ax.plot(phases, list(res["per_onset"].values()), style, color=f"C{i}",
+                        marker="o" if when == "after" else None, ms=3,
+                        label=f"{method}, {'tuned' if when == 'after' else 'default'}")
+            res = table.get(f"paper/{landing}/after", {}).get(method)
+            if res:
+                phases = sorted(float(p) for p in res["per_onset"])
+                ax.plot(phases, res["one_step_limit"], "--", color=f"C{i}", lw=0.8,
+                        label=f"{method}: one-step limit")
+        ax.set_title(f"landing {landing} (paper grid, 6 s)", fontsize=10)
+        ax.set_xlabel("push onset [phase of the step cycle]")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("mean largest recoverable impulse [N s]")
+    axes[1].legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def main(results: str, tune: str, out: str) -> int:
     results, tune, out = Path(results), Path(tune), Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -100,6 +134,7 @@ def main(results: str, tune: str, out: str) -> int:
             print(f"| {landing} | {method} | {gains} | {held} | {frac(pb, pa)} | {frac(db, da)} "
                   f"| {imp} | {lim} |")
 
+    onset_figure(table, out / "recoverable_by_onset.png")
     hist = {}
     for name, label in (("icp_gradient", "gradient"), ("icp_cmaes", "cmaes"),
                         ("icp_random", "random")):

@@ -16,22 +16,34 @@ def best_so_far(history: pd.DataFrame) -> pd.DataFrame:
 
 
 def convergence(histories: dict[str, pd.DataFrame], path, title: str = "") -> None:
-    """Write the convergence plot of ``histories`` (label -> history) to ``path``."""
+    """Write the convergence plot of ``histories`` (label -> history) to ``path``. Labels
+    "PANEL, LINE" (e.g. "proposed, cmaes") get one panel per PANEL, one colour per LINE."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6.0, 3.8))
-    for label, h in histories.items():
-        b = best_so_far(h)
-        ok = np.isfinite(b["best"].to_numpy())
-        ax.step(b["rollouts"][ok], 100.0 * b["best"][ok], where="post", label=label)
-    ax.set_xlabel("training rollouts")
-    ax.set_ylabel("best training no-fall fraction [%]")
-    ax.set_title(title or "tuning convergence (feasible candidates)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    split = {k: (k.split(", ", 1) if ", " in k else ("", k)) for k in histories}
+    panels = list(dict.fromkeys(p for p, _ in split.values()))
+    lines = list(dict.fromkeys(line for _, line in split.values()))
+    colours = {line: f"C{i}" for i, line in enumerate(lines)}
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels) + 1.0, 3.8),
+                             squeeze=False)
+    for ax, panel in zip(axes[0], panels):
+        for label, h in histories.items():
+            p, line = split[label]
+            if p != panel:
+                continue
+            b = best_so_far(h)
+            ok = np.isfinite(b["best"].to_numpy())
+            ax.step(b["rollouts"][ok], 100.0 * b["best"][ok], where="post", label=line,
+                    color=colours[line])
+        ax.set_xlabel("training rollouts")
+        ax.set_title(panel, fontsize=10)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="lower right")
+    axes[0][0].set_ylabel("best training no-fall fraction [%]")
+    fig.suptitle(title or "tuning convergence (feasible candidates)", fontsize=11)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
