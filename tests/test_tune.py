@@ -35,11 +35,13 @@ P = Params()
 
 
 def _pushes(base, magnitudes, onset):
-    """A batch of 0.1 s toward-swing pushes at ``onset`` [s]: params and in_axes."""
+    """A batch of 0.1 s toward-swing pushes at ``onset`` [s] (a scalar or one per push):
+    params and in_axes."""
     n = len(magnitudes)
     push = base.push.replace(
         magnitude=jnp.asarray(magnitudes, base.dt.dtype),
-        duration=jnp.full((n,), 0.1, base.dt.dtype), onset=jnp.full((n,), onset, base.dt.dtype),
+        duration=jnp.full((n,), 0.1, base.dt.dtype),
+        onset=jnp.broadcast_to(jnp.asarray(onset, base.dt.dtype), (n,)),
         toward_swing=jnp.ones((n,), bool))
     params = base.replace(push=push)
     axes = jax.tree_util.tree_map(lambda _: None, base)
@@ -80,17 +82,14 @@ def test_margin_sign_agrees_with_the_hard_label():
     """On 64 pushes (4 onsets x 16 magnitudes, 0.1 s, toward the swing foot) of each method the
     margin's sign equals the hard label of the same rollout (docs/tune.md has the larger set)."""
     base = as_arrays(P)
-    mags = np.linspace(2.0, 62.0, 16)
+    mags, onsets = np.meshgrid(np.linspace(2.0, 62.0, 16), [2.0, 2.2, 2.4, 2.6])
+    params, axes = _pushes(base, mags.ravel(), onsets.ravel())
     for method in ("previous", "proposed"):
-        agree, falls = [], []
-        for onset in (2.0, 2.2, 2.4, 2.6):
-            params, axes = _pushes(base, mags, onset)
-            m = jax.jit(lambda p, a=axes, me=Method[method]: jax.vmap(
-                lambda q: margin.rollout_margin(q, me, 350), in_axes=(a,))(p))(params)
-            agree.append(np.asarray((m.margin > 0) == ~m.fell))
-            falls.append(np.asarray(m.fell))
-        assert 0.2 < np.mean(falls) < 0.8  # a pushed set: both labels occur
-        assert np.mean(agree) >= AGREEMENT_MIN, method
+        m = jax.jit(jax.vmap(lambda q, me=Method[method]: margin.rollout_margin(q, me, 350),
+                             in_axes=(axes,)))(params)
+        fell = np.asarray(m.fell)
+        assert 0.2 < np.mean(fell) < 0.8  # a pushed set: both labels occur
+        assert np.mean(np.asarray(m.margin > 0) == ~fell) >= AGREEMENT_MIN, method
 
 
 TINY = """
