@@ -135,6 +135,8 @@ def _write(tmp_path, text, name="t.toml"):
     (("onset_phase = [0.25, 0.75]", "onset_phase = [0.5, 0.75]"),
      "heldout.onset_phase: shares the value(s) 0.5 with train.onset_phase"),
     (("budget = 8", "budget = 0"), "tune.budget = 0"),
+    (("budget = 8", "budget = 3"), "tune.budget = 3: must allow one evaluation of the training "
+     "pushes, >= 4 rollouts"),
     (("impulse = [3.0, 4.0]", "impulse = [-3.0, 4.0]"), "heldout.impulse value -3: must be >= 0"),
     (('methods = ["proposed"]', 'methods = ["proposd"]'),
      "tune.methods: unknown name 'proposd' (did you mean 'proposed'?)"),

@@ -100,6 +100,11 @@ class TuneConfig(_Strict):
         for where in ("train", "heldout"):
             _check_pushes(where, getattr(self, where).axes(), self.tune)
         _check_disjoint(self.train.axes(), self.heldout.axes())
+        n_train = math.prod(len(v) for v in self.train.axes().values())
+        per_eval = self.tune.batch if 0 < self.tune.batch < n_train else n_train
+        if self.tune.budget < per_eval:
+            raise ValueError(f"tune.budget = {self.tune.budget}: must allow one evaluation of "
+                             f"the training pushes, >= {per_eval} rollouts")
         for method in self.tune.methods:
             n = len(method_gains(self, method))
             if n == 0:
