@@ -9,7 +9,6 @@ and un-jitted (the tuning run jits them once per shape).
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any
 
 import jax
@@ -172,7 +171,3 @@ def acceptance_violation(acc: acceptance.Acceptance, i: int, h: float, r: float)
     if not acceptance.PEAK_LOW <= peak <= acceptance.PEAK_HIGH:
         return f"peak foot height {peak:.3f} h"
     return ""
-
-
-def is_finite_score(v: float) -> bool:
-    return isinstance(v, float) and math.isfinite(v)
