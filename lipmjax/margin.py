@@ -41,8 +41,8 @@ from lipmjax.struct import pytree_dataclass
 
 # [m] temperature of the soft minimum over ticks. Survivors' minima that matter (near the
 # boundary) are a few mm to cm; the soft minimum sits at most tau ln N below the true one
-# (1.2 cm for 400 ticks at the bound, but only over ticks within a few tau of the minimum, of
-# which there are few: the minimum is a sharp dip during the push).
+# (6 mm for 400 ticks at the bound, reached only if every tick sat at the minimum; only ticks
+# within a few tau of the minimum count, and the minimum is a sharp dip during the push).
 TAU = 1e-3
 # [m/s] slope of the fallen branch: a fall 1 s before the end of the horizon is -0.1 m, the
 # scale of a survivor's margin (the stepping COM stays about 0.13 m inside its reach)
