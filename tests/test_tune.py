@@ -162,6 +162,36 @@ def test_cmaes_needs_two_gains():
         parse_tune_config(raw)
 
 
+def test_gradient_optimiser_keeps_bounds_budget_and_constraints():
+    """run_gradient on a toy objective (no rollouts): it climbs toward the optimum, stays in the
+    box and below a projected limit, spends exactly the budget's whole steps, and undoes steps
+    that fail a constraint."""
+    from lipmjax.tune import optimizers as opt
+
+    space = opt.Space.from_bounds({"a": [0.0, 1.0], "b": [1.0, 100.0]})
+    assert space.log.tolist() == [False, True]
+    target = np.array([0.8, 0.5])
+    seen = []
+
+    def gradient(u):
+        return -float(np.sum((u - target) ** 2)), 0.0, -2.0 * (u - target)
+
+    def accept(u, smooth, hard, used):
+        seen.append((np.array(u), used))
+        return bool(u[1] < 0.45)  # a constraint the optimum breaks
+
+    def project(u):
+        return np.array([min(u[0], 0.7), u[1]])  # an analytic limit on the first coordinate
+
+    used = opt.run_gradient(space, np.array([0.1, 0.1]), 402, 4, 0.1, gradient, accept, project)
+    us = np.array([u for u, _ in seen])
+    assert used == 400 and [n for _, n in seen] == list(range(4, 404, 4))
+    assert np.all((us >= 0.0) & (us <= 1.0)) and np.all(us[:, 0] <= 0.7)
+    assert us[-1, 0] > 0.4 and abs(us[-1, 1] - 0.45) < 1e-3  # climbed up to the constraint
+    assert us[:, 1].max() < 0.45 + 0.1  # rejected steps are undone, not continued
+    # (the undone steps stall the other coordinate too, at 0.47 < 0.7: docs/tune.md says so)
+
+
 def test_tiny_tune_run_writes_every_file_and_a_sweep_takes_tuned_toml(tmp_path):
     out = tmp_path / "out"
     assert cli_main(["tune", str(_write(tmp_path, TINY)), "--out", str(out),
