@@ -1,4 +1,4 @@
-"""Command line: ``lipmjax rollout | sweep | plot | gap | replay | figures``.
+"""Command line: ``lipmjax rollout | sweep | plot | gap | replay | figures | tune``.
 
 The CLI is an entry point: it validates every input on the host (naming the field, the value
 and what is allowed) before any work starts, then jits (the library itself never jits:
@@ -13,7 +13,13 @@ import math
 import sys
 from collections.abc import Sequence
 
-from lipmjax.cli_common import UsageError, check_figure_file, check_output_dir, parse_assignments
+from lipmjax.cli_common import (
+    HelpFormatter,
+    UsageError,
+    check_figure_file,
+    check_output_dir,
+    parse_assignments,
+)
 from lipmjax.params import ParameterError
 from lipmjax.xla_flags import use_all_cpu_cores
 
@@ -50,16 +56,6 @@ def _direction(text: str):
     return value
 
 
-class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
-    """Help with every option's default (none shown for flags, lists and unset options: their
-    help says what happens without them), and epilogs (the examples) printed as written."""
-
-    def _get_help_string(self, action):
-        if action.default in (None, False, []) or isinstance(action, argparse._VersionAction):
-            return action.help
-        return super()._get_help_string(action)
-
-
 # Examples shown by ``--help``; tests/test_cli.py parses and checks every one of them.
 ROLLOUT_EXAMPLES = """examples:
   lipmjax rollout --magnitude 25 --duration 0.1 --onset 2.03 --plot loci.png
@@ -92,7 +88,7 @@ def _build_parser() -> argparse.ArgumentParser:
     from lipmjax.cli_common import version_text
 
     parser = argparse.ArgumentParser(
-        prog="lipmjax", formatter_class=_HelpFormatter,
+        prog="lipmjax", formatter_class=HelpFormatter,
         description="Push-recovery maps of two biped stepping controllers (point mass and "
         "MuJoCo MJX rigid body): one rollout, sweeps, their figures, the model gap, replays.",
         epilog="Environment variables (LIPMJAX_CPU_DEVICES, LIPMJAX_COORDINATOR, ...): "
@@ -101,7 +97,7 @@ def _build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     r = sub.add_parser("rollout", help="simulate one pushed scenario of one or both methods",
-                       formatter_class=_HelpFormatter, epilog=ROLLOUT_EXAMPLES,
+                       formatter_class=HelpFormatter, epilog=ROLLOUT_EXAMPLES,
                        description="Simulate one pushed scenario (point-mass backend) and print "
                        "its outcome; SI units throughout.")
     from lipmjax.methods import names
@@ -129,7 +125,7 @@ def _build_parser() -> argparse.ArgumentParser:
                    "formats; the folder must exist)")
 
     s = sub.add_parser("sweep", help="run a sweep config: result table, manifest, heatmaps",
-                       formatter_class=_HelpFormatter, epilog=SWEEP_EXAMPLES,
+                       formatter_class=HelpFormatter, epilog=SWEEP_EXAMPLES,
                        description="Run (or resume: the same command again) a TOML sweep "
                        "config (docs/sweeps.md).")
     s.add_argument("config", help="TOML sweep config (see sweeps/)")
@@ -142,22 +138,25 @@ def _build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.add_argument("--dry-run", action="store_true", help="print scenarios, chunks, memory and "
                    "an estimated time from a short measured run; compute nothing else")
+    s.add_argument("--params", metavar="FILE", help="a TOML whose [params] table (e.g. `lipmjax "
+                   "tune`'s tuned.toml) is merged into the config's [params]; a key in both is "
+                   "an error")
 
     p = sub.add_parser("plot", help="redraw every figure of a finished sweep from its results",
-                       formatter_class=_HelpFormatter,
+                       formatter_class=HelpFormatter,
                        epilog="example:\n  lipmjax plot results/default\n")
     p.add_argument("results_dir", help="a sweep's output folder (holds manifest.json and "
                    "results.parquet)")
 
     g = sub.add_parser("gap", help="model-gap map: point-mass vs rigid-body labels of two sweeps",
-                       formatter_class=_HelpFormatter, epilog="example:\n  lipmjax gap "
+                       formatter_class=HelpFormatter, epilog="example:\n  lipmjax gap "
                        "results/mjx_smoke_pm results/mjx_smoke --out results/mjx_smoke_gap\n")
     g.add_argument("point_mass_dir", help="output folder of the point-mass sweep")
     g.add_argument("rigid_dir", help="output folder of the same sweep with sweep.backend = mjx")
     g.add_argument("--out", required=True, help="folder for gap.parquet, the summary and maps")
 
     rp = sub.add_parser("replay", help="re-run one stored scenario of a sweep: outcome, check "
-                        "against the stored row, loci plot", formatter_class=_HelpFormatter,
+                        "against the stored row, loci plot", formatter_class=HelpFormatter,
                         epilog=REPLAY_EXAMPLES,
                         description="Re-run one row of a finished sweep's results.parquet with "
                         "the sweep's own parameters, backend and dtype, print its outcome and "
@@ -174,12 +173,16 @@ def _build_parser() -> argparse.ArgumentParser:
                     "scenario to FILE (as rollout --plot)")
 
     f = sub.add_parser("figures", help="regenerate the paper's figures from the package's code",
-                       formatter_class=_HelpFormatter, epilog=FIGURES_EXAMPLES)
+                       formatter_class=HelpFormatter, epilog=FIGURES_EXAMPLES)
     f.add_argument("outdir", help="output folder (created if missing)")
     f.add_argument("--quick", action="store_true",
                    help="small push maps and no rigid-body GIF (for tests)")
     f.add_argument("--only", metavar="NAME,...", help="only these figures: fig2, fig4, fig5, "
                    "fig10_11, fig7, fig8, push_maps, push_recovery, rigid_body (default: all)")
+
+    from lipmjax.tune.cli import add_parser as add_tune
+
+    add_tune(sub)
     return parser
 
 
@@ -311,6 +314,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             from lipmjax.replay import cmd_replay
 
             return cmd_replay(args)
+        if args.command == "tune":
+            from lipmjax.tune.cli import cmd_tune
+
+            return cmd_tune(args)
         if args.command == "figures":
             check_output_dir(args.outdir, "figures OUTDIR")
             from lipmjax.figures import FIGURES

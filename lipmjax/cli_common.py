@@ -9,10 +9,21 @@ Both CLI modules import this one and never each other (``lipmjax.cli`` only disp
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 from collections.abc import Sequence
 from pathlib import Path
+
+
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Help with every option's default (none shown for flags, lists and unset options: their
+    help says what happens without them), and epilogs (the examples) printed as written."""
+
+    def _get_help_string(self, action):
+        if action.default in (None, False, []) or isinstance(action, argparse._VersionAction):
+            return action.help
+        return super()._get_help_string(action)
 
 
 class UsageError(Exception):

@@ -93,8 +93,11 @@ def test_every_help_example_parses_and_its_set_values_are_accepted(monkeypatch, 
     sweep's configs load with their --set overrides."""
     monkeypatch.chdir(ROOT)
     parser = cli._build_parser()
+    from lipmjax.tune.cli import TUNE_EXAMPLES
+    from lipmjax.tune.config import load_tune_config
+
     examples = [cli.ROLLOUT_EXAMPLES, cli.SWEEP_EXAMPLES, cli.REPLAY_EXAMPLES,
-                cli.FIGURES_EXAMPLES]
+                cli.FIGURES_EXAMPLES, TUNE_EXAMPLES]
     seen = 0
     for argv in (a for e in examples for a in _examples(e)):
         args = parser.parse_args(argv)
@@ -103,7 +106,9 @@ def test_every_help_example_parses_and_its_set_values_are_accepted(monkeypatch, 
             cli._rollout_params(args)
         elif args.command == "sweep":
             load_config(args.config, cli_common.parse_assignments(args.set))
-    assert seen >= 9
+        elif args.command == "tune":
+            load_tune_config(args.config, cli_common.parse_assignments(args.set))
+    assert seen >= 11
 
 
 # --------------------------------------------------------------- environment variables

@@ -25,7 +25,8 @@ from lipmjax.xla_flags import avoid_mjx_cpu_deadlock
 
 def cmd_sweep(args) -> int:
     try:
-        cfg = load_config(args.config, parse_assignments(args.set))
+        cfg = load_config(args.config, parse_assignments(args.set),
+                          getattr(args, "params", None))
         out = check_output_dir(args.out or cfg.sweep.output,
                                "--out" if args.out else f"{args.config}: sweep.output")
         from lipmjax.sweep.runner import STAMP, check_output

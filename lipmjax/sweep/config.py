@@ -392,27 +392,46 @@ def parse_config(raw: dict, source: str = "<config>") -> SweepConfig:
     return cfg
 
 
-def load_config(path: str | Path, overrides: dict[str, Any] | None = None) -> SweepConfig:
-    """Read, override and validate a TOML sweep config; raises :class:`ConfigError`."""
+def read_params_file(path: str | Path) -> dict[str, Any]:
+    """The ``[params]`` table of a TOML file (e.g. ``lipmjax tune``'s ``tuned.toml``)."""
+    path = Path(path)
+    raw = _load_toml(path, "--params file")
+    if not isinstance(raw.get("params"), dict):
+        raise ConfigError(f"--params {path}: has no [params] table")
+    return raw["params"]
+
+
+def load_config(path: str | Path, overrides: dict[str, Any] | None = None,
+                params_file: str | Path | None = None) -> SweepConfig:
+    """Read, override and validate a TOML sweep config; raises :class:`ConfigError`.
+    ``params_file``: a TOML whose ``[params]`` is merged into the config's own (a key in both
+    is an error)."""
     path = Path(path)
     raw = _load_toml(path)
+    if params_file is not None:
+        own = raw.setdefault("params", {})
+        for key, value in read_params_file(params_file).items():
+            if key in own:
+                raise ConfigError(f"--params {params_file}: '{key}' is also in {path}'s [params] "
+                                  "(give it in one place)")
+            own[key] = value
     for key, value in (overrides or {}).items():
         apply_override(raw, key, value)
     return parse_config(raw, str(path))
 
 
-def _load_toml(path: Path) -> dict:
+def _load_toml(path: Path, what: str = "config file") -> dict:
     """The TOML file ``path`` as a dict; a :class:`ConfigError` naming the file (and the line
     and column of a decoding or syntax error) when it is missing, a folder, unreadable, not
     UTF-8 or not TOML."""
     if path.is_dir():
-        raise ConfigError(f"config file '{path}' is a folder; give a TOML file (see sweeps/)")
+        raise ConfigError(f"{what} '{path}' is a folder; give a TOML file (see sweeps/)")
     if not path.is_file():
-        raise ConfigError(f"config file '{path}' does not exist")
+        raise ConfigError(f"{what} '{path}' does not exist")
     try:
         data = path.read_bytes()
     except OSError as err:
-        raise ConfigError(f"config file '{path}' cannot be read: {err.strerror}") from None
+        raise ConfigError(f"{what} '{path}' cannot be read: {err.strerror}") from None
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as err:
