@@ -1,6 +1,6 @@
 """Host-side helpers shared by the command-line entry points (``lipmjax.cli`` and
 ``lipmjax.sweep.cli``): the usage error, the parsers of ``--set`` and ``--devices``, the
-checks of output folders and files (before any work), reading a result table with a message
+checks of output folders and files (before any work), reading a manifest with a message
 instead of a traceback, and the version line.
 
 Both CLI modules import this one and never each other (``lipmjax.cli`` only dispatches to
@@ -103,24 +103,9 @@ def check_figure_file(path: str | Path, field: str) -> Path:
     return path
 
 
-def read_table(path: str | Path, rebuild: str):
-    """``pandas.read_parquet(path)``, or a :class:`UsageError` saying the file is missing or
-    unreadable (truncated, not Parquet) and how to rebuild it (``rebuild``, a sentence)."""
-    import pandas as pd
-
-    path = Path(path)
-    if not path.is_file():
-        raise UsageError(f"'{path}' does not exist; {rebuild}")
-    try:
-        return pd.read_parquet(path)
-    except Exception as err:  # noqa: BLE001 - pyarrow raises several types for a bad file
-        first = (str(err).strip().splitlines() or [type(err).__name__])[0][:200]
-        raise UsageError(f"'{path}' is not a readable Parquet table ({first}); {rebuild}") from None
-
-
 def read_json(path: str | Path, rebuild: str) -> dict:
-    """A JSON file (a sweep's ``manifest.json``) or a :class:`UsageError` like
-    :func:`read_table`'s."""
+    """A JSON file (a sweep's ``manifest.json``), or a :class:`UsageError` saying it is missing
+    or unreadable and how to rebuild it (``rebuild``, a sentence)."""
     path = Path(path)
     if not path.is_file():
         raise UsageError(f"'{path}' does not exist; {rebuild}")

@@ -30,7 +30,7 @@ class Column:
     tables: tuple[str, ...]
 
 
-_R, _S, _B, _G, _O = "results", "summary", "boundary", "gap", "rollout"
+_R, _S, _B, _G, _O, _C = "results", "summary", "boundary", "gap", "rollout", "cells"
 
 COLUMNS: dict[str, Column] = {c.name: c for c in (
     # identity and the push
@@ -71,18 +71,36 @@ COLUMNS: dict[str, Column] = {c.name: c for c in (
            (_R, _O)),
     Column("peak_width", "m", "widest lateral stance (distance between the sole centres) in "
            "double support", (_R, _O)),
-    Column("regained", "bool", "back on the stepping cycle at the end of the horizon "
-           "(docs/falls.md)", (_R, _O)),
+    Column("regained", "bool / count", "back on the stepping cycle at the end of the horizon "
+           "(docs/falls.md); in cells: how many of the cell's scenarios are", (_R, _O, _C)),
     Column("impulse_delivered", "N s", "impulse applied within the horizon, summed over the "
            "ticks (equals impulse for a push that fits in the horizon, up to float rounding)",
            (_R,)),
     # summary.csv
     Column("scope", "name", "summary row kind: 'overall' (per method) or 'cell' (per duration "
            "and onset)", (_S,)),
-    Column("no_fall_fraction", "-", "fraction of the rows without a fall", (_S,)),
-    Column("largest_recovered_impulse", "N s", "largest impulse recovered (no fall)", (_S,)),
+    Column("no_fall_fraction", "-", "fraction of the rows without a fall", (_S, _C)),
+    Column("largest_recovered_impulse", "N s", "largest impulse recovered (no fall)", (_S, _C)),
     Column("smallest_fallen_impulse", "N s", "smallest impulse that fell (below "
-           "largest_recovered_impulse: a non-monotonic boundary)", (_S,)),
+           "largest_recovered_impulse: a non-monotonic boundary)", (_S, _C)),
+    Column("recovered_clipped", "bool", "largest_recovered_impulse is the largest impulse of "
+           "the grid (of the method, or of the cell's line): the true limit lies beyond the "
+           "grid, extend the magnitude axis", (_S,)),
+    # cells.parquet ([sweep] table = "cells"): per map cell, over its replicas
+    Column("n", "count", "scenarios in the cell (its replicas)", (_C,)),
+    Column("no_fall", "count", "scenarios without a fall", (_C,)),
+    # the fall criteria of lipmjax.outcome.Criterion (a test checks this list against it)
+    *(Column(f"fell_{c}", "count", f"scenarios that fell by {c.upper()} (docs/falls.md)", (_C,))
+      for c in ("com_reach", "foot_overlap", "torso_low", "tilt", "body_contact", "diverged")),
+    *(Column(f"mean_{k}", unit, f"mean of {k} over the cell" + extra, (_C,))
+      for k, unit, extra in (("fall_time", "s", "'s fallen scenarios (NaN if none)"),
+                             ("steps", "count", ""), ("zmp_sat_time", "s", ""),
+                             ("peak_icp_out", "m", ""), ("peak_width", "m", ""),
+                             ("impulse_delivered", "N s", ""))),
+    Column("largest_recovered_magnitude", "N", "the cell's magnitude if any of its scenarios "
+           "was recovered, else NaN", (_C,)),
+    Column("smallest_fallen_magnitude", "N", "the cell's magnitude if any of its scenarios "
+           "fell, else NaN", (_C,)),
     # boundary.parquet
     Column("jitter_com_x", "m", "replica jitter of the initial COM, x", (_B,)),
     Column("jitter_com_y", "m", "replica jitter of the initial COM, y", (_B,)),
@@ -157,6 +175,6 @@ def markdown() -> str:
     for c in COLUMNS.values():
         lines.append(f"| `{c.name}` | {c.unit} | {c.meaning} | {', '.join(c.tables)} |")
     lines += ["", "Tables: results = `results.parquet`, summary = `summary.csv`, boundary = "
-              "`boundary.parquet`, gap = `gap.parquet`, rollout = `lipmjax rollout --json` (and "
+              "`boundary.parquet`, gap = `gap.parquet`, cells = `cells.parquet`, rollout = `lipmjax rollout --json` (and "
               "`replay --json`)."]
     return "\n".join(lines) + "\n"

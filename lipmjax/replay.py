@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from lipmjax.cli_common import UsageError, check_figure_file, read_json, read_table
+from lipmjax.cli_common import UsageError, check_figure_file
 
 # the outcome columns a replay recomputes (lipmjax.results.outcome_columns), and which of them
 # are labels (equal on any engine) rather than floats (equal bit for bit on the same engine)
@@ -36,11 +36,6 @@ SHOWN_VALUES = 12  # distinct values listed per column in a --where error
 # Largest chunk replayed whole to reproduce float metrics bit for bit (replay_row); a larger
 # one runs the row alone (labels equal, floats within a few ulp)
 REPLAY_MAX_ROWS = 1 << 23
-
-
-def _sweep_hint(results_dir: Path) -> str:
-    return (f"re-run the sweep that wrote it (lipmjax sweep CONFIG --out {results_dir}: "
-            "finished chunks in parts/ are kept)")
 
 
 def _values_text(values) -> str:
@@ -236,14 +231,20 @@ def compare(stored: pd.Series, replayed: dict) -> dict:
 
 
 def cmd_replay(args) -> int:
+    from lipmjax.sweep.cli import check_saved_tables
     from lipmjax.sweep.config import ConfigError, parse_config
+    from lipmjax.sweep.report import TableError, read_table
 
     out = Path(args.results_dir)
-    if not out.is_dir():
-        raise UsageError(f"'{out}' is not a folder holding a finished sweep")
-    hint = _sweep_hint(out)
-    manifest = read_json(out / "manifest.json", hint)
-    df = read_table(out / "results.parquet", hint)
+    manifest = check_saved_tables(out)
+    if manifest.get("table") == "cells":
+        raise UsageError(f"'{out}' holds a sweep with table = \"cells\" (counts per map cell, no "
+                         "row per scenario): replay needs one row per scenario; re-run the sweep "
+                         "with --set sweep.table=scenarios, or a smaller one over the cell")
+    try:
+        df = read_table(out, "results.parquet", manifest)
+    except TableError as err:
+        raise UsageError(str(err)) from None
     try:
         cfg = parse_config(manifest["config"], str(out / "manifest.json"))
     except (ConfigError, KeyError) as err:

@@ -238,8 +238,18 @@ def test_plot_slice_must_be_a_grid_value(tmp_path):
 
 
 def test_shipped_configs_pass_every_check():
+    """Every shipped config loads: the sweeps as sweep configs, the tuning runs (a [tune]
+    table) as tuning configs."""
+    import tomllib
+
+    from lipmjax.tune.config import load_tune_config
+
+    kinds = {"sweep": 0, "tune": 0}
     for path in sorted((ROOT / "sweeps").glob("*.toml")):
-        load_config(path)
+        kind = "tune" if "tune" in tomllib.loads(path.read_text()) else "sweep"
+        (load_tune_config if kind == "tune" else load_config)(path)
+        kinds[kind] += 1
+    assert kinds["sweep"] >= 9 and kinds["tune"] >= 3, kinds
 
 
 def test_plotting_select_never_takes_the_nearest_value():
@@ -264,6 +274,10 @@ def test_every_column_of_a_sweep_has_a_unit_and_the_docs_are_current(tiny_run):
     with pytest.raises(KeyError, match="not documented"):
         columns.describe("nonsense")
     assert (ROOT / "docs" / "columns.md").read_text() == columns.markdown()
+    from lipmjax.sweep.cells import COUNTS, SUMS  # the cells table's own columns
+
+    for col in (*COUNTS, *(f"mean_{k}" for k in SUMS)):
+        assert columns.describe(col).unit, col
 
 
 def test_rollout_json_has_units_and_owns_stdout(capsys):
@@ -299,8 +313,8 @@ def test_truncated_results_table_is_a_message(tiny_run, tmp_path, capsys):
                  ["gap", str(bad), str(tiny_run[1]), "--out", str(tmp_path / "g")]):
         assert cli_main(argv) == 2
         err = _error(capsys)
-        assert "results.parquet' is not a readable Parquet table" in err, err
-        assert "re-run the sweep" in err
+        assert "results.parquet' is unreadable" in err, err
+        assert "rebuild it with `lipmjax sweep" in err
     (bad / "manifest.json").write_text("{")
     assert cli_main(["plot", str(bad)]) == 2
     assert "manifest.json' is not readable JSON" in _error(capsys)

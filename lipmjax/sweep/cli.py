@@ -2,7 +2,7 @@
 
 Every input is checked before any work: the config (file, TOML, keys, values), ``--set``,
 ``--devices`` and the output folder (a file, or a folder that is not writable, is refused);
-``plot`` and ``gap`` read saved tables through :func:`lipmjax.cli_common.read_table`, so a
+``plot`` and ``gap`` check saved tables first (:func:`check_saved_tables`), so a
 missing or truncated table is one message saying how to rebuild it, not a traceback.
 """
 
@@ -17,7 +17,6 @@ from lipmjax.cli_common import (
     parse_assignments,
     parse_device_ids,
     read_json,
-    read_table,
 )
 from lipmjax.sweep.config import ConfigError, load_config
 from lipmjax.xla_flags import avoid_mjx_cpu_deadlock
@@ -77,23 +76,24 @@ def cmd_sweep(args) -> int:
     return 0
 
 
-def rebuild_hint(results_dir) -> str:
-    """How to rebuild a sweep's tables (for messages about a missing or unreadable one)."""
-    return (f"re-run the sweep that wrote it (lipmjax sweep CONFIG --out {results_dir}: "
-            "finished chunks in parts/ are kept)")
-
-
-def check_saved_tables(results_dir: Path) -> None:
+def check_saved_tables(results_dir: Path) -> dict:
     """Refuse, with a message, a sweep folder whose manifest or Parquet tables are missing or
-    unreadable (a truncated ``results.parquet``), before drawing anything."""
-    hint = rebuild_hint(results_dir)
+    unreadable (a truncated ``results.parquet``), before drawing anything; the manifest.
+    Only each table's footer is read (the last thing written), never the whole table."""
+    from lipmjax.sweep.report import TableError, check_table, rebuild_hint
+
     if not results_dir.is_dir():
         raise UsageError(f"'{results_dir}' is not a folder holding a finished sweep")
-    read_json(results_dir / "manifest.json", hint)
-    read_table(results_dir / "results.parquet", hint)
-    for name in ("acceptance.parquet", "boundary.parquet"):
-        if (results_dir / name).exists():
-            read_table(results_dir / name, hint)
+    manifest = read_json(results_dir / "manifest.json", rebuild_hint(results_dir))
+    main = "cells.parquet" if manifest.get("table") == "cells" else "results.parquet"
+    try:
+        check_table(results_dir, main, manifest)
+        for name in ("acceptance.parquet", "boundary.parquet"):
+            if (results_dir / name).exists():
+                check_table(results_dir, name, manifest)
+    except TableError as err:
+        raise UsageError(str(err)) from None
+    return manifest
 
 
 def cmd_plot(args) -> int:
@@ -113,7 +113,7 @@ def cmd_gap(args) -> int:
     from lipmjax.sweep.gap import write_gap
 
     for folder in (args.point_mass_dir, args.rigid_dir):
-        read_table(Path(folder) / "results.parquet", rebuild_hint(folder))
+        check_saved_tables(Path(folder))
     check_output_dir(args.out, "--out")
     try:
         write_gap(args.point_mass_dir, args.rigid_dir, args.out)

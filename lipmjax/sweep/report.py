@@ -32,7 +32,9 @@ class TableError(FileNotFoundError):
     """A sweep's table is missing or unreadable; the message says how to rebuild it."""
 
 
-def _rebuild_hint(out: Path, manifest: dict | None) -> str:
+def rebuild_hint(out: Path, manifest: dict | None = None) -> str:
+    """How to rebuild a sweep's tables (the sweep command of its manifest where it has one),
+    for messages about a missing or unreadable table."""
     argv = (manifest or {}).get("argv") or []
     sweep_cmd = len(argv) > 2 and argv[1] == "sweep"  # run from the CLI (not in-process)
     config = argv[2] if sweep_cmd else "CONFIG"
@@ -46,7 +48,7 @@ def read_table(out: Path, name: str, manifest: dict | None = None,
     :class:`TableError` saying how to rebuild it."""
     path = Path(out) / name
     if not path.exists():
-        raise TableError(f"'{path}' does not exist: {_rebuild_hint(out, manifest)}")
+        raise TableError(f"'{path}' does not exist: {rebuild_hint(out, manifest)}")
     try:
         if columns is not None:
             import pyarrow.parquet as pq
@@ -56,7 +58,7 @@ def read_table(out: Path, name: str, manifest: dict | None = None,
         return pd.read_parquet(path, columns=columns)
     except Exception as err:  # noqa: BLE001 - pyarrow raises several types for a bad file
         raise TableError(f"'{path}' is unreadable ({type(err).__name__}: "
-                         f"{str(err).splitlines()[0][:200]}): {_rebuild_hint(out, manifest)}"
+                         f"{str(err).splitlines()[0][:200]}): {rebuild_hint(out, manifest)}"
                          ) from None
 
 
@@ -67,12 +69,12 @@ def check_table(out: Path, name: str, manifest: dict | None = None) -> None:
 
     path = Path(out) / name
     if not path.exists():
-        raise TableError(f"'{path}' does not exist: {_rebuild_hint(out, manifest)}")
+        raise TableError(f"'{path}' does not exist: {rebuild_hint(out, manifest)}")
     try:
         pq.read_metadata(path)
     except Exception as err:  # noqa: BLE001 - pyarrow raises several types for a bad file
         raise TableError(f"'{path}' is unreadable ({type(err).__name__}: "
-                         f"{str(err).splitlines()[0][:200]}): {_rebuild_hint(out, manifest)}"
+                         f"{str(err).splitlines()[0][:200]}): {rebuild_hint(out, manifest)}"
                          ) from None
 
 
@@ -214,7 +216,7 @@ def write_report(out: Path, log=print) -> dict:
         manifest = json.loads(manifest_path.read_text())
     except ValueError as err:
         raise TableError(f"'{manifest_path}' is unreadable ({err}): "
-                         f"{_rebuild_hint(out, None)}") from None
+                         f"{rebuild_hint(out, None)}") from None
     stage = manifest.get("stage", "finished")  # manifests before stages: finished
     cfg = parse_config(manifest["config"], str(manifest_path))
     if stage == "running":
