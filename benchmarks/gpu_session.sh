@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Device calls of the scale and tuning work, one GPU (output in $OUT):
+#   bash benchmarks/gpu_session.sh scale   the default sweep's table (to compare with a CPU run),
+#                                          gpu_large and huge end to end, cold then warm cache
+#   bash benchmarks/gpu_session.sh tune    gradient speed (bench_grad) and a full tuning run
+# Wheels that the device image lacks (filelock, optax, absl-py, cma) travel in .whl/
+# (docs/performance.md).
+set -u
+export PYTHONUNBUFFERED=1
+L="$OUT/log_$1.txt"
+nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$L"
+python3 -c "import jax, jaxlib; print('jax', jax.__version__, 'jaxlib', jaxlib.__version__, jax.devices())" | tee -a "$L"
+date -u | tee -a "$L"
+if [ "$1" = scale ]; then
+  timeout 60 python3 -m lipmjax sweep sweeps/default.toml --out /tmp/default --no-progress 2>&1 | tail -4 | tee -a "$L"
+  cp /tmp/default/results.parquet "$OUT/default_gpu_results.parquet"
+  timeout 100 python3 benchmarks/bench_e2e.py --cases gpu-large gpu-large --timeout 45 \
+      --out "$OUT/e2e_gpu_large.json" 2>&1 | tail -40 | tee -a "$L"
+  timeout 330 python3 benchmarks/bench_e2e.py --cases huge huge --timeout 160 \
+      --out "$OUT/e2e_gpu_huge.json" 2>&1 | tail -40 | tee -a "$L"
+else
+  timeout 200 python3 benchmarks/bench_grad.py --method proposed --batches 256 1024 4096 \
+      --out "$OUT/grad_gpu_proposed.json" 2>&1 | tail -25 | tee -a "$L"
+  timeout 150 python3 benchmarks/bench_grad.py --method previous --batches 256 1024 \
+      --out "$OUT/grad_gpu_previous.json" 2>&1 | tail -25 | tee -a "$L"
+  /usr/bin/time -v timeout 200 python3 -m lipmjax tune sweeps/tune_smoke.toml --out /tmp/ts \
+      --no-progress > /tmp/ts.log 2> /tmp/ts.time
+  tail -5 /tmp/ts.log | tee -a "$L"; grep -E "Maximum resident|Elapsed" /tmp/ts.time | tee -a "$L"
+  cp /tmp/ts/tuned.json "$OUT/tune_smoke_gpu.json" 2>/dev/null
+fi
