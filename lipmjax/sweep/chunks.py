@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from lipmjax.sweep.config import SweepConfig
+from lipmjax.sweep.grid import push_columns
 
 # normals drawn per call while advancing a jitter stream (memory of the skip, 8 MB)
 _SKIP_BLOCK = 1 << 20
@@ -91,13 +92,7 @@ class LazyGrid:
             for name in self.cfg.sensitivity.gains:
                 vals = np.array([float(change.get(name, base[name])) for _, change in self.settings])
                 df[name] = vals[which]
-        if "direction" not in df:
-            df["direction"] = "toward_swing"
-        df["direction"] = df["direction"].astype(str)
-        if "impulse" in df:
-            df["magnitude"] = df["impulse"] / df["duration"]
-        else:
-            df["impulse"] = df["magnitude"] * df["duration"]
+        push_columns(df)
         df.insert(0, "scenario", s)
         return df
 

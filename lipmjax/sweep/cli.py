@@ -65,7 +65,8 @@ def cmd_sweep(args) -> int:
         jax.config.update("jax_enable_x64", x64_before)  # in-process callers (tests) keep theirs
     if not manifest:  # a non-zero process of a multi-process run
         return 0
-    print(f"{manifest['rows']} rows ({manifest['rows_resumed']} resumed) on "
+    what = "cells" if cfg.sweep.table == "cells" else "rows"  # cells mode: per-cell sums
+    print(f"{manifest['rows']} {what} ({manifest['rows_resumed']} resumed) on "
           f"{manifest['device_kind']} x{len(manifest['devices'])}; compile "
           + ", ".join(f"{m} {t:.1f} s" for m, t in manifest["compile_s"].items() if t)
           + (f"; run {manifest['run_s']:.1f} s, {manifest['scenario_steps_per_s']:.3g} "

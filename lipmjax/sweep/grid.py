@@ -36,13 +36,7 @@ def scenario_grid(cfg: SweepConfig) -> pd.DataFrame:
                 part[name] = float(change.get(name, base[name]))
             parts.append(part)
         df = pd.concat(parts, ignore_index=True)
-    if "direction" not in df:
-        df["direction"] = "toward_swing"
-    df["direction"] = df["direction"].astype(str)
-    if "impulse" in df:
-        df["magnitude"] = df["impulse"] / df["duration"]
-    else:
-        df["impulse"] = df["magnitude"] * df["duration"]
+    push_columns(df)
     df.insert(0, "scenario", np.arange(len(df), dtype=np.int64))
     reps = cfg.sweep.replicas
     df = df.loc[df.index.repeat(reps)].reset_index(drop=True)
@@ -94,3 +88,16 @@ def swept_columns(cfg: SweepConfig) -> list[str]:
     phase = ["onset_phase"] if "onset_phase" in cfg.axes else []
     return ["method", "scenario", "replica", "magnitude", "duration", "onset", *phase,
             "direction", "impulse", *extra]
+
+
+def push_columns(df: pd.DataFrame) -> None:
+    """Complete a grid's push columns in place: ``direction`` as text (``toward_swing`` where
+    the grid has no direction axis), and whichever of ``magnitude`` [N] / ``impulse`` [N s] the
+    grid does not sweep, from the other and ``duration``."""
+    if "direction" not in df:
+        df["direction"] = "toward_swing"
+    df["direction"] = df["direction"].astype(str)
+    if "impulse" in df:
+        df["magnitude"] = df["impulse"] / df["duration"]
+    else:
+        df["impulse"] = df["magnitude"] * df["duration"]
