@@ -169,6 +169,16 @@ def test_config_files_that_cannot_be_read(tmp_path, capsys):
         err = _error(capsys)
         assert message in err and str(path) in err, err
     assert "line 1" in str(pytest.raises(ConfigError, load_config, tmp_path / "bad.toml").value)
+    # the tuning command reads its configs the same way, and each command names the other's
+    for path, message in [(latin, "not UTF-8 text: byte 0xef at line 3, column 10"),
+                          (tmp_path / "missing.toml", "does not exist"),
+                          (ROOT / "sweeps" / "default.toml", "a sweep config (it has a [sweep] "
+                           "table, no [tune]): run `lipmjax sweep")]:
+        assert cli_main(["tune", str(path), "--out", str(tmp_path / "o")]) == 2
+        err = _error(capsys)
+        assert message in err, err
+    assert cli_main(["sweep", str(ROOT / "sweeps" / "tune_smoke.toml")]) == 2
+    assert "a tuning config (it has a [tune] table, no [sweep]): run `lipmjax tune" in _error(capsys)
 
 
 def test_rollout_plot_is_checked_before_the_simulation(tmp_path, capsys, monkeypatch):

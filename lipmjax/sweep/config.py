@@ -328,14 +328,17 @@ def _unknown(where: str, name: str, known: list[str]) -> str:
     return f"{where}: unknown name '{name}'{hint}; allowed: {', '.join(known)}"
 
 
-def _format_validation(err: ValidationError, raw: dict) -> str:
+def format_validation(err: ValidationError, root: type[BaseModel] | None = None) -> str:
+    """pydantic's errors of a config (``root``: its model, default :class:`SweepConfig`) as
+    one line: unknown keys with the allowed ones (and a did-you-mean), missing keys, and each
+    bad value with what is allowed."""
     lines = []
     for e in err.errors():
         loc = ".".join(str(p) for p in e["loc"])
         kind = e["type"]
         if kind == "extra_forbidden":
             parent, key = e["loc"][:-1], str(e["loc"][-1])
-            model = _model_at(parent)
+            model = _model_at(parent, root or SweepConfig)
             fields = sorted(model.model_fields) if model else []
             lines.append(_unknown(".".join(map(str, parent)) or "config", key, fields))
         elif kind == "missing":
@@ -348,8 +351,8 @@ def _format_validation(err: ValidationError, raw: dict) -> str:
     return "; ".join(dict.fromkeys(lines))
 
 
-def _model_at(loc) -> type[BaseModel] | None:
-    model: Any = SweepConfig
+def _model_at(loc, root: type[BaseModel]) -> type[BaseModel] | None:
+    model: Any = root
     for part in loc:
         field = model.model_fields.get(str(part)) if hasattr(model, "model_fields") else None
         if field is None:
@@ -374,11 +377,14 @@ def apply_override(raw: dict, key: str, value: Any) -> None:
 
 
 def parse_config(raw: dict, source: str = "<config>") -> SweepConfig:
+    if "tune" in raw and "sweep" not in raw:
+        raise ConfigError(f"{source}: a tuning config (it has a [tune] table, no [sweep]): run "
+                          f"`lipmjax tune {source} --out DIR`")
     raw = copy.deepcopy(raw)
     try:
         cfg = SweepConfig.model_validate(raw)
     except ValidationError as err:
-        raise ConfigError(f"{source}: {_format_validation(err, raw)}") from None
+        raise ConfigError(f"{source}: {format_validation(err)}") from None
     where = "[params]"
     try:
         validate(cfg.base_params())
@@ -395,7 +401,7 @@ def parse_config(raw: dict, source: str = "<config>") -> SweepConfig:
 def read_params_file(path: str | Path) -> dict[str, Any]:
     """The ``[params]`` table of a TOML file (e.g. ``lipmjax tune``'s ``tuned.toml``)."""
     path = Path(path)
-    raw = _load_toml(path, "--params file")
+    raw = load_toml(path, "--params file")
     if not isinstance(raw.get("params"), dict):
         raise ConfigError(f"--params {path}: has no [params] table")
     return raw["params"]
@@ -407,7 +413,7 @@ def load_config(path: str | Path, overrides: dict[str, Any] | None = None,
     ``params_file``: a TOML whose ``[params]`` is merged into the config's own (a key in both
     is an error)."""
     path = Path(path)
-    raw = _load_toml(path)
+    raw = load_toml(path)
     if params_file is not None:
         own = raw.setdefault("params", {})
         for key, value in read_params_file(params_file).items():
@@ -420,10 +426,11 @@ def load_config(path: str | Path, overrides: dict[str, Any] | None = None,
     return parse_config(raw, str(path))
 
 
-def _load_toml(path: Path, what: str = "config file") -> dict:
+def load_toml(path: str | Path, what: str = "config file") -> dict:
     """The TOML file ``path`` as a dict; a :class:`ConfigError` naming the file (and the line
     and column of a decoding or syntax error) when it is missing, a folder, unreadable, not
     UTF-8 or not TOML."""
+    path = Path(path)
     if path.is_dir():
         raise ConfigError(f"{what} '{path}' is a folder; give a TOML file (see sweeps/)")
     if not path.is_file():

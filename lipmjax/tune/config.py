@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import copy
 import math
-import tomllib
 from pathlib import Path
 from typing import Any, Literal
 
@@ -31,6 +30,8 @@ from lipmjax.sweep.config import (
     _Strict,
     _unknown,
     apply_override,
+    format_validation,
+    load_toml,
 )
 
 OPTIMIZERS = ("gradient", "cmaes", "random")
@@ -216,32 +217,15 @@ def _check_disjoint(train: dict, heldout: dict) -> None:
                              "durations, onsets and strengths)")
 
 
-def _format_validation(err: ValidationError) -> str:
-    lines = []
-    for e in err.errors():
-        loc = ".".join(str(p) for p in e["loc"])
-        if e["type"] == "extra_forbidden":
-            parent, key = e["loc"][:-1], str(e["loc"][-1])
-            model: Any = TuneConfig
-            for part in parent:
-                field = getattr(model, "model_fields", {}).get(str(part))
-                model = field.annotation if field is not None else None
-            fields = sorted(getattr(model, "model_fields", {}))
-            lines.append(_unknown(".".join(map(str, parent)) or "config", key, fields))
-        elif e["type"] == "missing":
-            lines.append(f"{loc}: missing (required)")
-        else:
-            msg = e["msg"].removeprefix("Value error, ")
-            lines.append(f"{loc} = {e.get('input')!r}: {msg}" if loc else msg)
-    return "; ".join(dict.fromkeys(lines))
-
-
 def parse_tune_config(raw: dict, source: str = "<config>") -> TuneConfig:
+    if "sweep" in raw and "tune" not in raw:
+        raise ConfigError(f"{source}: a sweep config (it has a [sweep] table, no [tune]): run "
+                          f"`lipmjax sweep {source}`")
     raw = copy.deepcopy(raw)
     try:
         cfg = TuneConfig.model_validate(raw)
     except ValidationError as err:
-        raise ConfigError(f"{source}: {_format_validation(err)}") from None
+        raise ConfigError(f"{source}: {format_validation(err, TuneConfig)}") from None
     try:
         validate(cfg.base_params())
     except ParameterError as err:
@@ -254,13 +238,7 @@ def parse_tune_config(raw: dict, source: str = "<config>") -> TuneConfig:
 def load_tune_config(path: str | Path, overrides: dict[str, Any] | None = None) -> TuneConfig:
     """Read, override (``--set tune.optimizer=cmaes``) and validate a TOML tuning config;
     raises :class:`~lipmjax.sweep.config.ConfigError`."""
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"config file '{path}' does not exist")
-    try:
-        raw = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{path}: not valid TOML: {err}") from None
+    raw = load_toml(path)
     for key, value in (overrides or {}).items():
         apply_override(raw, key, value)
     return parse_tune_config(raw, str(path))
