@@ -74,3 +74,37 @@ class SteppingMethod:
 
     def __repr__(self) -> str:
         return f"SteppingMethod({self.name!r})"
+
+
+def switch(methods, index) -> SteppingMethod:
+    """One stepping method that runs ``methods[index]``, with ``index`` a traced integer: several
+    methods in one compiled program (a rigid-body rollout compiles for about a minute on a CPU,
+    :func:`lipmjax.mjx.rollout_methods`). ``methods``: registered names or SteppingMethods.
+
+    Under ``vmap`` with a batched ``index`` every method's swing stage runs on every row and the
+    row's own result is selected (``lax.switch`` becomes a select), so each row is bit for bit
+    its own method's tick; the stages are cheap next to the physics. The phase variable is cast
+    to a common dtype. Not registered (it is built inside a traced function, around a tracer).
+    """
+    import jax
+
+    from lipmjax.methods import get  # (lipmjax.methods imports this module)
+
+    chosen = tuple(get(m) for m in methods)
+
+    def swing(params, s: SwingInput):
+        branches = [lambda p, s, m=m: _common_phase(m.swing(p, s), s.phi) for m in chosen]
+        return jax.lax.switch(index, branches, params, s)
+
+    def lift_height(params):
+        return jax.lax.switch(index, [lambda p, m=m: jnp.asarray(m.lift_height(p))
+                                      for m in chosen], params)
+
+    return SteppingMethod(name="switch_" + "_".join(m.name for m in chosen),
+                          summary="one of " + ", ".join(m.name for m in chosen) + " by a traced index",
+                          swing=swing, lift_height=lift_height)
+
+
+def _common_phase(out, like):
+    pos, vel, phase = out
+    return pos, vel, jnp.asarray(phase, like.dtype) * jnp.ones_like(like)

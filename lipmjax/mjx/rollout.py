@@ -13,7 +13,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from lipmjax import dynamics, oscillator, push, support
+from lipmjax import dynamics, oscillator, push, stepping, support
 from lipmjax import outcome as outcome_lib
 from lipmjax.controller import Command, Feet, Method, control, nominal_feet
 from lipmjax.mjx.ik import joint_targets, pose_com, pose_qpos, servo_inputs, torso_target
@@ -148,8 +148,10 @@ def init(params: Params, mparams: MjxParams = MjxParams()) -> MjxState:
         return q, pose_qpos(torso, q)
 
     torso = com3 + jnp.array([0.0, 0.0, 0.02], dtype)
-    for _ in range(_INIT_ITERS):
-        torso = torso + (com3 - pose_com(m, d, pose(torso)[1]))
+    # a loop, not unrolled: one traced kinematics pass instead of _INIT_ITERS (this alone was a
+    # third of an MJX rollout's compile time on a CPU)
+    torso = jax.lax.fori_loop(
+        0, _INIT_ITERS, lambda _, t: t + (com3 - pose_com(m, d, pose(t)[1])), torso)
     q, qpos = pose(torso)
     vel = jnp.concatenate([jnp.asarray(params.initial.com_vel, dtype), jnp.zeros(1, dtype)])
     q_dot = (pose(torso + vel * _INIT_VEL_EPS)[0] - q) / _INIT_VEL_EPS
@@ -289,6 +291,26 @@ def rollout_batch(params: Params, method: Method, n_steps: int, record: bool = F
     compilation cache serves every process after the first (an MJX rollout takes about a minute
     to compile on a CPU)."""
     return jax.vmap(lambda p: rollout(p, method, n_steps, record, mparams)[1:])(params)
+
+
+def rollout_methods(params: Params, methods: tuple, n_steps: int, record: bool = False,
+                    mparams: MjxParams = MjxParams()):
+    """:func:`rollout_batch` of each of ``methods`` (names, static) on the same batch, in one
+    program: the physics is traced and compiled once for all of them
+    (:func:`lipmjax.stepping.switch`), not once per method. Returns (Outcome, MjxTrace or None)
+    with leading axes (method, row): row ``[k, i]`` is ``methods[k]``'s rollout of row ``i``
+    (each row checked against MuJoCo C in tests/mjx_common.py). The tests and notebook 03 call
+    it with the same batch and horizon, so that JAX's persistent compilation cache serves all
+    of them."""
+    k = len(methods)
+    n = jax.tree_util.tree_leaves(params)[0].shape[0]
+    # one batch of k x n rows with a method index per row (one vmap level: tracing a nested
+    # vmap of the physics took 1.6 times as long)
+    rows = jax.tree_util.tree_map(lambda x: jnp.concatenate([x] * k), params)
+    index = jnp.repeat(jnp.arange(k), n)
+    out = jax.vmap(lambda p, i: rollout(p, stepping.switch(methods, i), n_steps, record,
+                                        mparams)[1:])(rows, index)
+    return jax.tree_util.tree_map(lambda x: x.reshape(k, n, *x.shape[1:]), out)
 
 
 def finish(params: Params, state: MjxState,
