@@ -144,9 +144,12 @@ def _build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("plot", help="redraw every figure of a finished sweep from its results",
                        formatter_class=HelpFormatter,
-                       epilog="example:\n  lipmjax plot results/default\n")
+                       epilog="examples:\n  lipmjax plot results/default\n"
+                       "  lipmjax plot results/default --formats png,svg\n")
     p.add_argument("results_dir", help="a sweep's output folder (holds manifest.json and "
                    "results.parquet)")
+    p.add_argument("--formats", metavar="LIST", help="comma-separated figure formats (png, pdf, "
+                   "svg) instead of the config's [plot] formats")
 
     g = sub.add_parser("gap", help="model-gap map: point-mass vs rigid-body labels of two sweeps",
                        formatter_class=HelpFormatter, epilog="example:\n  lipmjax gap "

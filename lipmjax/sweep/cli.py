@@ -73,7 +73,8 @@ def cmd_sweep(args) -> int:
              "scenario-steps/s" if manifest["run_s"] else ""))
     print(manifest["report"]["text"])
     table = "results.parquet, cells.parquet" if cfg.sweep.table == "scenarios" else "cells.parquet"
-    print(f"wrote {out}/{table}, manifest.json, summary.csv and the maps")
+    figures = " and the maps" if cfg.plot.formats else " (no figures: [plot] formats = [])"
+    print(f"wrote {out}/{table}, manifest.json, summary.csv{figures}")
     return 0
 
 
@@ -98,12 +99,20 @@ def check_saved_tables(results_dir: Path) -> dict:
 
 
 def cmd_plot(args) -> int:
+    from lipmjax.sweep.config import FIGURE_FORMATS
     from lipmjax.sweep.report import write_report
 
+    formats = None
+    if getattr(args, "formats", None) is not None:
+        formats = [f.strip().lower() for f in args.formats.split(",") if f.strip()]
+        bad = [f for f in formats if f not in FIGURE_FORMATS]
+        if bad or not formats or len(set(formats)) != len(formats):
+            raise UsageError(f"--formats {args.formats!r}: give distinct formats from "
+                             f"{', '.join(FIGURE_FORMATS)}, comma-separated (e.g. png,pdf)")
     out = Path(args.results_dir)
     check_saved_tables(out)
     try:
-        res = write_report(out)
+        res = write_report(out, formats=formats)
     except (FileNotFoundError, ValueError) as err:  # ConfigError, a slice off the grid
         raise UsageError(str(err)) from None
     print(f"wrote {len(res['written'])} files in {args.results_dir}")

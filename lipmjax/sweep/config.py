@@ -121,8 +121,21 @@ class MapSpec(_Strict):
     where: dict[str, float | str] = {}
 
 
+FIGURE_FORMATS = ("png", "pdf", "svg")
+
+
 class Plot(_Strict):
     maps: list[MapSpec] = []
+    formats: list[Literal["png", "pdf", "svg"]] = Field(
+        ["png", "pdf"], description="file formats of every figure of the report; [] writes "
+        "the tables and summary.csv only (draw later with `lipmjax plot DIR --formats png`)")
+
+    @field_validator("formats")
+    @classmethod
+    def _unique_formats(cls, v):
+        if len(set(v)) != len(v):
+            raise ValueError(f"formats {v} lists a format twice")
+        return v
 
 
 class Boundary(_Strict):

@@ -204,10 +204,10 @@ def sensitivity_table(df: pd.DataFrame, cfg: SweepConfig,
     return table
 
 
-def write_report(out: Path, log=print) -> dict:
-    """Redraw every figure and the summary of the sweep saved in ``out``."""
-    from lipmjax import plotting
-
+def write_report(out: Path, log=print, formats: list[str] | None = None) -> dict:
+    """Redraw every figure and the summary of the sweep saved in ``out``, in ``formats``
+    (default: the config's ``[plot] formats``; none: the tables only, without importing
+    matplotlib)."""
     out = Path(out)
     manifest_path = out / "manifest.json"
     if not manifest_path.exists():
@@ -227,6 +227,9 @@ def write_report(out: Path, log=print) -> dict:
         log(f"note: the sweep in '{out}' is unfinished (stage '{stage}'): drawing its tables; "
             + ("the boundary stage has not finished, so boundary figures are missing or old"
                if cfg.boundary.enabled else "") + "; run the same sweep command to finish it")
+    formats = list(cfg.plot.formats if formats is None else formats)
+    if formats:
+        from lipmjax import plotting
     maps = [m.model_dump() for m in cfg.plot.maps] or default_maps(cfg)
     # what the maps and the summary read of the cells table (all of it for the sensitivity)
     needed = None if cfg.sensitivity.gains else (
@@ -241,7 +244,7 @@ def write_report(out: Path, log=print) -> dict:
     methods = cfg.sweep.methods
     bound = map_bounds(manifest, df)
     written = []
-    for spec in maps:
+    for spec in maps if formats else []:
         sub = plotting.select(df, spec["where"])
         if sub.empty:
             log(f"map {spec}: no rows match 'where'; skipped")
@@ -252,7 +255,7 @@ def write_report(out: Path, log=print) -> dict:
         fig = plotting.plot_fall_maps(sub, spec["x"], spec["y"], methods, title, bound,
                                       duration=_fixed_duration(spec["where"], sub))
         stem = f"map_{spec['x']}_{spec['y']}" + "".join(f"_{k}{v}" for k, v in spec["where"].items())
-        for ext in ("png", "pdf"):
+        for ext in formats:
             fig.savefig(out / f"{stem}.{ext}", dpi=130)
             written.append(f"{stem}.{ext}")
         plotting.plt.close(fig)
@@ -272,18 +275,18 @@ def write_report(out: Path, log=print) -> dict:
         limits = stability_limits(cfg.base_params())
         base = {name: float(np.asarray(value)) for name, value in
                 ((n, dict(iter_leaves(cfg.base_params()))[n]) for n in cfg.sensitivity.gains)}
-        for metric in ("no_fall_fraction", "mean_recoverable_impulse"):
+        for metric in ("no_fall_fraction", "mean_recoverable_impulse") if formats else ():
             fig = plotting.plot_sensitivity(sens, metric, methods, base, limits,
                                             f"{cfg.sweep.name}: {metric.replace('_', ' ')}")
-            for ext in ("png", "pdf"):
+            for ext in formats:
                 fig.savefig(out / f"sensitivity_{metric}.{ext}", dpi=130)
                 written.append(f"sensitivity_{metric}.{ext}")
             plotting.plt.close(fig)
-    if (out / "boundary.parquet").exists():
+    if formats and (out / "boundary.parquet").exists():
         bdf = read_table(out, "boundary.parquet", manifest)
         x = axes_table.axis_for(axes_table.TIMING, bdf.columns)
         fig = plotting.plot_boundary(bdf, x, methods, f"{cfg.sweep.name}: boundary mode")
-        for ext in ("png", "pdf"):
+        for ext in formats:
             fig.savefig(out / f"boundary_{x}.{ext}", dpi=130)
             written.append(f"boundary_{x}.{ext}")
         plotting.plt.close(fig)
