@@ -8,6 +8,7 @@ before the first JAX computation (``XLA_FLAGS`` is read when a backend is create
 from __future__ import annotations
 
 import os
+import sys
 
 # JAX < 0.11 deadlocks on CPU running vmapped MJX at batch >= 384 (all threads idle in
 # block_until_ready; docs/mjx.md). This XLA flag avoids it, about 25 % slower; CPU only.
@@ -42,12 +43,22 @@ def use_all_cpu_cores() -> None:
     its backends; does nothing if ``XLA_FLAGS`` already sets the count, or if
     ``LIPMJAX_CPU_DEVICES`` is set (its value is used instead; 1 keeps a single device; a value
     that is not an integer >= 1 raises :class:`lipmjax.envvars.EnvError`). It touches only the
-    CPU platform, so GPU runs are unaffected.
+    CPU platform, so GPU runs are unaffected. Once JAX has created its backends (the CLI
+    called from a running program: a notebook, the tests) the flag could no longer change the
+    devices, but would still change the ``XLA_FLAGS`` that later compilations' persistent-cache
+    keys and child processes see, so it is left alone.
     """
     flags = os.environ.get("XLA_FLAGS", "")
-    if "xla_force_host_platform_device_count" in flags:
+    if "xla_force_host_platform_device_count" in flags or backends_initialized():
         return
     from lipmjax.envvars import read  # pure Python: raises EnvError for a bad value
 
     count = read("LIPMJAX_CPU_DEVICES") or os.cpu_count() or 1
     os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={count}".strip()
+
+
+def backends_initialized() -> bool:
+    """Whether this process' JAX has created its backends (without importing JAX: looks at
+    ``jax._src.xla_bridge`` only if something imported it)."""
+    bridge = sys.modules.get("jax._src.xla_bridge")
+    return bool(getattr(bridge, "_backends", None))
