@@ -28,6 +28,42 @@ avoid_mjx_cpu_deadlock()
 import jax  # noqa: E402
 import pytest  # noqa: E402
 
+# --- scheduling over the pytest-xdist workers (``--dist loadgroup``, pyproject.toml) ---------
+# Each test file is one group, run whole on one worker (its module fixtures compile once), as
+# with ``loadfile``; a test may join another file's group to reuse what that file compiled
+# through the persistent cache (it then runs after that file, on the same worker). Groups
+# start longest first, so that the two workers finish together.
+JOIN = {  # test id prefix -> the group it joins
+    # the MJX batch of tests/mjx_common.py (both methods): one compilation, one run
+    "tests/test_mjx_proposed.py": "test_mjx",
+    "tests/test_notebooks.py::test_notebook_executes[03": "test_mjx",
+    # the figure rollouts of `lipmjax figures --quick`
+    "tests/test_notebooks.py::test_notebook_executes[01": "test_figures",
+}
+# the longest groups first (measured, 2-core CPU); the rest keep the collection order
+FIRST = ("test_mjx", "test_sweep", "test_figures", "test_sweep_scale", "test_notebooks",
+         "test_tune", "test_core")
+
+
+@pytest.hookimpl(tryfirst=True)  # before pytest-xdist turns the marks into group ids
+def pytest_collection_modifyitems(config, items):
+    def group(item):
+        for prefix, name in JOIN.items():
+            if item.nodeid.startswith(prefix):
+                return name
+        return item.path.stem
+
+    for item in items:
+        if not list(item.iter_markers("xdist_group")):
+            item.add_marker(pytest.mark.xdist_group(group(item)))
+    rank = {name: i for i, name in enumerate(FIRST)}
+    order = {id(item): i for i, item in enumerate(items)}
+    items.sort(key=lambda it: (rank.get(group(it), len(FIRST)),
+                               it.path.stem != group(it),  # the group's own file first,
+                               # then the joining files and tests in JOIN's order
+                               next((i for i, p in enumerate(JOIN) if it.nodeid.startswith(p)), 0),
+                               order[id(it)]))
+
 
 @pytest.fixture
 def x64():

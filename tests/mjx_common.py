@@ -3,13 +3,15 @@ the IK and the initial pose; tests/test_mjx_proposed.py: the proposed method, pu
 diverging physics).
 
 An MJX rollout takes about a minute to compile on a CPU, far longer than it runs, so every test
-of one method reads one batched rollout (:func:`lipmjax.mjx.rollout_batch`, one compilation per
-method): the rows of :data:`ROWS` are the unpushed stepping in place, a small and a large push,
-and standing still. Notebook 03 calls the same function with the same batch size and horizon, so
-the persistent compilation cache (tests/conftest.py) serves it. Each test file runs one method,
-so the two pytest workers compile the two methods in parallel.
+reads one batched rollout of both methods (:func:`lipmjax.mjx.rollout_methods`: one program,
+compiled once, its physics shared by the methods): the rows of :data:`ROWS` are the unpushed
+stepping in place, a small and a large push, and standing still. Results are kept per batch
+(:func:`run`), and both test files run on one pytest worker (tests/conftest.py, ``JOIN``), so
+they share one compilation and one run; notebook 03 calls the same function with the same
+batch size and horizon, after them on that worker, and the persistent compilation cache
+(tests/conftest.py) serves it.
 
-Batches here are 4 scenarios: vmapped MJX on JAX 0.10.2 CPU can deadlock at large batch
+Batches here are 2 x 4 scenarios: vmapped MJX on JAX 0.10.2 CPU can deadlock at large batch
 (docs/mjx.md), which the XLA flag set in tests/conftest.py avoids; every test has a timeout.
 """
 
@@ -80,7 +82,9 @@ CLOSED_LOOP_TOL = 2e-3
 TOUCHDOWN_TICKS = 2
 
 MPARAMS = as_arrays(mb.MjxParams())
-rollout_batch = jax.jit(mb.rollout_batch, static_argnums=(1, 2, 3))
+METHODS = ("previous", "proposed")  # the methods of the one program (its leading axis)
+rollout_methods = jax.jit(mb.rollout_methods, static_argnums=(1, 2, 3))
+_RESULTS: dict = {}  # (id of mparams, id of rows) -> (mparams, rows, both methods' result)
 
 
 def batch(rows=ROWS) -> Params:
@@ -89,9 +93,14 @@ def batch(rows=ROWS) -> Params:
 
 
 def run(method, mparams=MPARAMS, rows=ROWS):
-    """(Outcome, MjxTrace) of every row, as host arrays."""
-    return jax.tree_util.tree_map(np.asarray,
-                                  rollout_batch(batch(rows), method, N_TICKS, True, mparams))
+    """(Outcome, MjxTrace) of every row with ``method``, as host arrays. Both methods run in
+    one call, kept for the next ``run`` of the same ``mparams`` and ``rows`` objects."""
+    key = (id(mparams), id(rows))
+    if key not in _RESULTS:
+        both = rollout_methods(batch(rows), METHODS, N_TICKS, True, mparams)
+        _RESULTS[key] = (mparams, rows, jax.tree_util.tree_map(np.asarray, both))
+    k = METHODS.index(getattr(method, "name", method))
+    return jax.tree_util.tree_map(lambda x: x[k], _RESULTS[key][2])
 
 
 def row(result, i):

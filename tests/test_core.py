@@ -346,15 +346,16 @@ def test_gradients_match_finite_differences(x64):
         return state.com_pos.y + state.stance.swing_pos.y
 
     for method, k in ((Method.PROPOSED, 120.0), (Method.PREVIOUS, 50.0)):
-        f = jax.jit(lambda k, m, method=method: final_y(method, k, m))
-        g = jax.jit(jax.grad(lambda k, m, method=method: final_y(method, k, m), argnums=(0, 1)))
+        # one compiled program gives the value (for the differences) and the gradient
+        vg = jax.jit(jax.value_and_grad(lambda k, m, method=method: final_y(method, k, m),
+                                        argnums=(0, 1)))
         x = (jnp.float64(k), jnp.float64(20.0))
-        grad = [float(v) for v in g(*x)]
+        grad = [float(v) for v in vg(*x)[1]]
         for i in range(2):
             h = FD_EPS * float(x[i])
             up = [x[0] + h * (i == 0), x[1] + h * (i == 1)]
             dn = [x[0] - h * (i == 0), x[1] - h * (i == 1)]
-            fd = (float(f(*up)) - float(f(*dn))) / (2 * h)
+            fd = (float(vg(*up)[0]) - float(vg(*dn)[0])) / (2 * h)
             assert np.isfinite(grad[i]) and abs(fd) > 0
             assert grad[i] == pytest.approx(fd, rel=GRAD_RTOL), (method.name, i)
 

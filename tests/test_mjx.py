@@ -2,7 +2,7 @@
 initial pose, standing and stepping in place, the measured ZMP, the swing clearance, MuJoCo C as
 the reference (open-loop replay and the same controller closed-loop). The proposed method,
 pushes, falls and diverging physics: tests/test_mjx_proposed.py; shared set-up and tolerances:
-tests/mjx_common.py (one batched rollout per method)."""
+tests/mjx_common.py (one batched rollout of both methods)."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """The rigid-body MJX backend with the proposed method: stepping in place, the measured ZMP,
 the swing clearance and MuJoCo C closed-loop (the tests of tests/mjx_common.py), then pushes
-and falls in the batch, the independence of the batch's rows, and diverging physics. Split
-from tests/test_mjx.py so that the two pytest workers compile the two methods in parallel."""
+and falls in the batch, the independence of the batch's rows, and diverging physics. The batch
+(both methods, one compilation) is shared with tests/test_mjx.py, on the same pytest worker."""
 
 from __future__ import annotations
 

@@ -37,6 +37,8 @@ direction = ["toward_swing"]
 """
 
 IDENTITY = ["method", "scenario", "replica"]
+# for the tests that compare tables only: no figures (the report is a few seconds per sweep)
+NO_FIGURES = ("--set", "plot.formats=[]")
 
 
 def _config(tmp_path: Path, extra: str = "", name: str = "small.toml", body: str = SMALL) -> Path:
@@ -88,18 +90,26 @@ def test_small_sweep_writes_consistent_outputs(small_run):
     assert not df[df["magnitude"] == 0]["fell"].any() and df[df["magnitude"] == 60]["fell"].all()
 
 
-def test_plot_redraws_from_saved_results(small_run, tmp_path):
+def test_plot_redraws_from_saved_results(small_run, tmp_path, capsys):
     _, out = small_run
     png = out / "map_magnitude_duration.png"
     png.unlink()
     assert cli_main(["plot", str(out)]) == 0
     assert png.exists()
+    # other formats than the config's: --formats
+    assert cli_main(["plot", str(out), "--formats", "svg"]) == 0
+    assert (out / "map_magnitude_duration.svg").read_text().lstrip().startswith("<?xml")
+    capsys.readouterr()
+    assert cli_main(["plot", str(out), "--formats", "png,jpg"]) == 2
+    err = capsys.readouterr().err
+    assert "--formats 'png,jpg': give distinct formats from png, pdf, svg" in err, err
 
 
 def test_determinism(small_run, tmp_path):
     cfg, out = small_run
     again = tmp_path / "again"
-    assert _sweep(cfg, again) == 0
+    assert _sweep(cfg, again, *NO_FIGURES) == 0
+    assert not list(again.glob("*.png")) and (again / "summary.csv").exists()
     pd.testing.assert_frame_equal(pd.read_parquet(out / "results.parquet"),
                                   pd.read_parquet(again / "results.parquet"))
 
@@ -110,7 +120,7 @@ def test_resume_after_a_real_interruption_equals_uninterrupted(small_run, tmp_pa
     part = tmp_path / "resumed"
     env = dict(os.environ, JAX_PLATFORMS="cpu")
     cmd = [sys.executable, "-m", "lipmjax", "sweep", str(cfg), "--out", str(part),
-           "--no-progress", "--set", "sweep.chunk_size=4"]
+           "--no-progress", "--set", "sweep.chunk_size=4", *NO_FIGURES]
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     deadline = time.time() + 120
     while time.time() < deadline and not list((part / "parts").glob("*.parquet")):
@@ -121,7 +131,7 @@ def test_resume_after_a_real_interruption_equals_uninterrupted(small_run, tmp_pa
     assert proc.returncode == 130, err.decode()[-2000:]
     assert b"resume" in err
     assert 1 <= n_parts < 14 and not (part / "results.parquet").exists()
-    assert _sweep(cfg, part, "--set", "sweep.chunk_size=4") == 0
+    assert _sweep(cfg, part, "--set", "sweep.chunk_size=4", *NO_FIGURES) == 0
     manifest = json.loads((part / "manifest.json").read_text())
     assert manifest["rows_resumed"] >= 4
     pd.testing.assert_frame_equal(pd.read_parquet(out / "results.parquet"),
@@ -152,6 +162,8 @@ BAD = [
     ("engine = 'triton'", "sweep.engine = 'triton': runs on CUDA GPUs only"),  # tests: CPU
     ("backend = 'mjx'\nengine = 'triton'", "engine 'triton' runs the point-mass backend only"),
     ("x64 = true\nengine = 'triton'", "engine 'triton' runs float32 only, and x64 = true"),
+    ("[plot]\nformats = ['png', 'jpg']", "plot.formats.1 = 'jpg': Input should be 'png', 'pdf' or 'svg'"),
+    ("[plot]\nformats = ['png', 'png']", "formats ['png', 'png'] lists a format twice"),
 ]
 
 
@@ -161,7 +173,7 @@ def test_bad_config_is_rejected_before_compute(tmp_path, capsys, change, message
     key = change.split("=")[0].strip()
     if change.startswith("[sweep]"):
         body = body.replace('name = "small"', 'nme = "x"')
-    elif change.startswith("[params]"):
+    elif change.startswith(("[params]", "[plot]")):
         body += "\n" + change + "\n"
     elif change.startswith("[axes]"):
         body = body.replace("magnitude = {", "magntude = [1.0]\nxmagnitude = {").replace("xmagnitude", "# ")
@@ -197,8 +209,9 @@ def test_float32_and_float64_labels_agree_next_to_the_boundary_only(tmp_path):
                                                        "onset = [2.0, 2.1, 2.2, 2.3, 2.4, 2.5]")
     cfg = _config(tmp_path, body=body)
     a, b = tmp_path / "f32", tmp_path / "f64"
-    assert _sweep(cfg, a, "--set", "sweep.chunk_size=0") == 0
-    assert _sweep(cfg, b, "--set", "sweep.x64=true", "--set", "sweep.chunk_size=0") == 0
+    assert _sweep(cfg, a, "--set", "sweep.chunk_size=0", *NO_FIGURES) == 0
+    assert _sweep(cfg, b, "--set", "sweep.x64=true", "--set", "sweep.chunk_size=0",
+                  *NO_FIGURES) == 0
     fa = pd.read_parquet(a / "results.parquet")
     fb = pd.read_parquet(b / "results.parquet")
     agree = (fa["fell"].to_numpy() == fb["fell"].to_numpy())
@@ -241,6 +254,16 @@ def test_boundary_mode_matches_the_dense_grid(tmp_path):
             assert first_fall - step - 1e-6 <= row["magnitude_boundary"] <= first_fall + 1e-6
 
 
+def _proposed_rows(out: Path) -> pd.DataFrame:
+    df = pd.read_parquet(out / "results.parquet")
+    return df[df["method"] == "proposed"].reset_index(drop=True)
+
+
+# the tests of other processes and devices run one method (the sharding and the process split
+# are the same code for every method; a second method would double their compilation)
+ONE_METHOD = ("--set", 'sweep.methods=["proposed"]')
+
+
 def test_sharded_sweep_equals_single_device(small_run, tmp_path):
     """Four forced CPU devices give the same table as one (NamedSharding over scenarios; the
     single-device table is ``small_run``'s, run in this process with ``--devices 0``)."""
@@ -248,13 +271,13 @@ def test_sharded_sweep_equals_single_device(small_run, tmp_path):
     four = tmp_path / "four"
     env4 = dict(os.environ, JAX_PLATFORMS="cpu",
                 XLA_FLAGS="--xla_force_host_platform_device_count=4")
-    base = [sys.executable, "-m", "lipmjax", "sweep", str(cfg), "--no-progress"]
+    base = [sys.executable, "-m", "lipmjax", "sweep", str(cfg), "--no-progress", *NO_FIGURES,
+            *ONE_METHOD]
     r = subprocess.run(base + ["--out", str(four)], env=env4, check=True, capture_output=True, text=True)
     assert len(json.loads((one / "manifest.json").read_text())["devices"]) == 1
     m4 = json.loads((four / "manifest.json").read_text())
     assert len(m4["devices"]) == 4 and m4["chunk_size"] % 4 == 0, r.stdout
-    pd.testing.assert_frame_equal(pd.read_parquet(one / "results.parquet"),
-                                  pd.read_parquet(four / "results.parquet"))
+    pd.testing.assert_frame_equal(_proposed_rows(one), _proposed_rows(four))
     r = subprocess.run(base + ["--out", str(tmp_path / "x"), "--devices", "0,7"], env=env4,
                        capture_output=True, text=True)
     assert r.returncode == 2 and "--devices [7]: only local devices 0..3 exist" in r.stderr
@@ -274,13 +297,13 @@ def test_two_process_sweep_equals_single_process(small_run, tmp_path):
         env = dict(os.environ, JAX_PLATFORMS="cpu", LIPMJAX_COORDINATOR=f"localhost:{port}",
                    LIPMJAX_NUM_PROCESSES="2", LIPMJAX_PROCESS_ID=str(i))
         procs.append(subprocess.Popen([sys.executable, "-m", "lipmjax", "sweep", str(cfg), "--out",
-                                       str(mh), "--no-progress"], env=env,
+                                       str(mh), "--no-progress", *NO_FIGURES, *ONE_METHOD],
+                                      env=env,
                                       stdout=subprocess.PIPE, stderr=subprocess.PIPE))
     for p in procs:
         _, err = p.communicate(timeout=300)
         assert p.returncode == 0, err.decode()[-2000:]
-    pd.testing.assert_frame_equal(pd.read_parquet(out / "results.parquet"),
-                                  pd.read_parquet(mh / "results.parquet"))
+    pd.testing.assert_frame_equal(_proposed_rows(out), _proposed_rows(mh))
     assert json.loads((mh / "manifest.json").read_text())["process_count"] == 2
 
 
@@ -340,19 +363,19 @@ def test_runner_kernel_engine_chunk_equals_xla_chunk(tmp_path, monkeypatch):
         np.testing.assert_allclose(b, a, rtol=1e-6)
 
 
-def test_auto_engine_falls_back_to_xla_when_the_kernel_does_not_compile(tmp_path, monkeypatch,
-                                                                        capsys):
+def test_auto_engine_falls_back_to_xla_when_the_kernel_does_not_compile(small_run, tmp_path,
+                                                                        monkeypatch, capsys):
     """engine 'auto' resolved to triton where Triton cannot compile (here: a CPU, where Pallas
-    only interprets) runs xla, says so on stderr and in the manifest; same table."""
+    only interprets) runs xla, says so on stderr and in the manifest; same table as
+    ``small_run``'s (xla)."""
     from lipmjax.sweep import runner
 
-    cfg = _config(tmp_path)
-    assert _sweep(cfg, tmp_path / "ref") == 0
+    cfg, ref = small_run
     monkeypatch.setattr(runner, "resolve_engine", lambda cfg, devices: "triton")
-    assert _sweep(cfg, tmp_path / "auto") == 0
+    assert _sweep(cfg, tmp_path / "auto", *NO_FIGURES) == 0
     assert "the triton engine did not compile" in capsys.readouterr().err
     manifest = json.loads((tmp_path / "auto" / "manifest.json").read_text())
     assert manifest["engine"] == "xla"
     assert all("engine_fallback" in t for t in manifest["timing"].values())
-    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "ref" / "results.parquet"),
+    pd.testing.assert_frame_equal(pd.read_parquet(ref / "results.parquet"),
                                   pd.read_parquet(tmp_path / "auto" / "results.parquet"))

@@ -44,6 +44,10 @@ direction = ["toward_swing"]
 """
 
 
+# for the tests that compare tables only: no figures (the report is a few seconds per sweep)
+NO_FIGURES = ("--set", "plot.formats=[]")
+
+
 def _config(tmp_path: Path, body: str = REDUCED_DEFAULT, name: str = "reduced.toml") -> Path:
     path = tmp_path / name
     path.write_text(body)
@@ -65,7 +69,7 @@ def both_modes(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("modes")
     cfg = _config(tmp)
     rows, cells = tmp / "scenarios", tmp / "cells"
-    assert _sweep(cfg, rows) == 0
+    assert _sweep(cfg, rows, *NO_FIGURES) == 0  # (the maps: from the cells table)
     assert _sweep(cfg, cells, "--set", 'sweep.table="cells"') == 0
     return cfg, rows, cells
 
@@ -168,7 +172,7 @@ def test_resume_recomputes_a_corrupted_part(both_modes, tmp_path, capsys):
     part = sorted((out / "parts").glob("proposed_*.parquet"))[2]
     part.write_bytes(part.read_bytes()[:200])  # truncated: no Parquet footer
     capsys.readouterr()
-    assert _sweep(cfg, out) == 0
+    assert _sweep(cfg, out, *NO_FIGURES) == 0
     err = capsys.readouterr().err
     assert f"part {part.name} does not read back" in err and "runs again" in err
     manifest = json.loads((out / "manifest.json").read_text())
@@ -236,7 +240,7 @@ def test_lock_refuses_a_second_sweep_and_a_stale_lock_is_taken_over(both_modes, 
     finally:
         holder.kill()
         holder.wait()
-    r = _cli("sweep", str(cfg), "--out", str(out), "--no-progress", timeout=600)
+    r = _cli("sweep", str(cfg), "--out", str(out), "--no-progress", *NO_FIGURES, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     assert f"taking over the stale lock of '{out}' left by process {holder.pid}" in r.stderr
     pd.testing.assert_frame_equal(pd.read_parquet(rows / "results.parquet"),

@@ -62,18 +62,20 @@ def test_margin_gradient_matches_finite_differences(x64, method, names, x, magni
     params, axes = _pushes(base, magnitudes, 1.5)
     m = Method[method]
 
-    def f(v):
-        return ob.mean_margin(v, params, axes, names, m, 250)
+    def f(v):  # (the mean margin, as ob.mean_margin; the labels)
+        mg = ob.margins(v, params, axes, names, m, 250)
+        return jnp.mean(mg.margin), mg.fell
 
-    labels = jax.jit(lambda v: ob.margins(v, params, axes, names, m, 250).fell)(jnp.asarray(x))
-    assert bool(jnp.all(labels)) == (method == "previous")  # the branch the case means to test
-    fj, gj = jax.jit(f), jax.jit(jax.grad(f))
+    # one compiled program gives the value (for the differences) and the gradient
+    vg = jax.jit(jax.value_and_grad(f, has_aux=True))
     x0 = jnp.asarray(x, jnp.float64)
-    grad = np.asarray(gj(x0))
+    (_, labels), grad = vg(x0)
+    assert bool(jnp.all(labels)) == (method == "previous")  # the branch the case means to test
+    grad = np.asarray(grad)
     for i in range(len(names)):
         h = FD_EPS * float(x0[i])
         e = jnp.zeros_like(x0).at[i].set(h)
-        fd = (float(fj(x0 + e)) - float(fj(x0 - e))) / (2 * h)
+        fd = (float(vg(x0 + e)[0][0]) - float(vg(x0 - e)[0][0])) / (2 * h)
         assert np.isfinite(grad[i]) and abs(fd) > 0, (names[i], fd)
         assert grad[i] == pytest.approx(fd, rel=MARGIN_GRAD_RTOL), names[i]
 
