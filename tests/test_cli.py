@@ -57,7 +57,9 @@ def tiny_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("tiny")
     cfg = _write(tmp, TINY.format(extra=""))
     out = tmp / "out"
-    assert cli_main(["sweep", str(cfg), "--out", str(out), "--no-progress"]) == 0
+    # no figures: what these tests read is the tables (the report is tested in test_sweep.py)
+    assert cli_main(["sweep", str(cfg), "--out", str(out), "--no-progress",
+                     "--set", "plot.formats=[]"]) == 0
     return cfg, out
 
 

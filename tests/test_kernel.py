@@ -78,7 +78,8 @@ def test_scan_blocks_rejects_bad_arguments():
 def test_triton_engine_equals_xla_engine(method):
     """Same outcome labels for every scenario; float metrics equal up to operation order
     (benchmarks/check_engines.py, the check that runs on GPUs, here in interpret mode)."""
-    res = check_engines.compare(method.name.lower(), 96, 500, interpret=True, block=32)
+    # 64 pushes in two blocks of 32, 4 s (interpret mode is slow; both labels still occur)
+    res = check_engines.compare(method.name.lower(), 64, 400, interpret=True, block=32)
     a, b = res["outcomes"]
     assert res["labels_agree"] == 1.0 and res["n_disagree"] == 0
     assert 0.2 < a.fell.mean() < 0.8  # both sides of the boundary are exercised

@@ -39,6 +39,15 @@ direction = ["toward_swing"]
 IDENTITY = ["method", "scenario", "replica"]
 # for the tests that compare tables only: no figures (the report is a few seconds per sweep)
 NO_FIGURES = ("--set", "plot.formats=[]")
+# the tests of other processes and devices, float64 and boundary mode run one method:
+# that code is the same for every method (each method's own stage is tested in test_core.py,
+# test_reference_numpy.py and test_kernel.py), and a second method doubles their compilation
+ONE_METHOD = ("--set", 'sweep.methods=["proposed"]')
+
+
+def _proposed_rows(out: Path) -> pd.DataFrame:
+    df = pd.read_parquet(out / "results.parquet")
+    return df[df["method"] == "proposed"].reset_index(drop=True)
 
 
 def _config(tmp_path: Path, extra: str = "", name: str = "small.toml", body: str = SMALL) -> Path:
@@ -209,9 +218,9 @@ def test_float32_and_float64_labels_agree_next_to_the_boundary_only(tmp_path):
                                                        "onset = [2.0, 2.1, 2.2, 2.3, 2.4, 2.5]")
     cfg = _config(tmp_path, body=body)
     a, b = tmp_path / "f32", tmp_path / "f64"
-    assert _sweep(cfg, a, "--set", "sweep.chunk_size=0", *NO_FIGURES) == 0
+    assert _sweep(cfg, a, "--set", "sweep.chunk_size=0", *NO_FIGURES, *ONE_METHOD) == 0
     assert _sweep(cfg, b, "--set", "sweep.x64=true", "--set", "sweep.chunk_size=0",
-                  *NO_FIGURES) == 0
+                  *NO_FIGURES, *ONE_METHOD) == 0
     fa = pd.read_parquet(a / "results.parquet")
     fb = pd.read_parquet(b / "results.parquet")
     agree = (fa["fell"].to_numpy() == fb["fell"].to_numpy())
@@ -237,7 +246,7 @@ def test_boundary_mode_matches_the_dense_grid(tmp_path):
         """)
     cfg = _config(tmp_path, body=body)
     out = tmp_path / "b"
-    assert _sweep(cfg, out, "--set", "sweep.chunk_size=0") == 0
+    assert _sweep(cfg, out, "--set", "sweep.chunk_size=0", *ONE_METHOD) == 0
     dense = pd.read_parquet(out / "results.parquet")
     bnd = pd.read_parquet(out / "boundary.parquet")
     assert (out / "boundary_onset.png").exists()
@@ -253,15 +262,6 @@ def test_boundary_mode_matches_the_dense_grid(tmp_path):
         if monotonic:
             assert first_fall - step - 1e-6 <= row["magnitude_boundary"] <= first_fall + 1e-6
 
-
-def _proposed_rows(out: Path) -> pd.DataFrame:
-    df = pd.read_parquet(out / "results.parquet")
-    return df[df["method"] == "proposed"].reset_index(drop=True)
-
-
-# the tests of other processes and devices run one method (the sharding and the process split
-# are the same code for every method; a second method would double their compilation)
-ONE_METHOD = ("--set", 'sweep.methods=["proposed"]')
 
 
 def test_sharded_sweep_equals_single_device(small_run, tmp_path):

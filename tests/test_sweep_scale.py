@@ -240,10 +240,13 @@ def test_lock_refuses_a_second_sweep_and_a_stale_lock_is_taken_over(both_modes, 
     finally:
         holder.kill()
         holder.wait()
-    r = _cli("sweep", str(cfg), "--out", str(out), "--no-progress", *NO_FIGURES, timeout=600)
+    # (one method: the lock is the same for every method, and the full table is compared)
+    r = _cli("sweep", str(cfg), "--out", str(out), "--no-progress", *NO_FIGURES,
+             "--set", 'sweep.methods=["proposed"]', timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     assert f"taking over the stale lock of '{out}' left by process {holder.pid}" in r.stderr
-    pd.testing.assert_frame_equal(pd.read_parquet(rows / "results.parquet"),
+    full = pd.read_parquet(rows / "results.parquet")
+    pd.testing.assert_frame_equal(full[full["method"] == "proposed"].reset_index(drop=True),
                                   pd.read_parquet(out / "results.parquet"))
     lock = json.loads((out / "lock.json").read_text())
     assert lock["pid"] != holder.pid and lock["released"]
