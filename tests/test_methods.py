@@ -111,3 +111,29 @@ onset = [2.3]
     assert cli_main(["sweep", str(cfg), "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert "unknown stepping method 'walking'" in err and "capture_point" in err
+
+
+def test_switch_runs_each_rows_own_method():
+    """``stepping.switch`` (several methods in one program, as the MJX tests run both): under
+    vmap with a per-row method index each row's outcome is its own method's rollout, for the
+    built-in methods and the registered third one alike."""
+    from lipmjax.params import stack
+    from lipmjax.stepping import switch
+
+    names = ("previous", "proposed", CAPTURE_POINT)
+    base = Params()
+    p = base.replace(push=base.push.replace(magnitude=25.0, duration=0.1, onset=2.0,
+                                            toward_swing=True))
+    rows = stack([p] * len(names))
+    both = jax.jit(jax.vmap(lambda q, i: rollout(q, switch(names, i), 400)[1]))(
+        rows, jnp.arange(len(names)))
+    for i, name in enumerate(names):
+        one = jax.jit(lambda q, m=methods.get(name): rollout(q, m, 400)[1])(as_arrays(p))
+        assert bool(both.fell[i]) == bool(one.fell) and int(both.steps[i]) == int(one.steps)
+        assert int(both.criterion[i]) == int(one.criterion)
+        assert float(both.impulse.y[i]) == pytest.approx(float(one.impulse.y), rel=1e-6)
+        assert float(both.fall_time[i]) == pytest.approx(float(one.fall_time), abs=1e-6)
+        assert float(both.peak_width[i]) == pytest.approx(float(one.peak_width), rel=1e-6)
+    # the methods really differ on this push (peak step widths 85, 129 and 128 mm)
+    widths = sorted(float(w) for w in both.peak_width)
+    assert widths[1] - widths[0] > 0.01 and widths[2] - widths[1] > 1e-4
