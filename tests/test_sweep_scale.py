@@ -277,8 +277,9 @@ def test_a_sweep_too_large_for_host_memory_is_refused_before_work(tmp_path):
     assert "of host memory" in r.stderr and 'table = "cells"' in r.stderr
     assert "memory_check = false" in r.stderr
     assert time.time() - start < 60 and not (out / "manifest.json").exists()
-    r = _cli("sweep", str(cfg), "--out", str(out), "--dry-run", timeout=300,
-             input="")
+    # (the dry run measures one chunk: of one method here, which the refusal does not change)
+    r = _cli("sweep", str(cfg), "--out", str(out), "--dry-run", "--set",
+             'sweep.methods=["proposed"]', timeout=300, input="")
     assert r.returncode == 0 and "REFUSED before work" in r.stdout, r.stderr[-2000:]
 
 
@@ -287,7 +288,9 @@ def test_manifest_stages_and_plot_of_an_unfinished_sweep(tmp_path, monkeypatch, 
     interrupted there is drawn with a note saying it is unfinished."""
     from lipmjax.sweep import boundary
 
-    body = REDUCED_DEFAULT.replace("replicas = 3", "replicas = 1") + textwrap.dedent("""
+    # one method (the stages are the same for every method), no replicas
+    body = REDUCED_DEFAULT.replace("replicas = 3", "replicas = 1").replace(
+        'methods = ["previous", "proposed"]', 'methods = ["proposed"]') + textwrap.dedent("""
         [boundary]
         enabled = true
         magnitude_max = 80.0
