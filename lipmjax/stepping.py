@@ -82,8 +82,9 @@ def switch(methods, index) -> SteppingMethod:
     :func:`lipmjax.mjx.rollout_methods`). ``methods``: registered names or SteppingMethods.
 
     Under ``vmap`` with a batched ``index`` every method's swing stage runs on every row and the
-    row's own result is selected (``lax.switch`` becomes a select), so each row is bit for bit
-    its own method's tick; the stages are cheap next to the physics. The phase variable is cast
+    row's own result is selected (``lax.switch`` becomes a select), so each row gets its own
+    method's tick (equal to that method's own rollout up to float rounding of the different
+    program: tests/test_methods.py); the stages are cheap next to the physics. The phase variable is cast
     to a common dtype. Not registered (it is built inside a traced function, around a tracer).
     """
     import jax

@@ -126,7 +126,7 @@ FIGURE_FORMATS = ("png", "pdf", "svg")
 
 class Plot(_Strict):
     maps: list[MapSpec] = []
-    formats: list[Literal["png", "pdf", "svg"]] = Field(
+    formats: list[Literal[FIGURE_FORMATS]] = Field(
         ["png", "pdf"], description="file formats of every figure of the report; [] writes "
         "the tables and summary.csv only (draw later with `lipmjax plot DIR --formats png`)")
 
