@@ -51,7 +51,9 @@ def run_case(repo: Path, config: str, sets: list[str], cache: Path, work: Path,
     cmd = [sys.executable, "-m", "lipmjax", "sweep", config, "--out", str(out), "--no-progress"]
     for s in sets:
         cmd += ["--set", s]
-    env = dict(os.environ, PYTHONPATH=str(repo), JAX_COMPILATION_CACHE_DIR=str(cache))
+    # the repo first, then whatever PYTHONPATH already holds (e.g. wheels unpacked elsewhere)
+    path = os.pathsep.join(p for p in (str(repo), os.environ.get("PYTHONPATH", "")) if p)
+    env = dict(os.environ, PYTHONPATH=path, JAX_COMPILATION_CACHE_DIR=str(cache))
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, cwd=repo, env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT)

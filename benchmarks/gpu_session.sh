@@ -14,8 +14,11 @@ date -u | tee -a "$L"
 if [ "$1" = scale ]; then
   timeout 60 python3 -m lipmjax sweep sweeps/default.toml --out /tmp/default --no-progress 2>&1 | tail -4 | tee -a "$L"
   cp /tmp/default/results.parquet "$OUT/default_gpu_results.parquet"
-  timeout 100 python3 benchmarks/bench_e2e.py --cases gpu-large gpu-large --timeout 45 \
-      --out "$OUT/e2e_gpu_large.json" 2>&1 | tail -40 | tee -a "$L"
+  # before / after in one run where a checkout of the old code travels in .before/
+  # (git archive 2f20d8c | tar -x -C .before; name .before in the call's carry)
+  B=(); [ -d .before/lipmjax ] && B=(--repo .before)
+  timeout 200 python3 benchmarks/bench_e2e.py "${B[@]}" --repo . --cases gpu-large gpu-large \
+      --timeout 45 --out "$OUT/e2e_gpu_large.json" 2>&1 | tail -40 | tee -a "$L"
   timeout 330 python3 benchmarks/bench_e2e.py --cases huge huge --timeout 160 \
       --out "$OUT/e2e_gpu_huge.json" 2>&1 | tail -40 | tee -a "$L"
 else
