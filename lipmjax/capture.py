@@ -109,3 +109,17 @@ def onset_offsets(icp_y, pivot_y, swing_y) -> np.ndarray:
     ICP, pivot sole and swing sole lateral positions at the onsets' ticks (arrays)."""
     direction = np.where(np.asarray(swing_y) >= np.asarray(pivot_y), 1.0, -1.0)
     return (np.asarray(icp_y, np.float64) - np.asarray(pivot_y, np.float64)) * direction
+
+
+def capture_bounds(lateral: dict, by_onset: dict | None = None) -> dict:
+    """The capture-bound overlay of the maps from :func:`lateral_bound`
+    (``lateral``, the assumptions and the most permissive bound over the cycle) and, per method,
+    the bound of each onset (``by_onset``: method -> the sweep manifest's ``capture`` entry).
+    Returns {"lateral": ..., "per_method": {method: panel}}; a panel holds the onset curve and
+    the most / least permissive values over its onsets."""
+    per_method = {}
+    for method, b in (by_onset or {}).items():
+        inf, one = np.asarray(b["impulse_inf"], float), np.asarray(b["impulse_1step"], float)
+        per_method[method] = {**b, "inf_max": float(inf.max()), "inf_min": float(inf.min()),
+                              "one_max": float(one.max()), "one_min": float(one.min())}
+    return {"lateral": lateral, "per_method": per_method}

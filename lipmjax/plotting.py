@@ -98,9 +98,11 @@ def frontal_panel(ax, title: str, z0: float, sole_half_y: float, ylim):
 AXIS_LABELS = {name: spec.label for name, spec in push_axes.AXES.items()}
 
 
-# maps with more cells than this are drawn as one image inside the PDF (savefig's dpi) instead of
-# one vector patch per cell: the gpu_large maps (16,384 cells) took 5.6 s to write as vectors
-RASTER_CELLS = 4096
+# maps with more cells than this are drawn as one image inside a PDF or SVG (at savefig's dpi;
+# axes, text, contours and bounds stay vectors) instead of one vector patch per cell: the
+# default sweep's two maps (492 and 1,968 cells) took 1.9 s more to write as vectors, the
+# gpu_large maps (16,384 cells) 5.6 s
+RASTER_CELLS = 256
 
 
 def _edges(values: np.ndarray) -> np.ndarray:
@@ -146,20 +148,6 @@ def select(df: pd.DataFrame, where: dict) -> pd.DataFrame:
 
 
 ONSET_AXES = ("onset_phase", "onset")
-
-
-def capture_bounds(lateral: dict, by_onset: dict | None = None) -> dict:
-    """The capture-bound overlay of the maps from :func:`lipmjax.capture.lateral_bound`
-    (``lateral``, the assumptions and the most permissive bound over the cycle) and, per method,
-    the bound of each onset (``by_onset``: method -> the sweep manifest's ``capture`` entry).
-    Returns {"lateral": ..., "per_method": {method: panel}}; a panel holds the onset curve and
-    the most / least permissive values over its onsets."""
-    per_method = {}
-    for method, b in (by_onset or {}).items():
-        inf, one = np.asarray(b["impulse_inf"], float), np.asarray(b["impulse_1step"], float)
-        per_method[method] = {**b, "inf_max": float(inf.max()), "inf_min": float(inf.min()),
-                              "one_max": float(one.max()), "one_min": float(one.min())}
-    return {"lateral": lateral, "per_method": per_method}
 
 
 def _panel_bound(bound: dict | None, method: str | None) -> dict | None:
@@ -251,7 +239,7 @@ def _finish_map(fig, ax, mesh, x, y, xs, ys, panel, title, colorbar_label,
 def plot_fall_maps(df: pd.DataFrame, x: str, y: str, methods: list[str], title: str = "",
                    bound: dict | None = None, duration: float | None = None):
     """Per method, the no-fall fraction over (x, y) with its 0.5 boundary, plus the difference
-    map (recovered by one method only). ``bound``: :func:`capture_bounds` (or a bare
+    map (recovered by one method only). ``bound``: :func:`lipmjax.capture.capture_bounds` (or a bare
     :func:`lipmjax.capture.lateral_bound`), drawn per method; ``duration`` [s]: the push
     duration the map is sliced at, if any (to draw the bound in magnitude). Returns the
     Figure."""

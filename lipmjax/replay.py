@@ -6,7 +6,7 @@ did: the scenario grid from the config and its seed (:func:`lipmjax.sweep.grid.s
 which draws the replica jitter), the onsets from the stored cycle reference
 (:func:`lipmjax.sweep.grid.resolve_onsets`), the parameter leaves from the runner's own
 :func:`~lipmjax.sweep.runner.swept_leaf_columns` / :func:`~lipmjax.sweep.runner.batched_params`,
-and runs them through the runner's chunk function (:func:`~lipmjax.sweep.runner.make_chunk_fn`)
+and runs them through the runner's chunk function (:func:`~lipmjax.sweep.runner.compile_chunk_fn`)
 on the sweep's backend, dtype and engine. It prints the outcome and compares it with the stored
 row: labels (fell, criterion, steps, regained) must be equal; floats are compared bit for bit,
 and where the engine or platform differs from the sweep's (a GPU sweep replayed on a CPU) a
@@ -198,7 +198,8 @@ def replay_row(cfg, manifest: dict, stored: pd.Series, record: bool = False) -> 
         rows, at, chunk, devices = table.iloc[[pos]], 0, 1, (device,)
     plan = runner.DevicePlan(devices, chunk, engine=engine)
     params, in_axes = runner.batched_params(cfg, runner.swept_leaf_columns(rows, cfg), dtype)
-    fn, shardings = runner.make_chunk_fn(cfg, method, n_steps, in_axes, plan)
+    # the sweep's own compilation path (the exported program it stored, if the cache is on)
+    fn, shardings, _ = runner.compile_chunk_fn(cfg, method, n_steps, in_axes, plan, params, {})
     out, impulse = jax.device_get(fn(jax.device_put(params, shardings)))
     cols = outcome_columns(out, impulse)
     result = {"outcome": {k: _scalar(np.asarray(v)[at]) for k, v in cols.items()},

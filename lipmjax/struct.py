@@ -12,6 +12,8 @@ from typing import Any, TypeVar
 
 import jax
 
+from lipmjax import export_cache
+
 T = TypeVar("T")
 
 
@@ -27,6 +29,7 @@ def pytree_dataclass(cls: type[T]) -> type[T]:
     for f in dataclasses.fields(cls):
         (meta if f.metadata.get("static") else data).append(f.name)
     jax.tree_util.register_dataclass(cls, data_fields=data, meta_fields=meta)
+    export_cache.register(cls)  # so traced programs over it can be stored (lipmjax.export_cache)
 
     def replace(self: T, **changes: Any) -> T:
         return dataclasses.replace(self, **changes)

@@ -393,7 +393,7 @@ def test_docs_list_every_environment_variable():
     assert envvars.markdown_table() in (ROOT / "docs" / "sweeps.md").read_text()
 
 
-def test_cpu_device_count_flag_is_left_alone_once_jax_has_started():
+def test_cpu_device_count_flag_is_left_alone_once_jax_has_started(monkeypatch):
     """The CLI called in a running program (a notebook, these tests) does not add the device
     count to XLA_FLAGS: it could no longer change the devices, but would change the persistent
     compilation cache's keys of later compilations and the environment of child processes."""
@@ -402,7 +402,9 @@ def test_cpu_device_count_flag_is_left_alone_once_jax_has_started():
     from lipmjax.xla_flags import use_all_cpu_cores
 
     jax.devices()
-    before = os.environ.get("XLA_FLAGS")
-    assert "xla_force_host_platform_device_count" not in (before or "")
+    # whatever an earlier CLI call of this process set before JAX started, without the count
+    kept = " ".join(f for f in os.environ.get("XLA_FLAGS", "").split()
+                    if "xla_force_host_platform_device_count" not in f)
+    monkeypatch.setenv("XLA_FLAGS", kept)
     use_all_cpu_cores()
-    assert os.environ.get("XLA_FLAGS") == before
+    assert os.environ.get("XLA_FLAGS") == kept

@@ -144,15 +144,15 @@ def overall_text(summary: pd.DataFrame, methods: list[str]) -> str:
 
 
 def map_bounds(manifest: dict, df: pd.DataFrame) -> dict | None:
-    """The capture bounds drawn on a sweep's maps (:func:`lipmjax.plotting.capture_bounds`):
+    """The capture bounds drawn on a sweep's maps (:func:`lipmjax.capture.capture_bounds`):
     the most permissive lateral bound and each method's bound per onset (the manifest's
     ``capture``). None unless every push is lateral toward the swing foot."""
-    from lipmjax import capture, plotting
+    from lipmjax import capture
 
     if set(df["direction"].unique()) != {"toward_swing"}:
         return None  # the lateral bound applies to lateral (toward-swing) pushes only
     cfg = parse_config(manifest["config"], "manifest.json")
-    return plotting.capture_bounds(capture.lateral_bound(cfg.base_params()),
+    return capture.capture_bounds(capture.lateral_bound(cfg.base_params()),
                                    manifest.get("capture"))
 
 

@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from lipmjax import backends
+from lipmjax import backends, export_cache
 from lipmjax.sweep import axes as axes_table
 from lipmjax.sweep.chunks import LazyGrid, chunk_leaves
 from lipmjax.sweep.config import ConfigError, SweepConfig
@@ -159,13 +159,20 @@ def backend_rollout(backend: str) -> Callable:
     return backends.get(backend).rollout
 
 
+def row_sharding(devices):
+    """The scenario axis split over ``devices`` (a 1-D mesh named ``scenarios``)."""
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+    return NamedSharding(Mesh(np.array(devices), ("scenarios",)), PartitionSpec("scenarios"))
+
+
 def make_chunk_fn(cfg: SweepConfig, method_name: str, n_steps: int, in_axes, plan: DevicePlan):
     """jit(vmap(rollout)) over one chunk, the scenario axis sharded over the plan's devices.
 
     Returns (fn, shardings) where fn(params) -> dict of outcome arrays.
     """
     import jax
-    from jax.sharding import Mesh, NamedSharding, PartitionSpec
+    from jax.sharding import NamedSharding, PartitionSpec
 
     from lipmjax import push as push_lib
     from lipmjax.methods import Method
@@ -181,8 +188,8 @@ def make_chunk_fn(cfg: SweepConfig, method_name: str, n_steps: int, in_axes, pla
         _, out, _ = rollout(params, method, n_steps)
         return out, impulse(params)
 
-    mesh = Mesh(np.array(plan.devices), ("scenarios",))
-    batched = NamedSharding(mesh, PartitionSpec("scenarios"))
+    batched = row_sharding(plan.devices)
+    mesh = batched.mesh
     replicated = NamedSharding(mesh, PartitionSpec())
     shardings = jax.tree_util.tree_map(lambda a: replicated if a is None else batched, in_axes,
                                        is_leaf=lambda x: x is None)
@@ -207,7 +214,7 @@ def make_chunk_fn(cfg: SweepConfig, method_name: str, n_steps: int, in_axes, pla
 
 # --------------------------------------------------------------------------- cycles
 
-_CYCLE_ROLLOUT = None  # jit(rollout) of the unpushed cycles, built on first use
+_CYCLE_ROLLOUT: dict = {}  # compiled unpushed-cycle rollouts, per (method, ticks, dtype, device)
 
 
 def unpushed_cycle(cfg: SweepConfig, method_name: str, dtype) -> dict:
@@ -221,13 +228,17 @@ def unpushed_cycle(cfg: SweepConfig, method_name: str, dtype) -> dict:
     from lipmjax.params import as_arrays
     from lipmjax.rollout import rollout
 
-    global _CYCLE_ROLLOUT
     params = as_arrays(cfg.base_params(), dtype)
     dt = float(params.dt)
     n = int(round(max(cfg.sweep.settle + 6.0, cfg.sweep.horizon) / dt))
-    if _CYCLE_ROLLOUT is None:  # one jit for every call: compiled once per method and dtype
-        _CYCLE_ROLLOUT = jax.jit(rollout, static_argnums=(1, 2, 3))
-    _, _, trace = _CYCLE_ROLLOUT(params, Method[method_name.upper()], n, True)
+    device = jax.devices()[0]
+    key = (method_name, n, str(np.dtype(dtype)), device)
+    if key not in _CYCLE_ROLLOUT:  # compiled once per process (and stored: lipmjax.export_cache)
+        method = Method[method_name.upper()]
+        fn = jax.jit(lambda p: rollout(p, method, n, True))
+        _CYCLE_ROLLOUT[key] = export_cache.compile(fn, (params,), name="cycle",
+                                                   static=key[:3], devices=(device,))
+    _, _, trace = _CYCLE_ROLLOUT[key](params)
     feet = np.asarray(trace.foot_pos, np.float64)
     pivot = np.asarray(trace.pivot)
     rows = np.arange(len(pivot))
@@ -529,16 +540,15 @@ class ChunkRunner:
         """Per-cell (counts, sums) of a chunk's outcome on the devices
         (:func:`lipmjax.sweep.cells.reduce_cells`), as NumPy."""
         import jax
-        from jax.sharding import Mesh, NamedSharding, PartitionSpec
+        from jax.sharding import NamedSharding, PartitionSpec
 
         from lipmjax.sweep import cells
 
         if self._reduce is None:
             k = cells.local_cells(self.plan.chunk_size, self.cfg.sweep.replicas)
-            mesh = Mesh(np.array(self.plan.devices), ("scenarios",))
-            self._row = NamedSharding(mesh, PartitionSpec("scenarios"))
+            self._row = row_sharding(self.plan.devices)
             self._reduce = jax.jit(lambda o, i, c, v: cells.reduce_cells(o, i, c, v, k),
-                                   out_shardings=NamedSharding(mesh, PartitionSpec()))
+                                   out_shardings=NamedSharding(self._row.mesh, PartitionSpec()))
         cell = jax.device_put(cell.astype(np.int32), self._row)
         valid = jax.device_put(valid, self._row)
         return jax.device_get(self._reduce(out, impulse, cell, valid))
@@ -736,9 +746,16 @@ def compile_chunk_fn(cfg, method, n_steps, in_axes, plan, params, info):
     shardings, engine). With ``engine = "auto"`` a kernel engine that fails to compile (a GPU or
     jaxlib whose Triton cannot build it) falls back to xla, with a warning on stderr and the
     reason in ``info["engine_fallback"]`` (the manifest's timing)."""
-    fn, shardings = make_chunk_fn(cfg, method, n_steps, in_axes, plan)
+    def compiled(plan):
+        fn, shardings = make_chunk_fn(cfg, method, n_steps, in_axes, plan)
+        static = (cfg.sweep.backend, method, n_steps, plan.engine, repr(in_axes))
+        return export_cache.compile(fn, (params,), name="chunk", static=static,
+                                    devices=plan.devices, in_shardings=(shardings,),
+                                    out_shardings=row_sharding(plan.devices),
+                                    storable=plan.engine == "xla"), shardings
+
     try:
-        return fn.lower(params).compile(), shardings, plan.engine
+        return (*compiled(plan), plan.engine)
     except Exception as err:  # noqa: BLE001 - any compiler failure; re-raised unless auto
         if not (plan.engine == "triton" and cfg.sweep.engine == "auto"):
             raise
@@ -748,9 +765,7 @@ def compile_chunk_fn(cfg, method, n_steps, in_axes, plan, params, info):
         info["engine_fallback"] = reason
     import dataclasses
 
-    fn, shardings = make_chunk_fn(cfg, method, n_steps, in_axes,
-                                  dataclasses.replace(plan, engine="xla"))
-    return fn.lower(params).compile(), shardings, "xla"
+    return (*compiled(dataclasses.replace(plan, engine="xla")), "xla")
 
 
 def _run_method(cfg, method, grid, ref, need, dtype, plan, parts, bar, runner, info) -> dict:
@@ -944,18 +959,13 @@ def versions() -> dict:
         v["jaxlib"] = jaxlib.__version__
     except ImportError:
         pass
-    try:
-        import mujoco
+    from importlib.metadata import PackageNotFoundError, version
 
-        v["mujoco"] = mujoco.__version__
-    except ImportError:
-        v["mujoco"] = None
-    try:
-        from importlib.metadata import version
-
-        v["mujoco_mjx"] = version("mujoco-mjx")
-    except Exception:  # noqa: BLE001
-        v["mujoco_mjx"] = None
+    for key, dist in (("mujoco", "mujoco"), ("mujoco_mjx", "mujoco-mjx")):
+        try:  # the installed distribution's version, without importing MuJoCo (0.3 s)
+            v[key] = version(dist)
+        except PackageNotFoundError:
+            v[key] = None
     return v
 
 
