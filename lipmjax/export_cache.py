@@ -152,3 +152,34 @@ def compile(fn, args: tuple, *, name: str, static: Any, devices, in_shardings=No
     if out_shardings is not None:
         kw["out_shardings"] = out_shardings
     return jax.jit(exported.call, **kw).lower(*args).compile()
+
+
+class jit:  # noqa: N801 - used as jax.jit is
+    """``jax.jit(fun, static_argnums=...)`` whose traced programs are kept across runs
+    (:func:`compile`) while the compilation cache is on: notebooks and the CLI then skip the
+    tracing that another process already did. Positional arguments only; the static ones must
+    have a stable ``repr`` (methods, names, tick counts, flags). Compiled once per static
+    arguments and argument shapes in this process, on the default device."""
+
+    def __init__(self, fun, static_argnums: tuple[int, ...] = ()):
+        self.fun, self.static_argnums = fun, tuple(static_argnums)
+        self.name = f"{fun.__module__}.{fun.__qualname__}"
+        self._compiled: dict = {}
+
+    def __call__(self, *args):
+        import jax
+        import numpy as np
+
+        static = tuple(args[i] for i in self.static_argnums)
+        dynamic = tuple(a for i, a in enumerate(args) if i not in self.static_argnums)
+        leaves, tree = jax.tree_util.tree_flatten(dynamic)
+        k = (static, tree, tuple((np.shape(x), str(jax.numpy.result_type(x))) for x in leaves))
+        if k not in self._compiled:
+            def bound(*dyn):
+                it = iter(dyn)
+                return self.fun(*(args[i] if i in self.static_argnums else next(it)
+                                  for i in range(len(args))))
+
+            self._compiled[k] = compile(jax.jit(bound), dynamic, name=self.name, static=static,
+                                        devices=jax.devices()[:1])
+        return self._compiled[k](*dynamic)

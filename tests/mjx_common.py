@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from lipmjax import support
+from lipmjax import export_cache, support
 from lipmjax.outcome import Criterion
 from lipmjax.params import Params, as_arrays, stack
 from lipmjax.vec import Vec2
@@ -83,7 +83,8 @@ TOUCHDOWN_TICKS = 2
 
 MPARAMS = as_arrays(mb.MjxParams())
 METHODS = ("previous", "proposed")  # the methods of the one program (its leading axis)
-rollout_methods = jax.jit(mb.rollout_methods, static_argnums=(1, 2, 3))
+# jitted with its trace kept (lipmjax.export_cache): notebook 03 loads it instead of tracing
+rollout_methods = export_cache.jit(mb.rollout_methods, static_argnums=(1, 2, 3))
 _RESULTS: dict = {}  # (id of mparams, id of rows) -> (mparams, rows, both methods' result)
 
 

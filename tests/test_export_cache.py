@@ -55,21 +55,30 @@ def test_a_stored_rollout_is_loaded_and_equals_the_traced_one(cache_dir):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
+def _cheap(params, n, method=Method.PROPOSED):
+    """A small program over the whole Params tree (cheap to trace and compile)."""
+    def f(p):
+        leaves = jax.tree_util.tree_leaves(p)
+        return sum(jnp.sum(jnp.asarray(x, jnp.float32)) for x in leaves) * n + len(method.name)
+
+    return export_cache.compile(jax.jit(f), (params,), name="t", static=(method.name, n),
+                                devices=jax.devices()[:1])
+
+
 def test_the_key_follows_shapes_and_static_arguments(cache_dir):
     params = as_arrays(Params(), jnp.float32)
-    _compile(params, 200)
-    _compile(params, 201)  # another horizon: another program
-    _compile(params, 200, Method.PREVIOUS)  # another method
+    _cheap(params, 200)
+    _cheap(params, 201)  # another static argument: another program
+    _cheap(params, 200, Method.PREVIOUS)  # another method
     batched = jax.tree_util.tree_map(lambda x: jnp.stack([x, x]), params)
-    fn = jax.jit(jax.vmap(lambda p: rollout(p, Method.PROPOSED, 200)[1]))
-    export_cache.compile(fn, (batched,), name="t", static=("PROPOSED", 200),
-                         devices=jax.devices()[:1])  # another shape, same static
-    assert _stats() == (0, 4, 0)
-    assert len(list(cache_dir.glob("t-*.jaxexport"))) == 4
-    f64 = as_arrays(Params(), jnp.float64) if jax.config.jax_enable_x64 else None
-    if f64 is not None:  # a dtype change is another key too
-        _compile(f64, 200)
-        assert _stats() == (0, 5, 0)
+    _cheap(batched, 200)  # other shapes, same static arguments
+    _cheap(as_arrays(Params(), jnp.float16), 200)  # another dtype
+    assert _stats() == (0, 5, 0)
+    assert len(list(cache_dir.glob("t-*.jaxexport"))) == 5
+    got = _cheap(params, 201)(params)  # the same again: loaded
+    assert _stats() == (1, 5, 0)
+    total = sum(float(np.sum(np.asarray(x, np.float32))) for x in jax.tree_util.tree_leaves(params))
+    np.testing.assert_allclose(float(got), total * 201 + len("PROPOSED"), rtol=1e-5)
 
 
 def test_a_damaged_file_is_a_miss_and_is_replaced(cache_dir):
@@ -103,3 +112,22 @@ def test_a_program_export_cannot_serialize_is_compiled_as_usual(cache_dir):
     out = export_cache.compile(fn, (x,), name="cb", static=(), devices=jax.devices()[:1])(x)
     np.testing.assert_array_equal(np.asarray(out), [0.0, 2.0, 4.0])
     assert _stats() == (0, 0, 1)
+
+
+def test_jit_wrapper_loads_in_a_fresh_instance_and_keeps_static_arguments(cache_dir):
+    """export_cache.jit (what notebook 03 and the loci figures use): a second wrapper of the
+    same function, as in another process, loads the stored program; static arguments stay
+    static and the result equals jax.jit's."""
+    def f(x, n, scale):
+        return jnp.cumsum(x)[:n] * scale
+
+    x = jnp.arange(6.0, dtype=jnp.float32)
+    a = export_cache.jit(f, static_argnums=(1,))(x, 4, jnp.float32(2.0))
+    assert _stats() == (0, 1, 0)
+    b = export_cache.jit(f, static_argnums=(1,))(x, 4, jnp.float32(3.0))
+    assert _stats() == (1, 1, 0)
+    export_cache.jit(f, static_argnums=(1,))(x, 3, jnp.float32(3.0))  # another n: traced
+    assert _stats() == (1, 2, 0)
+    want = jax.jit(f, static_argnums=(1,))
+    np.testing.assert_array_equal(np.asarray(a), np.asarray(want(x, 4, jnp.float32(2.0))))
+    np.testing.assert_array_equal(np.asarray(b), np.asarray(want(x, 4, jnp.float32(3.0))))

@@ -62,7 +62,7 @@ MAP_HORIZON = 5.0  # [s] (onsets 2.0 .. 2.9 s: at least 2 s of recovery afterwar
 
 # Animations.
 ANIM_WINDOW = (2.2, 4.0)  # [s]
-ANIM_WINDOW_QUICK = (2.4, 2.6)  # [s] quick mode: a few frames, to exercise the writer
+ANIM_WINDOW_QUICK = (2.4, 2.5)  # [s] quick mode: six frames, to exercise the writer
 ANIM_STRIDE = 2  # ticks per frame (0.02 s)
 ANIM_FPS = 25  # frames per second of the GIF: half speed at a stride of 2 ticks
 RIGID_WINDOW = (2.2, 3.6)  # [s] rigid-body clip (MJX rollout, rendered by MuJoCo)

@@ -10,6 +10,7 @@ paper's contrast; ``loci_frames``, ``landing_targets``: the recorded rollouts), 
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import jax
@@ -38,6 +39,26 @@ from lipmjax.params import Params
 # ======================================================================= data (JAX)
 
 
+def _scan_pushes(params, magnitudes, durations, onset, method, n_steps):
+    """(fell, steps, peak_width, regained) of a toward-swing push per (magnitude, duration)."""
+    from lipmjax.rollout import rollout
+
+    def one(m, d):
+        _, out, _ = rollout(_with_push(params, m, d, onset), method, n_steps)
+        return out.fell, out.steps, out.peak_width, out.regained
+
+    return jax.vmap(one)(magnitudes, durations)
+
+
+@functools.cache
+def _push_scan():
+    """:func:`_scan_pushes` jitted once per process (its trace kept across runs:
+    :mod:`lipmjax.export_cache`)."""
+    from lipmjax import export_cache
+
+    return export_cache.jit(_scan_pushes, static_argnums=(4, 5))
+
+
 def contrast_push_scan(params: Params, magnitudes=LOCI_MAGNITUDES, onset: float = LOCI_ONSET,
                        duration: float = LOCI_DURATION, longer: float = LOCI_LONGER,
                        horizon: float = LOCI_HORIZON) -> pd.DataFrame:
@@ -47,19 +68,18 @@ def contrast_push_scan(params: Params, magnitudes=LOCI_MAGNITUDES, onset: float 
     Returns one row per (method, magnitude, duration): fell, steps, peak_width, regained.
     """
     from lipmjax.controller import Method
-    from lipmjax.rollout import rollout
+    from lipmjax.params import as_arrays
 
     n_steps = int(round(horizon / float(params.dt)))
     mags, durs = np.meshgrid(np.asarray(magnitudes, float), [duration, duration + longer],
                              indexing="ij")
+    arrays = as_arrays(params)
+    dtype = arrays.dt.dtype
     rows = []
     for method in (Method.PREVIOUS, Method.PROPOSED):
-        def one(m, d, method=method):
-            _, out, _ = rollout(_with_push(params, m, d, onset), method, n_steps)
-            return out.fell, out.steps, out.peak_width, out.regained
-
-        fell, steps, width, regained = jax.jit(jax.vmap(one))(jnp.asarray(mags.ravel()),
-                                                              jnp.asarray(durs.ravel()))
+        fell, steps, width, regained = _push_scan()(
+            arrays, jnp.asarray(mags.ravel(), dtype), jnp.asarray(durs.ravel(), dtype),
+            jnp.asarray(onset, dtype), method, n_steps)
         rows.append(pd.DataFrame({
             "method": method.name.lower(), "magnitude": mags.ravel(), "duration": durs.ravel(),
             "onset": onset, "fell": np.asarray(fell), "steps": np.asarray(steps),
@@ -88,16 +108,25 @@ def choose_contrast_push(scan: pd.DataFrame, duration: float = LOCI_DURATION) ->
     return {"magnitude": float(pick), "exact": False}
 
 
+@functools.cache
+def _recorded_rollout():
+    """The jitted point-mass rollout of the loci figures (one per process; its trace kept
+    across runs by :mod:`lipmjax.export_cache`)."""
+    from lipmjax import export_cache
+    from lipmjax.rollout import rollout
+
+    return export_cache.jit(rollout, static_argnums=(1, 2, 3))
+
+
 def loci_frames(params: Params, magnitude: float, duration: float, onset: float = LOCI_ONSET,
                 horizon: float = LOCI_HORIZON) -> dict[str, pd.DataFrame]:
     """Recorded rollouts of both methods under one toward-swing push, as trace frames
     (:func:`lipmjax.results.trace_frame`) with the swing foot's landing target added."""
     from lipmjax.controller import Method
     from lipmjax.results import trace_frame
-    from lipmjax.rollout import rollout
 
     n_steps = int(round(horizon / float(params.dt)))
-    run = jax.jit(rollout, static_argnums=(1, 2, 3))
+    run = _recorded_rollout()
     arrays = _with_push(params, magnitude, duration, onset)
     frames = {}
     for method in (Method.PROPOSED, Method.PREVIOUS):

@@ -1003,6 +1003,11 @@ def build_manifest(cfg, plan, timing, cycles, n_grid, done_before, n_rows) -> di
         "scenarios_per_s": computed / run_s if run_s else None,
         "scenario_steps_per_s": computed * n_steps / run_s if run_s else None,
         "timing": timing,
+        # programs of this process loaded from / stored into the exported-program cache
+        # (lipmjax.export_cache; all zero while JAX's compilation cache is off)
+        "traced_programs": {"loaded": export_cache.STATS.hits,
+                            "stored": export_cache.STATS.stored,
+                            "not_storable": export_cache.STATS.skipped},
         "cycles": cycles,
     }
 
