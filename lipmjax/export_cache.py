@@ -86,9 +86,12 @@ def register(cls: type) -> None:
     called by :func:`lipmjax.struct.pytree_dataclass` for every state class."""
     import jax
 
-    jax.export.register_pytree_node_serialization(
-        cls, serialized_name=f"lipmjax:{cls.__module__}.{cls.__qualname__}",
-        serialize_auxdata=pickle.dumps, deserialize_auxdata=pickle.loads)
+    try:
+        jax.export.register_pytree_node_serialization(
+            cls, serialized_name=f"lipmjax:{cls.__module__}.{cls.__qualname__}",
+            serialize_auxdata=pickle.dumps, deserialize_auxdata=pickle.loads)
+    except ValueError:  # the name is taken: a module reloaded (importlib.reload, autoreload)
+        pass  # programs over the new class are then compiled as usual, not stored
 
 
 def _load(path: Path):

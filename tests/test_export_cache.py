@@ -131,3 +131,22 @@ def test_jit_wrapper_loads_in_a_fresh_instance_and_keeps_static_arguments(cache_
     want = jax.jit(f, static_argnums=(1,))
     np.testing.assert_array_equal(np.asarray(a), np.asarray(want(x, 4, jnp.float32(2.0))))
     np.testing.assert_array_equal(np.asarray(b), np.asarray(want(x, 4, jnp.float32(3.0))))
+
+
+def test_a_class_registered_again_is_no_error(cache_dir):
+    """importlib.reload (a notebook's autoreload) registers the pytree classes again under a
+    name already taken: no error (programs over the new classes compile the usual way)."""
+    import dataclasses
+
+    from lipmjax.vec import Vec2
+
+    export_cache.register(Vec2)  # registered at import already
+    twin = dataclasses.make_dataclass("Vec2", [("x", float)], frozen=True)
+    twin.__module__ = Vec2.__module__  # what a reloaded module's class looks like
+    jax.tree_util.register_dataclass(twin, data_fields=["x"], meta_fields=[])
+    export_cache.register(twin)
+    fn = jax.jit(lambda v: v.x * 2)
+    out = export_cache.compile(fn, (twin(jnp.float32(1.5)),), name="twin", static=(),
+                               devices=jax.devices()[:1])
+    assert float(out(twin(jnp.float32(1.5)))) == 3.0
+    assert _stats() == (0, 0, 1)  # not serializable under the taken name: compiled as usual
