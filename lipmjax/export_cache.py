@@ -7,10 +7,10 @@ that cache is on, :func:`compile` also keeps each program it is given as a seria
 ``jax.export.Exported`` in ``DIR/lipmjax-exported/``. A later run with the same key
 deserializes the program instead of tracing it, and compiles it (a compilation-cache hit).
 
-The key holds everything a trace depends on: lipmjax's own source (a hash of every module of
-the package, so any edit starts afresh), the files it ships (the rigid-body model), the versions of JAX, jaxlib, NumPy and MuJoCo/MJX,
-the platform and devices, JAX's numeric configuration (x64, matmul precision), the caller's
-static arguments, and the tree, shapes and dtypes of the arguments. The arrays' values are not
+The key holds everything a trace depends on: lipmjax's own files (a hash of every module and
+of the rigid-body model, so any edit starts afresh), the versions of JAX, jaxlib, NumPy and
+MuJoCo/MJX, the platform and devices, JAX's numeric configuration (x64, matmul precision), the
+caller's static arguments, and the tree, shapes and dtypes of the arguments. The arrays' values are not
 in it: every leaf is an argument of the program, never a constant baked into it. A program
 that ``jax.export`` cannot serialize (a GPU kernel's custom call, a host callback) is compiled
 the usual way and not stored. Entries are small (tens of kB); deleting the folder is always
@@ -19,6 +19,7 @@ safe.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import os
@@ -105,11 +106,19 @@ def _load(path: Path):
         return None
 
 
-def _store(path: Path, blob: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
+def _store(path: Path, blob: bytes) -> bool:
+    """Write ``blob`` to ``path`` atomically; False where the folder is not writable (as JAX's
+    own cache, a cache that cannot be written is no error)."""
     tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
-    tmp.write_bytes(blob)
-    os.replace(tmp, path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp.write_bytes(blob)
+        os.replace(tmp, path)
+    except OSError:
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+        return False
+    return True
 
 
 @dataclasses.dataclass
@@ -145,8 +154,7 @@ def compile(fn, args: tuple, *, name: str, static: Any, devices, in_shardings=No
         except Exception:  # noqa: BLE001 - not serializable: compile as usual, store nothing
             STATS.skipped += 1
             return fn.lower(*args).compile()
-        _store(path, blob)
-        STATS.stored += 1
+        STATS.stored += _store(path, blob)
     else:
         STATS.hits += 1
     kw = {}

@@ -150,3 +150,20 @@ def test_a_class_registered_again_is_no_error(cache_dir):
                                devices=jax.devices()[:1])
     assert float(out(twin(jnp.float32(1.5)))) == 3.0
     assert _stats() == (0, 0, 1)  # not serializable under the taken name: compiled as usual
+
+
+def test_a_cache_folder_that_cannot_be_written_is_no_error(tmp_path):
+    """As JAX's own cache: where lipmjax-exported/ cannot be created, programs compile and run,
+    and nothing is stored."""
+    blocker = tmp_path / "cache"
+    blocker.mkdir()
+    (blocker / export_cache.FOLDER).write_text("a file where the folder would be")
+    old = jax.config.jax_compilation_cache_dir
+    jax.config.update("jax_compilation_cache_dir", str(blocker))
+    export_cache.STATS.__init__()
+    try:
+        out = _cheap(as_arrays(Params(), jnp.float32), 7)
+    finally:
+        jax.config.update("jax_compilation_cache_dir", old)
+    assert _stats() == (0, 0, 0)
+    assert np.isfinite(float(out(as_arrays(Params(), jnp.float32))))
