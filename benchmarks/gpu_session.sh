@@ -3,6 +3,8 @@
 #   bash benchmarks/gpu_session.sh scale   the default sweep's table (to compare with a CPU run),
 #                                          gpu_large and huge end to end, cold then warm cache
 #   bash benchmarks/gpu_session.sh tune    gradient speed (bench_grad) and a full tuning run
+#   bash benchmarks/gpu_session.sh lite    scale in about 6 minutes (for little device time):
+#                                          the default sweep, gpu_large cold + warm, huge once
 # Wheels that the device image lacks (filelock, optax, absl-py, cma) travel in .whl/
 # (docs/performance.md).
 set -u
@@ -11,7 +13,14 @@ L="$OUT/log_$1.txt"
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$L"
 python3 -c "import jax, jaxlib; print('jax', jax.__version__, 'jaxlib', jaxlib.__version__, jax.devices())" | tee -a "$L"
 date -u | tee -a "$L"
-if [ "$1" = scale ]; then
+if [ "$1" = lite ]; then
+  timeout 60 python3 -m lipmjax sweep sweeps/default.toml --out /tmp/default --no-progress 2>&1 | tail -4 | tee -a "$L"
+  cp /tmp/default/results.parquet "$OUT/default_gpu_results.parquet"
+  timeout 100 python3 benchmarks/bench_e2e.py --cases gpu-large gpu-large --timeout 45 \
+      --out "$OUT/e2e_gpu_large.json" 2>&1 | tail -20 | tee -a "$L"
+  timeout 190 python3 benchmarks/bench_e2e.py --cases huge --timeout 180 \
+      --out "$OUT/e2e_gpu_huge.json" 2>&1 | tail -20 | tee -a "$L"
+elif [ "$1" = scale ]; then
   timeout 60 python3 -m lipmjax sweep sweeps/default.toml --out /tmp/default --no-progress 2>&1 | tail -4 | tee -a "$L"
   cp /tmp/default/results.parquet "$OUT/default_gpu_results.parquet"
   # before / after in one run where a checkout of the old code travels in .before/
