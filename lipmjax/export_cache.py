@@ -129,6 +129,13 @@ class Stats:
     stored: int = 0
     skipped: int = 0
 
+    def since(self, earlier: Stats) -> dict:
+        """What happened after ``earlier`` (a copy taken then), as the manifest's
+        ``traced_programs``: loaded, stored, not storable (all zero while the compilation
+        cache is off)."""
+        return {"loaded": self.hits - earlier.hits, "stored": self.stored - earlier.stored,
+                "not_storable": self.skipped - earlier.skipped}
+
 
 STATS = Stats()
 

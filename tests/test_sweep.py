@@ -69,6 +69,21 @@ def small_run(tmp_path_factory):
     return cfg, out
 
 
+def test_a_second_run_loads_its_traced_programs_and_gives_the_same_table(small_run, tmp_path,
+                                                                        capsys):
+    """The exported-program cache (on in this suite, as the compilation cache is): the same
+    sweep again traces nothing (both chunk functions loaded; the unpushed cycles are already
+    compiled in this process), says so, and writes the same table."""
+    cfg, ref = small_run
+    capsys.readouterr()
+    assert _sweep(cfg, tmp_path / "again", "--devices", "0", *NO_FIGURES) == 0
+    manifest = json.loads((tmp_path / "again" / "manifest.json").read_text())
+    assert manifest["traced_programs"] == {"loaded": 2, "stored": 0, "not_storable": 0}
+    assert "2 traced programs loaded from the cache" in capsys.readouterr().out
+    pd.testing.assert_frame_equal(pd.read_parquet(ref / "results.parquet"),
+                                  pd.read_parquet(tmp_path / "again" / "results.parquet"))
+
+
 def test_small_sweep_writes_consistent_outputs(small_run):
     cfg, out = small_run
     df = pd.read_parquet(out / "results.parquet")

@@ -69,6 +69,7 @@ def cmd_sweep(args) -> int:
     print(f"{manifest['rows']} {what} ({manifest['rows_resumed']} resumed) on "
           f"{manifest['device_kind']} x{len(manifest['devices'])}; compile "
           + ", ".join(f"{m} {t:.1f} s" for m, t in manifest["compile_s"].items() if t)
+          + _traced_text(manifest.get("traced_programs"))
           + (f"; run {manifest['run_s']:.1f} s, {manifest['scenario_steps_per_s']:.3g} "
              "scenario-steps/s" if manifest["run_s"] else ""))
     print(manifest["report"]["text"])
@@ -130,3 +131,12 @@ def cmd_gap(args) -> int:
     except (FileNotFoundError, ValueError) as err:
         raise UsageError(str(err)) from None
     return 0
+
+
+def _traced_text(traced: dict | None) -> str:
+    """" (N traced programs loaded)" when the exported-program cache served some
+    (lipmjax.export_cache), so a fast compile explains itself."""
+    if not traced or not traced.get("loaded"):
+        return ""
+    n = traced["loaded"]
+    return f" ({n} traced program{'s' if n != 1 else ''} loaded from the cache)"

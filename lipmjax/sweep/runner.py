@@ -601,6 +601,7 @@ def _run_locked(cfg, out, grid, plan, est, dtype, progress, log, report) -> dict
     total_rows = grid.n_rows * len(cfg.sweep.methods)
     done_before = 0
     bar = Progress(total_rows, cfg.sweep.name, progress)
+    traced0 = export_cache.Stats(**vars(export_cache.STATS))  # this sweep's programs only
     try:
         lateral = _lateral(cfg)
         for method in cfg.sweep.methods:
@@ -630,7 +631,8 @@ def _run_locked(cfg, out, grid, plan, est, dtype, progress, log, report) -> dict
             write_parquet_atomic(acceptance_table(cfg, dtype), out / "acceptance.parquet")
         n_rows = merge_parts(cfg, out, grid, refs)
         manifest = build_manifest(cfg, plan, timing, cycles, grid.n_rows, done_before, n_rows)
-        manifest.update(capture=capture, started=started, estimate=est)
+        manifest.update(capture=capture, started=started, estimate=est,
+                        traced_programs=export_cache.STATS.since(traced0))
         manifest = _manifest_stage(out, manifest, "rows")
         if cfg.boundary.enabled:
             bar.stage("boundary")
@@ -1003,11 +1005,6 @@ def build_manifest(cfg, plan, timing, cycles, n_grid, done_before, n_rows) -> di
         "scenarios_per_s": computed / run_s if run_s else None,
         "scenario_steps_per_s": computed * n_steps / run_s if run_s else None,
         "timing": timing,
-        # programs of this process loaded from / stored into the exported-program cache
-        # (lipmjax.export_cache; all zero while JAX's compilation cache is off)
-        "traced_programs": {"loaded": export_cache.STATS.hits,
-                            "stored": export_cache.STATS.stored,
-                            "not_storable": export_cache.STATS.skipped},
         "cycles": cycles,
     }
 
