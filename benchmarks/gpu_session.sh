@@ -13,12 +13,12 @@ L="$OUT/log_$1.txt"
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$L"
 python3 -c "import jax, jaxlib; print('jax', jax.__version__, 'jaxlib', jaxlib.__version__, jax.devices())" | tee -a "$L"
 date -u | tee -a "$L"
-if [ "$1" = lite ]; then
-  timeout 60 python3 -m lipmjax sweep sweeps/default.toml --out /tmp/default --no-progress 2>&1 | tail -4 | tee -a "$L"
-  cp /tmp/default/results.parquet "$OUT/default_gpu_results.parquet"
+if [ "$1" = lite ]; then  # most wanted first: a run cut short by its limit keeps what finished
   timeout 100 python3 benchmarks/bench_e2e.py --cases gpu-large gpu-large --timeout 45 \
       --out "$OUT/e2e_gpu_large.json" 2>&1 | tail -20 | tee -a "$L"
-  timeout 190 python3 benchmarks/bench_e2e.py --cases huge --timeout 180 \
+  timeout 60 python3 -m lipmjax sweep sweeps/default.toml --out /tmp/default --no-progress 2>&1 | tail -4 | tee -a "$L"
+  cp /tmp/default/results.parquet "$OUT/default_gpu_results.parquet"
+  timeout 170 python3 benchmarks/bench_e2e.py --cases huge --timeout 160 \
       --out "$OUT/e2e_gpu_huge.json" 2>&1 | tail -20 | tee -a "$L"
 elif [ "$1" = scale ]; then
   timeout 60 python3 -m lipmjax sweep sweeps/default.toml --out /tmp/default --no-progress 2>&1 | tail -4 | tee -a "$L"
