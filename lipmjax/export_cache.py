@@ -67,15 +67,21 @@ def _versions() -> tuple:
     return tuple(out)
 
 
+def avals(leaves) -> tuple:
+    """(shape, dtype name) of each array leaf: what a trace depends on besides the tree."""
+    import jax
+    import numpy as np
+
+    return tuple((tuple(np.shape(x)), str(jax.numpy.result_type(x))) for x in leaves)
+
+
 def key(name: str, static: Any, args: tuple, devices) -> str:
     """The cache key of program ``name`` with ``static`` arguments over ``args`` on
     ``devices`` (see the module's docstring)."""
     import jax
-    import numpy as np
 
     leaves, tree = jax.tree_util.tree_flatten(args)
-    avals = tuple((tuple(np.shape(x)), str(jax.numpy.result_type(x))) for x in leaves)
-    parts = (name, repr(static), str(tree), avals, source_hash(), _versions(),
+    parts = (name, repr(static), str(tree), avals(leaves), source_hash(), _versions(),
              tuple((d.platform, d.device_kind, d.id) for d in devices), jax.process_count(),
              bool(jax.config.jax_enable_x64), str(jax.config.jax_default_matmul_precision),
              sys.version_info[:2])
@@ -186,12 +192,11 @@ class jit:  # noqa: N801 - used as jax.jit is
 
     def __call__(self, *args):
         import jax
-        import numpy as np
 
         static = tuple(args[i] for i in self.static_argnums)
         dynamic = tuple(a for i, a in enumerate(args) if i not in self.static_argnums)
         leaves, tree = jax.tree_util.tree_flatten(dynamic)
-        k = (static, tree, tuple((np.shape(x), str(jax.numpy.result_type(x))) for x in leaves))
+        k = (static, tree, avals(leaves))
         if k not in self._compiled:
             def bound(*dyn):
                 it = iter(dyn)
