@@ -6,9 +6,25 @@ a :class:`~lipmjax.stepping.SteppingMethod` from the registry :mod:`lipmjax.meth
 (``Method.PREVIOUS``, ``Method["proposed"]``).
 """
 
-from lipmjax.methods import Method
-from lipmjax.params import ParameterError, Params, validate
+
+import importlib
 
 __version__ = "0.1.0"
 
+# the names below are imported on first use (PEP 562), so that a module that needs no JAX
+# (the figures, the CLI's checks, the drawing processes of lipmjax.sweep.figure_pool) can be
+# imported without importing JAX
+_LAZY = {"Method": "lipmjax.methods", "ParameterError": "lipmjax.params",
+         "Params": "lipmjax.params", "validate": "lipmjax.params"}
+
 __all__ = ["Method", "ParameterError", "Params", "validate", "__version__"]
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'lipmjax' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))

@@ -2,15 +2,20 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import matplotlib.ticker  # noqa: E402
 import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
 
 from lipmjax.sweep import axes as push_axes  # noqa: E402
+from lipmjax.sweep.slices import no_fall_grid  # noqa: E402
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 COLORS = {"com": "tab:blue", "zmp": "tab:red", "left": "tab:green", "right": "tab:purple",
           "icp": "tab:orange"}
@@ -113,40 +118,6 @@ def _edges(values: np.ndarray) -> np.ndarray:
     return np.concatenate([[v[0] - (mid[0] - v[0])], mid, [v[-1] + (v[-1] - mid[-1])]])
 
 
-def no_fall_grid(df: pd.DataFrame, x: str, y: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """No-fall fraction on the (x, y) grid, aggregated over every other axis and replica:
-    from result rows (``fell``) or from a cells table (counts ``no_fall`` of ``n``)."""
-    if "fell" not in df and {"no_fall", "n"} <= set(df.columns):
-        g = df.groupby([y, x])[["no_fall", "n"]].sum()
-        frac = (g["no_fall"] / g["n"]).unstack(x)
-        return frac.columns.to_numpy(float), frac.index.to_numpy(float), frac.to_numpy(float)
-    frac = (~df["fell"].astype(bool)).groupby([df[y], df[x]]).mean().unstack(x)
-    return frac.columns.to_numpy(float), frac.index.to_numpy(float), frac.to_numpy(float)
-
-
-# Relative tolerance of a slice value against a column's values (as the sweep config's check,
-# lipmjax.sweep.config.SLICE_RTOL): above the rounding of grid values, far below any spacing.
-SLICE_RTOL = 1e-9
-
-
-def select(df: pd.DataFrame, where: dict) -> pd.DataFrame:
-    """Rows whose columns hold the values of ``where`` (numbers within :data:`SLICE_RTOL`
-    relative). A value that no row holds raises ValueError listing the values it may take
-    (never the nearest one under the requested title)."""
-    keep = np.ones(len(df), bool)
-    for key, want in where.items():
-        col = df[key]
-        if isinstance(want, str) or col.dtype == object or col.dtype == bool:
-            hit = (col.astype(str).str.lower() == str(want).lower()).to_numpy()
-        else:
-            hit = np.isclose(col.to_numpy(float), float(want), rtol=SLICE_RTOL, atol=0.0)
-        if not hit.any():
-            values = ", ".join(str(v) for v in sorted(col.unique(), key=str))
-            raise ValueError(f"slice {key} = {want!r}: no row holds it; {key} takes {values}")
-        keep &= hit
-    return df[keep]  # may be empty where the values exist but never together
-
-
 ONSET_AXES = ("onset_phase", "onset")
 
 
@@ -239,17 +210,25 @@ def _finish_map(fig, ax, mesh, x, y, xs, ys, panel, title, colorbar_label,
 def plot_fall_maps(df: pd.DataFrame, x: str, y: str, methods: list[str], title: str = "",
                    bound: dict | None = None, duration: float | None = None):
     """Per method, the no-fall fraction over (x, y) with its 0.5 boundary, plus the difference
-    map (recovered by one method only). ``bound``: :func:`lipmjax.capture.capture_bounds` (or a bare
+    map (recovered by one method only), from result rows or a cells table (``df``).
+    ``bound``: :func:`lipmjax.capture.capture_bounds` (or a bare
     :func:`lipmjax.capture.lateral_bound`), drawn per method; ``duration`` [s]: the push
     duration the map is sliced at, if any (to draw the bound in magnitude). Returns the
     Figure."""
+    grids = {m: no_fall_grid(df[df["method"] == m], x, y) for m in methods}
+    return plot_fall_grids(grids, x, y, methods, title, bound, duration)
+
+
+def plot_fall_grids(grids: dict, x: str, y: str, methods: list[str], title: str = "",
+                    bound: dict | None = None, duration: float | None = None):
+    """:func:`plot_fall_maps` from each method's (x values, y values, no-fall fraction)
+    (:func:`lipmjax.sweep.slices.no_fall_grid`): numpy arrays only, so that a drawing process
+    (:mod:`lipmjax.sweep.figure_pool`) needs no pandas."""
     n = len(methods) + (1 if len(methods) == 2 else 0)
     fig, axes = plt.subplots(1, n, figsize=(5.2 * n, 4.6), squeeze=False)
     axes = axes[0]
-    grids = {}
     for ax, method in zip(axes, methods):
-        xs, ys, frac = no_fall_grid(df[df["method"] == method], x, y)
-        grids[method] = (xs, ys, frac)
+        xs, ys, frac = grids[method]
         mesh = ax.pcolormesh(_edges(xs), _edges(ys), frac, cmap="RdYlGn", vmin=0, vmax=1,
                              shading="flat", rasterized=frac.size > RASTER_CELLS)
         if frac.shape[0] > 1 and frac.shape[1] > 1 and np.nanmin(frac) < 0.5 < np.nanmax(frac):
@@ -336,6 +315,8 @@ def plot_sensitivity(sens: pd.DataFrame, metric: str, methods: list[str], base: 
     filled markers pass the in-place acceptance, crosses fail it; the base value (dotted) and
     the discrete stability limit of the foot-tracking loop (red, ``limits``) where it applies.
     """
+    import pandas as pd
+
     gains = list(base)
     cols = 3
     rows = int(np.ceil(len(gains) / cols))

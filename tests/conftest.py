@@ -18,6 +18,9 @@ os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", tempfile.mkdtemp(prefix="lipm
 # [s] cache what took longer than this to compile (the rollouts take 1-10 s; tiny jits are
 # cheaper to recompile than to look up)
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.3")
+# the CLI's sweeps and plots draw their figures in this process: the suite's two workers
+# already use both cores (the drawing processes are tested in tests/test_sweep.py)
+os.environ.setdefault("LIPMJAX_FIGURE_WORKERS", "0")
 
 # The MJX tests (and notebook 03's kernel, which inherits the environment) need this flag on
 # JAX < 0.11 (docs/mjx.md); set for the whole run so that every compilation sees the same flags.

@@ -119,6 +119,7 @@ def test_every_help_example_parses_and_its_set_values_are_accepted(monkeypatch, 
     ({"LIPMJAX_CPU_DEVICES": "two"}, "LIPMJAX_CPU_DEVICES = 'two': must be an integer >= 1"),
     ({"LIPMJAX_CPU_DEVICES": "0"}, "LIPMJAX_CPU_DEVICES = '0': must be an integer >= 1"),
     ({"LIPMJAX_DISTRIBUTED": "yes"}, "LIPMJAX_DISTRIBUTED = 'yes': must be 0 or 1"),
+    ({"LIPMJAX_FIGURE_WORKERS": "-1"}, "LIPMJAX_FIGURE_WORKERS = '-1': must be an integer >= 0"),
     ({"LIPMJAX_COORDINATOR": "localhost"}, "LIPMJAX_COORDINATOR = 'localhost': must be host:port"),
     ({"LIPMJAX_COORDINATOR": "h:1234"}, "LIPMJAX_NUM_PROCESSES is not set"),
     ({"LIPMJAX_COORDINATOR": "h:1234", "LIPMJAX_NUM_PROCESSES": "2",
@@ -265,7 +266,7 @@ def test_shipped_configs_pass_every_check():
 
 
 def test_plotting_select_never_takes_the_nearest_value():
-    from lipmjax.plotting import select
+    from lipmjax.sweep.slices import select
 
     df = pd.DataFrame({"duration": [0.1, 0.2, 0.30000000000000004], "fell": [True, False, True]})
     assert len(select(df, {"duration": 0.3})) == 1

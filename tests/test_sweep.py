@@ -129,6 +129,46 @@ def test_plot_redraws_from_saved_results(small_run, tmp_path, capsys):
     assert "--formats 'png,jpg': give distinct formats from png, pdf, svg" in err, err
 
 
+def test_figure_workers_draw_what_the_main_process_draws(small_run, tmp_path, monkeypatch):
+    """The drawing processes (lipmjax.sweep.figure_pool) write the maps pixel for pixel as the
+    main process does; a figure that fails there raises here; a worker that dies is replaced
+    by drawing in the main process."""
+    import shutil
+
+    from matplotlib.image import imread
+
+    from lipmjax.sweep import figure_pool
+    from lipmjax.sweep.report import write_report
+
+    _, out = small_run
+    stems = ("map_magnitude_duration", "map_onset_magnitude")
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    monkeypatch.setenv("LIPMJAX_FIGURE_WORKERS", "2")
+    assert figure_pool.start(len(stems)) == 2
+    try:
+        write_report(copy, log=lambda *_: None, formats=["png"])
+        assert set(figure_pool.DRAWN_BY) == set(stems)
+        assert os.getpid() not in figure_pool.DRAWN_BY.values()  # both drawn by the workers
+        for stem in stems:
+            assert np.array_equal(imread(out / f"{stem}.png"), imread(copy / f"{stem}.png")), stem
+        bad = figure_pool.Figure("plot_fall_grids", ({}, "magnitude", "duration", ["x"]), {}, "bad")
+        with pytest.raises(KeyError):  # no grid for method 'x': the worker's error, raised here
+            figure_pool.draw([bad], copy, ["png"])
+        for proc in list(figure_pool._pool._processes.values()):
+            proc.kill()
+        (copy / f"{stems[0]}.png").unlink()
+        write_report(copy, log=lambda *_: None, formats=["png"])
+        assert (copy / f"{stems[0]}.png").exists()
+        assert set(figure_pool.DRAWN_BY.values()) == {os.getpid()}
+    finally:
+        figure_pool.stop()
+    monkeypatch.setenv("LIPMJAX_FIGURE_WORKERS", "0")
+    assert figure_pool.start(len(stems)) == 0
+    monkeypatch.delenv("LIPMJAX_FIGURE_WORKERS")
+    assert figure_pool.workers_for(1) <= 1 and figure_pool.workers_for(0) == 0
+
+
 def test_determinism(small_run, tmp_path):
     cfg, out = small_run
     again = tmp_path / "again"

@@ -14,6 +14,7 @@ import pandas as pd
 from lipmjax import plotting
 from lipmjax.figures.common import MAP_FULL, MAP_HORIZON, MAP_QUICK, Figure
 from lipmjax.params import Params
+from lipmjax.sweep.slices import select
 
 
 def push_map_config(quick: bool, out_name: str = "figures_push_maps") -> dict:
@@ -83,7 +84,7 @@ def push_maps(params: Params, quick: bool, work: Path) -> tuple[list[Figure], pd
     fig = plotting.plot_fall_maps(df, "impulse", "duration", methods, title, bound)
     figs.append(Figure("push_maps", fig, "\n".join([title, "", *common])))
     dur = 0.1
-    sub = plotting.select(df, {"duration": dur})
+    sub = select(df, {"duration": dur})
     title = f"Push-recovery maps: no-fall over onset phase x impulse at duration {dur:g} s"
     fig = plotting.plot_fall_maps(sub, "onset_phase", "impulse", methods, title, bound,
                                   duration=dur)

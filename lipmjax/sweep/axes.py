@@ -90,3 +90,14 @@ def axis_for(role: str, columns) -> str:
 def label(name: str) -> str:
     """The map label of an axis (its name if it is a parameter axis)."""
     return AXES[name].label if name in AXES else name
+
+
+def default_maps(cfg) -> list[dict]:
+    """The maps a sweep draws when its config names none (``[plot] maps``): strength x
+    duration, and timing x strength where the sweep has more than one onset."""
+    strength = axis_for(STRENGTH, cfg.axes)
+    onset = axis_for(TIMING, cfg.axes)
+    maps = [{"x": strength, "y": "duration", "where": {}}]
+    if len(cfg.axis_values(onset)) > 1:
+        maps.append({"x": onset, "y": strength, "where": {}})
+    return maps

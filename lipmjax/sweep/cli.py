@@ -18,7 +18,7 @@ from lipmjax.cli_common import (
     parse_device_ids,
     read_json,
 )
-from lipmjax.sweep.config import ConfigError, load_config
+from lipmjax.sweep.config import ConfigError, load_config, parse_config
 from lipmjax.xla_flags import avoid_mjx_cpu_deadlock
 
 
@@ -28,6 +28,22 @@ def cmd_sweep(args) -> int:
                           getattr(args, "params", None))
         out = check_output_dir(args.out or cfg.sweep.output,
                                "--out" if args.out else f"{args.config}: sweep.output")
+    except ConfigError as err:
+        raise UsageError(str(err)) from None
+    from lipmjax.sweep import figure_pool
+
+    if not getattr(args, "dry_run", False):  # their imports overlap all the sweep's work
+        figure_pool.start(figure_pool.figure_count(cfg))
+    rc = 1
+    try:
+        rc = _sweep(cfg, out, args)
+        return rc
+    finally:
+        figure_pool.stop(kill=rc != 0)
+
+
+def _sweep(cfg, out: Path, args) -> int:
+    try:
         from lipmjax.sweep.runner import STAMP, check_output
 
         if (out / STAMP).exists():  # a damaged stamp: a message, not a JSON traceback
@@ -111,11 +127,19 @@ def cmd_plot(args) -> int:
             raise UsageError(f"--formats {args.formats!r}: give distinct formats from "
                              f"{', '.join(FIGURE_FORMATS)}, comma-separated (e.g. png,pdf)")
     out = Path(args.results_dir)
-    check_saved_tables(out)
+    manifest = check_saved_tables(out)
+    from lipmjax.sweep import figure_pool
+
     try:
+        cfg = parse_config(manifest["config"], str(out / "manifest.json"))
+        if formats is not None:
+            cfg = cfg.model_copy(update={"plot": cfg.plot.model_copy(update={"formats": formats})})
+        figure_pool.start(figure_pool.figure_count(cfg))
         res = write_report(out, formats=formats)
     except (FileNotFoundError, ValueError) as err:  # ConfigError, a slice off the grid
         raise UsageError(str(err)) from None
+    finally:
+        figure_pool.stop()
     print(f"wrote {len(res['written'])} files in {args.results_dir}")
     return 0
 

@@ -28,6 +28,7 @@ from lipmjax.params import (
     validate,
 )
 from lipmjax.sweep import axes as axes_table
+from lipmjax.sweep.slices import SLICE_RTOL
 
 PUSH_AXES = axes_table.PUSH_AXES
 
@@ -289,9 +290,6 @@ def _check_axes(cfg: SweepConfig) -> None:
                                  f"{key} takes {shown}")
 
 
-# Relative tolerance of a plot slice's value against the grid's values: above the rounding of
-# a {start, stop, num} range's values (a few 1e-16 relative), far below any grid spacing.
-SLICE_RTOL = 1e-9
 # [s] a push may end this far after the horizon and still fit: above the float64 rounding of
 # onset + duration, far below a control period
 PUSH_FIT_TOL = 1e-9

@@ -16,16 +16,10 @@ import pandas as pd
 
 from lipmjax.params import iter_leaves
 from lipmjax.sweep import axes as axes_table
+from lipmjax.sweep import figure_pool
+from lipmjax.sweep.axes import default_maps
 from lipmjax.sweep.config import SweepConfig, parse_config
-
-
-def default_maps(cfg: SweepConfig) -> list[dict]:
-    strength = axes_table.axis_for(axes_table.STRENGTH, cfg.axes)
-    onset = axes_table.axis_for(axes_table.TIMING, cfg.axes)
-    maps = [{"x": strength, "y": "duration", "where": {}}]
-    if len(cfg.axis_values(onset)) > 1:
-        maps.append({"x": onset, "y": strength, "where": {}})
-    return maps
+from lipmjax.sweep.slices import no_fall_grid, select
 
 
 class TableError(FileNotFoundError):
@@ -228,8 +222,6 @@ def write_report(out: Path, log=print, formats: list[str] | None = None) -> dict
             + ("the boundary stage has not finished, so boundary figures are missing or old"
                if cfg.boundary.enabled else "") + "; run the same sweep command to finish it")
     formats = list(cfg.plot.formats if formats is None else formats)
-    if formats:
-        from lipmjax import plotting
     maps = [m.model_dump() for m in cfg.plot.maps] or default_maps(cfg)
     # what the maps and the summary read of the cells table (all of it for the sensitivity)
     needed = None if cfg.sensitivity.gains else (
@@ -243,22 +235,21 @@ def write_report(out: Path, log=print, formats: list[str] | None = None) -> dict
         df = as_cells(read_table(out, "results.parquet", manifest))
     methods = cfg.sweep.methods
     bound = map_bounds(manifest, df)
-    written = []
+    written, figures = [], []  # figures: drawn at the end, beside this process if it can
     for spec in maps if formats else []:
-        sub = plotting.select(df, spec["where"])
+        sub = select(df, spec["where"])
         if sub.empty:
             log(f"map {spec}: no rows match 'where'; skipped")
             continue
         title = f"{cfg.sweep.name} ({cfg.sweep.backend}): fall / no-fall over {spec['x']} x {spec['y']}"
         if spec["where"]:
             title += " at " + ", ".join(f"{k} = {v}" for k, v in spec["where"].items())
-        fig = plotting.plot_fall_maps(sub, spec["x"], spec["y"], methods, title, bound,
-                                      duration=_fixed_duration(spec["where"], sub))
+        # each method's no-fall fraction on the map's grid: small arrays to send
+        grids = {m: no_fall_grid(sub[sub["method"] == m], spec["x"], spec["y"]) for m in methods}
         stem = f"map_{spec['x']}_{spec['y']}" + "".join(f"_{k}{v}" for k, v in spec["where"].items())
-        for ext in formats:
-            fig.savefig(out / f"{stem}.{ext}", dpi=130)
-            written.append(f"{stem}.{ext}")
-        plotting.plt.close(fig)
+        figures.append(figure_pool.Figure(
+            "plot_fall_grids", (grids, spec["x"], spec["y"], methods, title, bound),
+            {"duration": _fixed_duration(spec["where"], sub)}, stem))
     summary = summary_table(df, methods)
     summary.to_csv(out / "summary.csv", index=False)
     written.append("summary.csv")
@@ -276,20 +267,17 @@ def write_report(out: Path, log=print, formats: list[str] | None = None) -> dict
         base = {name: float(np.asarray(value)) for name, value in
                 ((n, dict(iter_leaves(cfg.base_params()))[n]) for n in cfg.sensitivity.gains)}
         for metric in ("no_fall_fraction", "mean_recoverable_impulse") if formats else ():
-            fig = plotting.plot_sensitivity(sens, metric, methods, base, limits,
-                                            f"{cfg.sweep.name}: {metric.replace('_', ' ')}")
-            for ext in formats:
-                fig.savefig(out / f"sensitivity_{metric}.{ext}", dpi=130)
-                written.append(f"sensitivity_{metric}.{ext}")
-            plotting.plt.close(fig)
+            figures.append(figure_pool.Figure(
+                "plot_sensitivity", (sens, metric, methods, base, limits,
+                                     f"{cfg.sweep.name}: {metric.replace('_', ' ')}"), {},
+                f"sensitivity_{metric}"))
     if formats and (out / "boundary.parquet").exists():
         bdf = read_table(out, "boundary.parquet", manifest)
         x = axes_table.axis_for(axes_table.TIMING, bdf.columns)
-        fig = plotting.plot_boundary(bdf, x, methods, f"{cfg.sweep.name}: boundary mode")
-        for ext in formats:
-            fig.savefig(out / f"boundary_{x}.{ext}", dpi=130)
-            written.append(f"boundary_{x}.{ext}")
-        plotting.plt.close(fig)
+        figures.append(figure_pool.Figure(
+            "plot_boundary", (bdf, x, methods, f"{cfg.sweep.name}: boundary mode"), {},
+            f"boundary_{x}"))
+    written += figure_pool.draw(figures, out, formats)
     log(overall_text(summary, methods))
     return {"written": written, "summary": summary, "stage": stage}
 
