@@ -12,7 +12,7 @@ import matplotlib.ticker  # noqa: E402
 import numpy as np  # noqa: E402
 
 from lipmjax.sweep import axes as push_axes  # noqa: E402
-from lipmjax.sweep.slices import no_fall_grid  # noqa: E402
+from lipmjax.sweep.slices import no_fall_grid, select  # noqa: E402, F401 (select: for users)
 
 if TYPE_CHECKING:
     import pandas as pd
