@@ -4,7 +4,8 @@
 #                                          gpu_large and huge end to end, cold then warm cache
 #   bash benchmarks/gpu_session.sh tune    gradient speed (bench_grad) and a full tuning run
 #   bash benchmarks/gpu_session.sh lite    scale in about 6 minutes (for little device time):
-#                                          the default sweep, gpu_large cold + warm, huge once
+#                                          gpu_large cold + warm (and before, from .before/),
+#                                          the default sweep, huge once
 # Wheels that the device image lacks (filelock, optax, absl-py, cma) travel in .whl/
 # (docs/performance.md).
 set -u
@@ -16,6 +17,9 @@ date -u | tee -a "$L"
 if [ "$1" = lite ]; then  # most wanted first: a run cut short by its limit keeps what finished
   timeout 100 python3 benchmarks/bench_e2e.py --cases gpu-large gpu-large --timeout 45 \
       --out "$OUT/e2e_gpu_large.json" 2>&1 | tail -20 | tee -a "$L"
+  [ -d .before/lipmjax ] && timeout 110 python3 benchmarks/bench_e2e.py --repo .before \
+      --cases gpu-large gpu-large --timeout 50 --out "$OUT/e2e_gpu_large_before.json" 2>&1 \
+      | tail -20 | tee -a "$L"
   timeout 60 python3 -m lipmjax sweep sweeps/default.toml --out /tmp/default --no-progress 2>&1 | tail -4 | tee -a "$L"
   cp /tmp/default/results.parquet "$OUT/default_gpu_results.parquet"
   timeout 170 python3 benchmarks/bench_e2e.py --cases huge --timeout 160 \
