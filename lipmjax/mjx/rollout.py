@@ -336,7 +336,7 @@ def finish(params: Params, state: MjxState,
 @functools.cache
 def _jitted(method: Method):
     return (jax.jit(init), jax.jit(functools.partial(plan, method=method)),
-            jax.jit(complete_tick))
+            jax.jit(complete_tick), jax.jit(finish))
 
 
 def rollout_c(params: Params, method: Method, n_steps: int, mparams: MjxParams = MjxParams()):
@@ -348,14 +348,14 @@ def rollout_c(params: Params, method: Method, n_steps: int, mparams: MjxParams =
     loop over ticks): a reference for tests, not for sweeps. Returns (final MjxState, Outcome,
     MjxTrace stacked on the host).
     """
-    j_init, j_plan, j_complete = _jitted(method)
+    j_init, j_plan, j_complete, j_finish = _jitted(method)
     state = j_init(params, mparams)
     mc = c_model_for(params, mparams)
     dc = mujoco.MjData(mc)
     dc.qpos[:] = np.asarray(state.data.qpos, np.float64)
     dc.qvel[:] = np.asarray(state.data.qvel, np.float64)
     dc.ctrl[:] = np.asarray(state.data.ctrl, np.float64)
-    dtype = state.meas.com_pos.dtype
+    dtype = np.dtype(state.meas.com_pos.dtype)  # host arrays in it: jit moves them (no eager op)
     traces = []
     for _ in range(n_steps):
         pl = j_plan(params, state, mparams=mparams)
@@ -363,13 +363,12 @@ def rollout_c(params: Params, method: Method, n_steps: int, mparams: MjxParams =
             f_sum, m_sum = np.zeros(2), np.zeros((2, 2))
         else:
             f_sum, m_sum = physics_c(mc, dc, pl.ctrl_seq, np.asarray(pl.force, np.float64))
-        meas = jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype), measure_c(mc, dc))
+        meas = jax.tree_util.tree_map(lambda x: np.asarray(x, dtype), measure_c(mc, dc))
         finite = bool(_finite(dc.qpos, dc.qvel, dc.qacc, dc.qacc_warmstart, xp=np))
-        data = state.data.replace(qpos=jnp.asarray(dc.qpos, dtype),
-                                  qvel=jnp.asarray(dc.qvel, dtype))
-        state, trace = j_complete(params, state, pl, data, meas, jnp.asarray(f_sum, dtype),
-                                jnp.asarray(m_sum, dtype), jnp.asarray(finite), mparams)
+        data = state.data.replace(qpos=np.asarray(dc.qpos, dtype), qvel=np.asarray(dc.qvel, dtype))
+        state, trace = j_complete(params, state, pl, data, meas, np.asarray(f_sum, dtype),
+                                  np.asarray(m_sum, dtype), np.asarray(finite), mparams)
         traces.append(trace)
     trace = jax.tree_util.tree_map(lambda *x: np.stack([np.asarray(v) for v in x]), *traces)
-    state, out = finish(params, state, mparams)
+    state, out = j_finish(params, state, mparams)
     return state, out, trace
