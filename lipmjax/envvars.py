@@ -68,8 +68,8 @@ VARIABLES: dict[str, EnvVar] = {v.name: v for v in (
            "sets xla_force_host_platform_device_count)", _int_at_least(1)),
     EnvVar("LIPMJAX_FIGURE_WORKERS", "an integer >= 0",
            "processes that draw a sweep's figures beside the main one, started before the "
-           "sweep's work (unset: one per spare core, at most one per figure beyond the first "
-           "and at most 3; 0: every figure drawn in the main process)", _int_at_least(0)),
+           "sweep's work (unset: one per figure, at most one per core and at most 4; 0: every "
+           "figure drawn in the main process)", _int_at_least(0)),
     EnvVar("LIPMJAX_COORDINATOR", "host:port (port 1-65535)",
            "multi-host sweeps: the jax.distributed coordinator (docs/multihost.md); needs "
            "LIPMJAX_NUM_PROCESSES and LIPMJAX_PROCESS_ID", _host_port),
