@@ -28,7 +28,7 @@ from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
-# more would each cost an import of matplotlib and ~200 MB of memory for no gain on a
+# more would each cost an import of matplotlib and about 130 MB of memory for no gain on a
 # report of a few figures
 MAX_AUTO_WORKERS = 4
 DPI = 130
