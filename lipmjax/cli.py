@@ -335,6 +335,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (UsageError, ParameterError) as err:
         print(f"lipmjax: error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # before a command's own handler (a sweep's says how to resume)
+        print("\nlipmjax: interrupted", file=sys.stderr)
+        return 130
     parser.error(f"unknown command {args.command}")
     return 2
 
