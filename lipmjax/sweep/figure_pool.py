@@ -1,16 +1,18 @@
 """Drawing a sweep's figures beside the main process (no JAX).
 
 Matplotlib draws one figure at a time on one core: on the default sweep its two maps, each
-saved as PNG and PDF, took 5-6 s of a 15 s run on 2 cores, while the second core sat idle. So
+saved as PNG and PDF, took 5-6 s of a 15 s run on 2 cores, while the second core sat idle
+(2.3-3.2 s with the workers, BENCHMARKS.md). So
 ``lipmjax sweep`` and ``lipmjax plot`` start a few drawing processes first thing
 (:func:`start`): they import matplotlib while the main process imports JAX and runs the
 scenarios, and the report (:func:`draw`) hands them the figures (the main process then never
 imports matplotlib).
 
 A figure is a :class:`Figure` job: the name of a :mod:`lipmjax.plotting` function, its
-arguments (small tables: the maps receive per-cell counts, never the rows) and the files to
-save. Every file is the one the main process would draw (same code, same matplotlib defaults):
-the report is the same with or without workers (tests/test_sweep_report.py). A worker that
+arguments (small: a map receives each method's no-fall grid as arrays, never the rows) and
+the files to save. Every file is the one the main process would draw (same code, same
+matplotlib defaults): the PNGs are the same pixel for pixel with or without workers
+(tests/test_sweep.py). A worker that
 dies is replaced by drawing its figures in the main process; a figure that fails raises its
 error in the main process as if drawn there.
 
