@@ -409,3 +409,17 @@ def test_cpu_device_count_flag_is_left_alone_once_jax_has_started(monkeypatch):
     monkeypatch.setenv("XLA_FLAGS", kept)
     use_all_cpu_cores()
     assert os.environ.get("XLA_FLAGS") == kept
+
+
+def test_ctrl_c_before_a_commands_own_handler_is_a_message(monkeypatch, capsys):
+    """Ctrl-C while a command still imports (before its own handler, such as the sweep's
+    resume hint): exit code 130 and one line, no traceback."""
+    import lipmjax.sweep.cli as sweep_cli
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sweep_cli, "cmd_plot", interrupted)
+    assert cli.main(["plot", "anywhere"]) == 130
+    err = capsys.readouterr().err
+    assert "lipmjax: interrupted" in err and "Traceback" not in err
