@@ -132,9 +132,7 @@ def cmd_plot(args) -> int:
 
     try:
         cfg = parse_config(manifest["config"], str(out / "manifest.json"))
-        if formats is not None:
-            cfg = cfg.model_copy(update={"plot": cfg.plot.model_copy(update={"formats": formats})})
-        figure_pool.start(figure_pool.figure_count(cfg))
+        figure_pool.start(figure_pool.figure_count(cfg, formats))
         res = write_report(out, formats=formats)
     except (FileNotFoundError, ValueError) as err:  # ConfigError, a slice off the grid
         raise UsageError(str(err)) from None

@@ -143,10 +143,10 @@ def draw(jobs: list[Figure], out: Path, formats: list[str]) -> list[str]:
     """Draw ``jobs`` (on the started workers, if any, else here) and return the written file
     names in the jobs' order."""
     futures: dict[int, Future] = {}
-    # more figures than workers: this process draws every lanes-th one too
-    lanes = _workers + 1 if len(jobs) > _workers else len(jobs) + 1
+    # more figures than workers: this process draws every (workers + 1)-th one too
+    here = _workers + 1 if len(jobs) > _workers else 0
     for i, job in enumerate(jobs):
-        if _pool is not None and (i + 1) % lanes:
+        if _pool is not None and not (here and (i + 1) % here == 0):
             try:
                 futures[i] = _pool.submit(render, job, out, formats)
             except BrokenProcessPool:  # a worker died earlier: the rest is drawn here
@@ -162,12 +162,12 @@ def draw(jobs: list[Figure], out: Path, formats: list[str]) -> list[str]:
     return [name for i in range(len(jobs)) for name in done[i][0]]
 
 
-def figure_count(cfg) -> int:
-    """How many figures the report of the sweep ``cfg`` draws (the boundary figure counted
-    whenever boundary mode is on)."""
+def figure_count(cfg, formats: list[str] | None = None) -> int:
+    """How many figures the report of the sweep ``cfg`` draws in ``formats`` (default: the
+    config's; the boundary figure counted whenever boundary mode is on)."""
     from lipmjax.sweep.axes import default_maps
 
-    if not cfg.plot.formats:
+    if not (cfg.plot.formats if formats is None else formats):
         return 0
     maps = len(cfg.plot.maps) or len(default_maps(cfg))
     return maps + 2 * bool(cfg.sensitivity.gains) + int(cfg.boundary.enabled)
