@@ -179,11 +179,18 @@ def test_determinism(small_run, tmp_path):
 
 
 def test_resume_after_a_real_interruption_equals_uninterrupted(small_run, tmp_path):
-    """SIGINT a running sweep after its first chunk is saved; the same command finishes it."""
+    """SIGINT a running sweep after its first chunk is saved; the same command finishes it.
+
+    The child pauses after each saved part (a wrapper around the part writer, in the child
+    only): with a warm compilation cache its 14 chunks otherwise take less time than the
+    poll below, and the signal could arrive after the sweep has finished."""
     cfg, out = small_run
     part = tmp_path / "resumed"
     env = dict(os.environ, JAX_PLATFORMS="cpu")
-    cmd = [sys.executable, "-m", "lipmjax", "sweep", str(cfg), "--out", str(part),
+    slow_parts = ("import sys, time; import lipmjax.sweep.runner as r; w = r.write_parquet_atomic; "
+                  "r.write_parquet_atomic = lambda df, path: (w(df, path), time.sleep(0.5)); "
+                  "from lipmjax.cli import main; sys.exit(main(sys.argv[1:]))")
+    cmd = [sys.executable, "-c", slow_parts, "sweep", str(cfg), "--out", str(part),
            "--no-progress", "--set", "sweep.chunk_size=4", *NO_FIGURES]
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     deadline = time.time() + 120
