@@ -59,17 +59,41 @@ def physics(m: mjx.Model, d: mjx.Data, ctrl_seq, force):
     The push ``force`` (2,) [N] acts on the torso's COM (``xfrc_applied``) over the whole tick.
     Returns (data, f_n (2,) summed over the substeps, sum f_n p_xy (2, 2) summed likewise).
     """
-    torso = geometry().torso
-    d = d.replace(xfrc_applied=d.xfrc_applied.at[torso, :2].set(force))
+    zeros = (jnp.zeros(2, force.dtype), jnp.zeros((2, 2), force.dtype))
+    return _substeps(lambda d, ctrl: _substep(m, d, ctrl), _pushed(d, force), ctrl_seq, zeros)
 
-    def substep(carry, ctrl):
+
+def physics_batch(model_of, params, d: mjx.Data, ctrl_seq, force):
+    """:func:`physics` of a batch: a leading row axis on ``params``, ``d``, ``ctrl_seq`` and
+    ``force``; row i's model is ``model_of(params_i)``. The substeps are one scan over a
+    vmapped ``mjx.step``: the same computation as ``vmap(physics)``, traced faster (vmapping a
+    scan re-batches its body until the batching of its carry is settled)."""
+    n = force.shape[0]
+    zeros = (jnp.zeros((n, 2), force.dtype), jnp.zeros((n, 2, 2), force.dtype))
+    step = jax.vmap(lambda p, d, ctrl: _substep(model_of(p), d, ctrl))
+    return _substeps(lambda d, ctrl: step(params, d, ctrl), jax.vmap(_pushed)(d, force),
+                     jnp.swapaxes(ctrl_seq, 0, 1), zeros)
+
+
+def _pushed(d: mjx.Data, force) -> mjx.Data:
+    return d.replace(xfrc_applied=d.xfrc_applied.at[geometry().torso, :2].set(force))
+
+
+def _substep(m: mjx.Model, d: mjx.Data, ctrl):
+    """One ``mjx.step`` with servo inputs ``ctrl``: (data, f_n (2,), sum f_n p_xy (2, 2))."""
+    d = mjx.step(m, d.replace(ctrl=ctrl))
+    return (d, *sole_contact(m, d))
+
+
+def _substeps(substep, d, ctrl_seq, zeros):
+    """``substep(d, ctrl)`` over the rows of ``ctrl_seq`` (one scan), its contact sums added."""
+
+    def body(carry, ctrl):
         d, f_sum, m_sum = carry
-        d = mjx.step(m, d.replace(ctrl=ctrl))
-        f_n, moment = sole_contact(m, d)
+        d, f_n, moment = substep(d, ctrl)
         return (d, f_sum + f_n, m_sum + moment), None
 
-    zeros = (jnp.zeros(2, force.dtype), jnp.zeros((2, 2), force.dtype))
-    (d, f_sum, m_sum), _ = jax.lax.scan(substep, (d, *zeros), ctrl_seq)
+    (d, f_sum, m_sum), _ = jax.lax.scan(body, (d, *zeros), ctrl_seq)
     return d, f_sum, m_sum
 
 

@@ -14,13 +14,14 @@ import numpy as np
 from mujoco import mjx
 
 from lipmjax import dynamics, oscillator, push, stepping, support
+from lipmjax import methods as methods_lib
 from lipmjax import outcome as outcome_lib
 from lipmjax.controller import Command, Feet, Method, control, nominal_feet
 from lipmjax.mjx.ik import joint_targets, pose_com, pose_qpos, servo_inputs, torso_target
 from lipmjax.mjx.model import MjxParams, c_model_for, geometry, model_for
 from lipmjax.mjx.observer import Measured, controller_input, desired_com, measure, measure_c
 from lipmjax.mjx.outcome import fall_check
-from lipmjax.mjx.physics import measured_zmp, physics, physics_c
+from lipmjax.mjx.physics import measured_zmp, physics, physics_batch, physics_c
 from lipmjax.outcome import Outcome
 from lipmjax.params import Params
 from lipmjax.rollout import Trace
@@ -253,13 +254,27 @@ def step(params: Params, state: MjxState, method: Method, record: bool = False,
     """One control tick: :func:`plan` -> :func:`physics` -> :func:`measure` ->
     :func:`complete_tick`. Same signature as :func:`lipmjax.rollout.step` (plus ``mparams``):
     returns (MjxState, MjxTrace or None); the trace only with ``record`` (static)."""
-    m = model_for(params, mparams)
     pl = plan(params, state, method, mparams)
-    data, f_sum, m_sum = physics(m, state.data, pl.ctrl_seq, pl.force)
-    data, meas = measure(m, data)
+    data, f_sum, m_sum = physics(model_for(params, mparams), state.data, pl.ctrl_seq, pl.force)
+    return _after_physics(params, state, pl, data, f_sum, m_sum, record, mparams)
+
+
+def _after_physics(params, state, pl, data, f_sum, m_sum, record, mparams):
+    """:func:`measure` -> :func:`complete_tick` (the trace only with ``record``)."""
+    data, meas = measure(model_for(params, mparams), data)
     finite = _finite(data.qpos, data.qvel, data.qacc, data.qacc_warmstart)
     new, trace = complete_tick(params, state, pl, data, meas, f_sum, m_sum, finite, mparams)
     return new, (trace if record else None)
+
+
+def _step_batch(params, state, method_of, extra, record, mparams):
+    """:func:`step` of a batch (``method_of`` as in :func:`_scan_vmapped`), its physics by
+    :func:`physics_batch`: the same computation as ``vmap(step)``, traced faster."""
+    pl = jax.vmap(lambda p, e, s: plan(p, s, method_of(p, e), mparams))(params, extra, state)
+    data, f_sum, m_sum = physics_batch(lambda p: model_for(p, mparams), params, state.data,
+                                       pl.ctrl_seq, pl.force)
+    return jax.vmap(lambda *a: _after_physics(*a, record, mparams))(
+        params, state, pl, data, f_sum, m_sum)
 
 
 def rollout(params: Params, method: Method, n_steps: int, record: bool = False,
@@ -290,7 +305,25 @@ def rollout_batch(params: Params, method: Method, n_steps: int, record: bool = F
     the same batch size, horizon and method compile the same program, so JAX's persistent
     compilation cache serves every process after the first (an MJX rollout takes about a minute
     to compile on a CPU)."""
-    return jax.vmap(lambda p: rollout(p, method, n_steps, record, mparams)[1:])(params)
+    return _scan_vmapped(params, lambda p, _: method, None, n_steps, record, mparams)
+
+
+def _scan_vmapped(params: Params, method_of, extra, n_steps: int, record: bool,
+                  mparams: MjxParams):
+    """:func:`rollout` of a batch (every leaf of ``params`` and ``extra`` batched) as one scan
+    over vmapped ticks: ``method_of(p, e)`` gives row ``p``'s method (``e``: its row of
+    ``extra``). The same computation as ``vmap(rollout)``, traced faster: vmapping a scan
+    re-batches its body until the carry's batching is settled (about half of the tracing time
+    of an MJX rollout); here the tick is traced under ``vmap`` once (:func:`_step_batch`). Returns (Outcome, MjxTrace
+    or None) with the row axis first."""
+    state = jax.vmap(lambda p: init(p, mparams))(params)
+
+    def body(state, _):
+        return _step_batch(params, state, method_of, extra, record, mparams)
+
+    state, trace = jax.lax.scan(body, state, None, length=n_steps)
+    _, out = jax.vmap(lambda p, s: finish(p, s, mparams))(params, state)
+    return out, jax.tree_util.tree_map(lambda x: jnp.swapaxes(x, 0, 1), trace)
 
 
 def rollout_methods(params: Params, methods: tuple, n_steps: int, record: bool = False,
@@ -308,8 +341,8 @@ def rollout_methods(params: Params, methods: tuple, n_steps: int, record: bool =
     # vmap of the physics took 1.6 times as long)
     rows = jax.tree_util.tree_map(lambda x: jnp.concatenate([x] * k), params)
     index = jnp.repeat(jnp.arange(k), n)
-    out = jax.vmap(lambda p, i: rollout(p, stepping.switch(methods, i), n_steps, record,
-                                        mparams)[1:])(rows, index)
+    out = _scan_vmapped(rows, lambda p, i: stepping.switch(methods, i), index, n_steps, record,
+                        mparams)
     return jax.tree_util.tree_map(lambda x: x.reshape(k, n, *x.shape[1:]), out)
 
 
@@ -334,9 +367,15 @@ def finish(params: Params, state: MjxState,
 
 
 @functools.cache
-def _jitted(method: Method):
-    return (jax.jit(init), jax.jit(functools.partial(plan, method=method)),
-            jax.jit(complete_tick), jax.jit(finish))
+def _jitted(methods: tuple):
+    """init, plan, complete_tick and finish, jitted; ``plan`` takes the index of its method in
+    ``methods`` as a traced argument (:func:`lipmjax.stepping.switch`), so that one compiled plan
+    serves every method (each compiles in seconds on a CPU; the index runs one branch)."""
+
+    def plan_of(params, state, index, mparams):
+        return plan(params, state, stepping.switch(methods, index), mparams)
+
+    return jax.jit(init), jax.jit(plan_of), jax.jit(complete_tick), jax.jit(finish)
 
 
 def rollout_c(params: Params, method: Method, n_steps: int, mparams: MjxParams = MjxParams()):
@@ -348,7 +387,11 @@ def rollout_c(params: Params, method: Method, n_steps: int, mparams: MjxParams =
     loop over ticks): a reference for tests, not for sweeps. Returns (final MjxState, Outcome,
     MjxTrace stacked on the host).
     """
-    j_init, j_plan, j_complete, j_finish = _jitted(method)
+    method = methods_lib.get(method)
+    names = methods_lib.names()  # the registered methods share one plan; an unregistered one alone
+    registered = method.name in names and methods_lib.get(method.name) is method
+    group, index = (names, names.index(method.name)) if registered else ((method,), 0)
+    j_init, j_plan, j_complete, j_finish = _jitted(group)
     state = j_init(params, mparams)
     mc = c_model_for(params, mparams)
     dc = mujoco.MjData(mc)
@@ -358,7 +401,7 @@ def rollout_c(params: Params, method: Method, n_steps: int, mparams: MjxParams =
     dtype = np.dtype(state.meas.com_pos.dtype)  # host arrays in it: jit moves them (no eager op)
     traces = []
     for _ in range(n_steps):
-        pl = j_plan(params, state, mparams=mparams)
+        pl = j_plan(params, state, np.int32(index), mparams)
         if bool(state.outcome.fell):  # frozen in MJX; keep the C physics frozen as well
             f_sum, m_sum = np.zeros(2), np.zeros((2, 2))
         else:
