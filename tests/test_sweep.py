@@ -182,12 +182,15 @@ def test_resume_after_a_real_interruption_equals_uninterrupted(small_run, tmp_pa
     """SIGINT a running sweep after its first chunk is saved; the same command finishes it.
 
     The child pauses after each saved part (a wrapper around the part writer, in the child
-    only): with a warm compilation cache its 14 chunks otherwise take less time than the
-    poll below, and the signal could arrive after the sweep has finished."""
+    only): with a warm compilation cache its 14 chunks can take less time than the poll
+    below, and the signal would arrive after the sweep has finished. It also installs Python's
+    SIGINT handler itself: a pytest run started in the background of a shell ignores SIGINT,
+    its children inherit that, and Python then installs no KeyboardInterrupt handler."""
     cfg, out = small_run
     part = tmp_path / "resumed"
     env = dict(os.environ, JAX_PLATFORMS="cpu")
-    slow_parts = ("import sys, time; import lipmjax.sweep.runner as r; w = r.write_parquet_atomic; "
+    slow_parts = ("import signal, sys, time; signal.signal(signal.SIGINT, signal.default_int_handler); "
+                  "import lipmjax.sweep.runner as r; w = r.write_parquet_atomic; "
                   "r.write_parquet_atomic = lambda df, path: (w(df, path), time.sleep(0.5)); "
                   "from lipmjax.cli import main; sys.exit(main(sys.argv[1:]))")
     cmd = [sys.executable, "-c", slow_parts, "sweep", str(cfg), "--out", str(part),
