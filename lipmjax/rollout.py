@@ -220,13 +220,23 @@ def map_blocks(fn, params, in_axes, block: int | None):
     return jax.tree_util.tree_map(lambda o: o.reshape((n_blocks * block,) + o.shape[2:])[:n], out)
 
 
+def _scan_vmapped(params: Params, in_axes, method: Method, n_steps: int):
+    """``vmap(rollout)`` without a trace, as one scan over a vmapped :func:`step`: the same
+    operations, traced faster (vmapping a scan batches its body again until the batching of
+    the carry is settled). Returns (final State, Outcome), batched."""
+    state = jax.vmap(init, in_axes=(in_axes,))(params)
+    tick = jax.vmap(lambda p, s: step(p, s, method)[0], in_axes=(in_axes, 0))
+    state, _ = jax.lax.scan(lambda s, _: (tick(params, s), None), state, None, length=n_steps)
+    return jax.vmap(finish, in_axes=(in_axes, 0))(params, state)
+
+
 def batched_rollout(params: Params, in_axes, method: Method, n_steps: int,
                     engine: str = "xla", interpret: bool = False, block: int | str | None = "auto",
                     num_warps: int | None = None):
     """:func:`rollout` of every scenario of ``params`` (batched where ``in_axes`` is 0, as for
     ``jax.vmap``), without a trace. Returns (final State, Outcome), batched.
 
-    ``engine``: ``"xla"`` is ``vmap(rollout)`` (a ``lax.scan``; any backend), over blocks of
+    ``engine``: ``"xla"`` is ``vmap(rollout)`` (a ``lax.scan`` of a vmapped tick; any backend), over blocks of
     ``block`` scenarios one after the other (:func:`map_blocks`; cache-sized on CPU);
     ``"triton"`` runs the same :func:`step` for all ticks in one GPU kernel
     (:mod:`lipmjax.kernel`; CUDA only, or Pallas' interpret mode on CPU with ``interpret``),
@@ -241,11 +251,8 @@ def batched_rollout(params: Params, in_axes, method: Method, n_steps: int,
     if block == "auto":
         block = default_block(engine, jax.default_backend())
     if engine == "xla":
-        def vmapped(p):
-            state, out, _ = jax.vmap(lambda q: rollout(q, method, n_steps), in_axes=(in_axes,))(p)
-            return state, out
-
-        return map_blocks(vmapped, params, in_axes, block)
+        return map_blocks(lambda p: _scan_vmapped(p, in_axes, method, n_steps), params, in_axes,
+                          block)
     from lipmjax import kernel
 
     state0 = jax.vmap(init, in_axes=(in_axes,))(params)

@@ -24,9 +24,17 @@ os.environ.setdefault("LIPMJAX_FIGURE_WORKERS", "0")
 
 # The MJX tests (and notebook 03's kernel, which inherits the environment) need this flag on
 # JAX < 0.11 (docs/mjx.md); set for the whole run so that every compilation sees the same flags.
-from lipmjax.xla_flags import avoid_mjx_cpu_deadlock  # noqa: E402
+from lipmjax.xla_flags import add_xla_flag, avoid_mjx_cpu_deadlock  # noqa: E402
 
 avoid_mjx_cpu_deadlock()
+# One XLA CPU device here and, through the environment, in the CLI subprocesses and notebook
+# kernels (the CLI keeps a device count that XLA_FLAGS already sets): XLA_FLAGS is part of the
+# persistent cache's key, and a sweep's programs depend on its device count, so the same sweep
+# run in this process and in a subprocess then compiles once. The CLI's own default (one
+# device per core) and sharded runs are tested with their own flags (tests/test_cli.py,
+# tests/test_sweep.py).
+if "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", ""):
+    add_xla_flag("--xla_force_host_platform_device_count=1")
 
 import jax  # noqa: E402
 import pytest  # noqa: E402
@@ -40,8 +48,10 @@ JOIN = {  # test id prefix -> the group it joins
     # the MJX batch of tests/mjx_common.py (both methods): one compilation, one run
     "tests/test_mjx_proposed.py": "test_mjx",
     "tests/test_notebooks.py::test_notebook_executes[03": "test_mjx",
-    # the figure rollouts of `lipmjax figures --quick`
+    # the figure rollouts of `lipmjax figures --quick`; notebook 02's first sweep is the
+    # figures' push-map sweep
     "tests/test_notebooks.py::test_notebook_executes[01": "test_figures",
+    "tests/test_notebooks.py::test_notebook_executes[02": "test_figures",
 }
 # the longest groups first (measured, 2-core CPU); the rest keep the collection order
 FIRST = ("test_mjx", "test_sweep", "test_figures", "test_sweep_scale", "test_notebooks",

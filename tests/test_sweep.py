@@ -182,7 +182,7 @@ def test_resume_after_a_real_interruption_equals_uninterrupted(small_run, tmp_pa
     """SIGINT a running sweep after its first chunk is saved; the same command finishes it.
 
     The child pauses after each saved part (a wrapper around the part writer, in the child
-    only): with a warm compilation cache its 14 chunks can take less time than the poll
+    only): with a warm compilation cache its 8 chunks can take less time than the poll
     below, and the signal would arrive after the sweep has finished. It also installs Python's
     SIGINT handler itself: a pytest run started in the background of a shell ignores SIGINT,
     its children inherit that, and Python then installs no KeyboardInterrupt handler."""
@@ -194,7 +194,7 @@ def test_resume_after_a_real_interruption_equals_uninterrupted(small_run, tmp_pa
                   "r.write_parquet_atomic = lambda df, path: (w(df, path), time.sleep(0.5)); "
                   "from lipmjax.cli import main; sys.exit(main(sys.argv[1:]))")
     cmd = [sys.executable, "-c", slow_parts, "sweep", str(cfg), "--out", str(part),
-           "--no-progress", "--set", "sweep.chunk_size=4", *NO_FIGURES]
+           "--no-progress", *NO_FIGURES]  # small_run's programs (the compilation cache's)
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     deadline = time.time() + 120
     while time.time() < deadline and not list((part / "parts").glob("*.parquet")):
@@ -204,10 +204,10 @@ def test_resume_after_a_real_interruption_equals_uninterrupted(small_run, tmp_pa
     n_parts = len(list((part / "parts").glob("*.parquet")))
     assert proc.returncode == 130, err.decode()[-2000:]
     assert b"resume" in err
-    assert 1 <= n_parts < 14 and not (part / "results.parquet").exists()
-    assert _sweep(cfg, part, "--set", "sweep.chunk_size=4", *NO_FIGURES) == 0
+    assert 1 <= n_parts < 8 and not (part / "results.parquet").exists()  # 4 chunks per method
+    assert _sweep(cfg, part, *NO_FIGURES) == 0
     manifest = json.loads((part / "manifest.json").read_text())
-    assert manifest["rows_resumed"] >= 4
+    assert manifest["rows_resumed"] >= 8
     pd.testing.assert_frame_equal(pd.read_parquet(out / "results.parquet"),
                                   pd.read_parquet(part / "results.parquet"))
 
