@@ -6,6 +6,7 @@
 #   bash benchmarks/gpu_session.sh lite    scale in about 6 minutes (for little device time):
 #                                          gpu_large cold + warm (and before, from .before/),
 #                                          the default sweep, huge once
+#   bash benchmarks/gpu_session.sh mini    gpu_large cold + warm and huge once (about 4 min)
 # Wheels that the device image lacks (filelock, optax, absl-py, cma) travel in .whl/
 # (docs/performance.md).
 set -u
@@ -14,7 +15,12 @@ L="$OUT/log_$1.txt"
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$L"
 python3 -c "import jax, jaxlib; print('jax', jax.__version__, 'jaxlib', jaxlib.__version__, jax.devices())" | tee -a "$L"
 date -u | tee -a "$L"
-if [ "$1" = lite ]; then  # most wanted first: a run cut short by its limit keeps what finished
+if [ "$1" = mini ]; then
+  timeout 100 python3 benchmarks/bench_e2e.py --cases gpu-large gpu-large --timeout 45 \
+      --out "$OUT/e2e_gpu_large.json" 2>&1 | tail -20 | tee -a "$L"
+  timeout 170 python3 benchmarks/bench_e2e.py --cases huge --timeout 160 \
+      --out "$OUT/e2e_gpu_huge.json" 2>&1 | tail -20 | tee -a "$L"
+elif [ "$1" = lite ]; then  # most wanted first: a run cut short by its limit keeps what finished
   timeout 100 python3 benchmarks/bench_e2e.py --cases gpu-large gpu-large --timeout 45 \
       --out "$OUT/e2e_gpu_large.json" 2>&1 | tail -20 | tee -a "$L"
   [ -d .before/lipmjax ] && timeout 110 python3 benchmarks/bench_e2e.py --repo .before \
