@@ -61,8 +61,9 @@ def test_one_signature(name):
 def test_point_mass_rollout_ends_with_finish():
     b = backends.get("point_mass")
     params = as_arrays(Params())
+    # the CLI's default horizon, so that the rollout tests of the CLI compile the same program
     state, out, trace = jax.jit(b.rollout, static_argnums=(1, 2, 3))(params, Method.PROPOSED,
-                                                                      50, False)
+                                                                      500, False)
     assert trace is None and isinstance(out, b.outcome)
     again, out2 = b.finish(params, state)
     assert bool(out2.regained) == bool(out.regained)

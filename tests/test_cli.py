@@ -295,7 +295,7 @@ def test_every_column_of_a_sweep_has_a_unit_and_the_docs_are_current(tiny_run):
 
 def test_rollout_json_has_units_and_owns_stdout(capsys):
     assert cli_main(["rollout", "--method", "proposed", "--magnitude", "20", "--duration", "0.1",
-                     "--onset", "1.03", "--horizon", "2", "--json"]) == 0
+                     "--onset", "1.03", "--json"]) == 0  # tests/test_core.py's rollout
     rec = json.loads(capsys.readouterr().out)  # the whole of stdout is the JSON
     assert rec["units"]["impulse"] == "N s" and rec["units"]["fall_time"] == "s"
     assert set(rec["units"]) == set(rec) - {"units"}

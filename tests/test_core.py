@@ -42,6 +42,11 @@ def _run(params, method, seconds, record=False):
     return fn(as_arrays(params), method, int(round(seconds / float(params.dt))), record)
 
 
+# [s] the horizon of the short recorded runs here, as tests/test_trust.py's pushed runs and the
+# CLI's default: one compiled program per method for all of them (the compilation cache)
+SHORT = 5.0
+
+
 # ------------------------------------------------------------------------- dynamics
 
 def test_exact_step_matches_closed_form_and_rk4(x64):
@@ -257,7 +262,7 @@ def test_pushes_small_recovered_large_fall_and_proposed_beats_previous():
 def test_delivered_impulse_between_ticks():
     """Onsets and durations between control ticks still deliver exactly magnitude x duration."""
     p = P.replace(push=P.push.replace(magnitude=13.0, duration=0.0737, onset=1.2345, direction=30.0))
-    _, out, tr = _run(p, Method.PROPOSED, 3.0, record=True)
+    _, out, tr = _run(p, Method.PROPOSED, SHORT, record=True)
     j = np.asarray(out.impulse.array())
     assert np.linalg.norm(j) == pytest.approx(13.0 * 0.0737, rel=1e-5)
     np.testing.assert_allclose(j / np.linalg.norm(j), [math.cos(math.radians(30)), math.sin(math.radians(30))], atol=1e-5)
@@ -267,7 +272,7 @@ def test_delivered_impulse_between_ticks():
 
 def test_toward_swing_is_lateral_toward_the_swing_foot():
     p = P.replace(push=P.push.replace(magnitude=5.0, duration=0.05, onset=2.0, toward_swing=True))
-    _, _, tr = _run(p, Method.PREVIOUS, 2.5, record=True)
+    _, _, tr = _run(p, Method.PREVIOUS, SHORT, record=True)
     k = int(round(2.0 / 0.01))
     pivot = int(np.asarray(tr.pivot)[k])
     feet = np.asarray(tr.foot_pos)[k]
@@ -277,7 +282,7 @@ def test_toward_swing_is_lateral_toward_the_swing_foot():
 
 def test_fall_freezes_state_without_nan():
     p = P.replace(push=P.push.replace(magnitude=400.0, duration=0.3, onset=1.0, toward_swing=True))
-    state, out, tr = _run(p, Method.PROPOSED, 5.0, record=True)
+    state, out, tr = _run(p, Method.PROPOSED, SHORT, record=True)
     assert bool(out.fell) and 1.0 < float(out.fall_time) < 2.0
     leaves = jax.tree_util.tree_leaves(state)
     assert all(np.isfinite(np.asarray(x, np.float64)).all() for x in leaves)
@@ -387,7 +392,7 @@ def test_unknown_parameter_and_method(capsys):
 
 def test_cli_rollout_json(capsys):
     assert cli_main(["rollout", "--method", "proposed", "--magnitude", "20", "--duration", "0.1",
-                     "--onset", "1.03", "--horizon", "3", "--json"]) == 0
+                     "--onset", "1.03", "--json"]) == 0  # the default horizon (SHORT)
     rec = json.loads(capsys.readouterr().out)
     for key in ("method", "fell", "fall_time", "steps", "impulse"):
         assert key in rec
