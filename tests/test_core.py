@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from lipmjax import dynamics, oscillator, proposed, support
+from lipmjax import dynamics, oscillator, proposed, stepping, support
 from lipmjax.cli import main as cli_main
 from lipmjax.controller import Method
 from lipmjax.params import ParameterError, Params, as_arrays, set_by_name, validate
@@ -340,29 +340,31 @@ def test_gradients_match_finite_differences(x64):
     0.1 s toward the swing foot at 1.5 s) sends the foot to the ICP, so the foot's horizontal
     gain matters (with the foot at its nominal target the derivative would be exactly 0)."""
     base = as_arrays(P, jnp.float64)
+    names = ("proposed", "previous")
 
-    def final_y(method, k, magnitude):
-        gain = ({"proposed": base.proposed.replace(k_p=k)} if method is Method.PROPOSED
-                else {"previous": base.previous.replace(kd=k)})
-        p = base.replace(**gain, push=base.push.replace(
-            magnitude=magnitude, duration=jnp.float64(0.1), onset=jnp.float64(1.5),
-            toward_swing=jnp.array(True)))
-        state, _, _ = rollout(p, method, 200)
+    def final_y(index, k_p, kd, magnitude):
+        p = base.replace(proposed=base.proposed.replace(k_p=k_p),
+                         previous=base.previous.replace(kd=kd), push=base.push.replace(
+                             magnitude=magnitude, duration=jnp.float64(0.1),
+                             onset=jnp.float64(1.5), toward_swing=jnp.array(True)))
+        state, _, _ = rollout(p, stepping.switch(names, index), 200)
         return state.com_pos.y + state.stance.swing_pos.y
 
-    for method, k in ((Method.PROPOSED, 120.0), (Method.PREVIOUS, 50.0)):
-        # one compiled program gives the value (for the differences) and the gradient
-        vg = jax.jit(jax.value_and_grad(lambda k, m, method=method: final_y(method, k, m),
-                                        argnums=(0, 1)))
-        x = (jnp.float64(k), jnp.float64(20.0))
-        grad = [float(v) for v in vg(*x)[1]]
-        for i in range(2):
+    # one compiled program gives both methods' values (for the differences) and gradients (the
+    # method index traced: lax.switch runs the row's own method)
+    vg = jax.jit(jax.value_and_grad(final_y, argnums=(1, 2, 3)))
+    gains = {"proposed": jnp.float64(120.0), "previous": jnp.float64(50.0)}  # k_p, kd
+    for index, name in enumerate(names):
+        x = [gains["proposed"], gains["previous"], jnp.float64(20.0)]
+        grad = [float(v) for v in vg(index, *x)[1]]
+        for i in (index, 2):  # the method's own gain, the push magnitude
             h = FD_EPS * float(x[i])
-            up = [x[0] + h * (i == 0), x[1] + h * (i == 1)]
-            dn = [x[0] - h * (i == 0), x[1] - h * (i == 1)]
-            fd = (float(vg(*up)[0]) - float(vg(*dn)[0])) / (2 * h)
+            up, dn = list(x), list(x)
+            up[i], dn[i] = x[i] + h, x[i] - h
+            fd = (float(vg(index, *up)[0]) - float(vg(index, *dn)[0])) / (2 * h)
             assert np.isfinite(grad[i]) and abs(fd) > 0
-            assert grad[i] == pytest.approx(fd, rel=GRAD_RTOL), (method.name, i)
+            assert grad[i] == pytest.approx(fd, rel=GRAD_RTOL), (name, i)
+        assert grad[1 - index] == 0.0  # the other method's gain is not read
 
 
 # ---------------------------------------------------------------------- bad input

@@ -125,10 +125,11 @@ def test_switch_runs_each_rows_own_method():
     p = base.replace(push=base.push.replace(magnitude=25.0, duration=0.1, onset=2.0,
                                             toward_swing=True))
     rows = stack([p] * len(names))
-    both = jax.jit(jax.vmap(lambda q, i: rollout(q, switch(names, i), 400)[1]))(
+    both = jax.jit(jax.vmap(lambda q, i: rollout(q, switch(names, i), 500)[1]))(
         rows, jnp.arange(len(names)))
+    single = jax.jit(rollout, static_argnums=(1, 2, 3))  # the CLI's program (its 5 s horizon)
     for i, name in enumerate(names):
-        one = jax.jit(lambda q, m=methods.get(name): rollout(q, m, 400)[1])(as_arrays(p))
+        one = single(as_arrays(p), methods.get(name), 500, False)[1]
         assert bool(both.fell[i]) == bool(one.fell) and int(both.steps[i]) == int(one.steps)
         assert int(both.criterion[i]) == int(one.criterion)
         assert float(both.impulse.y[i]) == pytest.approx(float(one.impulse.y), rel=1e-6)
