@@ -236,8 +236,9 @@ def batched_rollout(params: Params, in_axes, method: Method, n_steps: int,
     """:func:`rollout` of every scenario of ``params`` (batched where ``in_axes`` is 0, as for
     ``jax.vmap``), without a trace. Returns (final State, Outcome), batched.
 
-    ``engine``: ``"xla"`` is ``vmap(rollout)`` (a ``lax.scan`` of a vmapped tick; any backend), over blocks of
-    ``block`` scenarios one after the other (:func:`map_blocks`; cache-sized on CPU);
+    ``engine``: ``"xla"`` is ``vmap(rollout)`` (as a ``lax.scan`` of a vmapped tick; any
+    backend), over blocks of ``block`` scenarios one after the other (:func:`map_blocks`;
+    cache-sized on CPU);
     ``"triton"`` runs the same :func:`step` for all ticks in one GPU kernel
     (:mod:`lipmjax.kernel`; CUDA only, or Pallas' interpret mode on CPU with ``interpret``),
     ``block`` scenarios and ``num_warps`` warps per program. ``block="auto"``:

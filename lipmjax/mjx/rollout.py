@@ -314,8 +314,8 @@ def _scan_vmapped(params: Params, method_of, extra, n_steps: int, record: bool,
     over vmapped ticks: ``method_of(p, e)`` gives row ``p``'s method (``e``: its row of
     ``extra``). The same computation as ``vmap(rollout)``, traced faster: vmapping a scan
     re-batches its body until the carry's batching is settled (about half of the tracing time
-    of an MJX rollout); here the tick is traced under ``vmap`` once (:func:`_step_batch`). Returns (Outcome, MjxTrace
-    or None) with the row axis first."""
+    of an MJX rollout); here the tick is traced under ``vmap`` once (:func:`_step_batch`).
+    Returns (Outcome, MjxTrace or None) with the row axis first."""
     state = jax.vmap(lambda p: init(p, mparams))(params)
 
     def body(state, _):
