@@ -12,7 +12,7 @@ import pytest
 from benchmarks import check_engines
 from lipmjax import kernel
 from lipmjax.controller import Method
-from lipmjax.rollout import batched_rollout
+from lipmjax.rollout import batched_rollout, rollout
 from lipmjax.struct import pytree_dataclass
 from lipmjax.vec import Vec2
 
@@ -143,14 +143,14 @@ def test_map_blocks_equals_one_vmap():
 
 
 def test_blocked_xla_engine_equals_one_vmap():
+    """The XLA engine (a scan of a vmapped tick, in blocks of 32) against the plain definition,
+    ``vmap(rollout)`` over the whole batch."""
     params, axes = check_engines.lateral_pushes(70, seed=1)
-
-    def run(block):
-        fn = jax.jit(lambda p: batched_rollout(p, axes, Method.PROPOSED, 400, "xla",
-                                               block=block)[1])
-        return jax.tree_util.tree_map(np.asarray, fn(params))
-
-    a, b = run(None), run(32)
+    plain = jax.jit(lambda p: jax.vmap(lambda q: rollout(q, Method.PROPOSED, 400)[1],
+                                       in_axes=(axes,))(p))
+    blocked = jax.jit(lambda p: batched_rollout(p, axes, Method.PROPOSED, 400, "xla",
+                                                block=32)[1])
+    a, b = (jax.tree_util.tree_map(np.asarray, fn(params)) for fn in (plain, blocked))
     for name in ("fell", "criterion", "steps", "fall_time", "regained"):
         np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
     np.testing.assert_allclose(b.peak_icp_out, a.peak_icp_out, atol=1e-4)
