@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from lipmjax import margin
+from lipmjax import margin, stepping
 from lipmjax.cli import main as cli_main
 from lipmjax.methods import Method
 from lipmjax.params import Params, as_arrays
@@ -49,35 +49,45 @@ def _pushes(base, magnitudes, onset):
     return params, axes
 
 
-@pytest.mark.parametrize("method,names,x,magnitudes", [
+# method -> (its gains by dotted name, their values, the push magnitudes [N] of its batch)
+CASES = {
     # survivors: the soft-minimum branch
-    ("proposed", ("proposed.k_p", "proposed.c"), (120.0, 0.3), (10.0, 20.0)),
+    "proposed": (("proposed.k_p", "proposed.c"), (120.0, 0.3), (10.0, 20.0)),
     # falls: the interpolated fall-time branch (40-60 N x 0.1 s falls for the previous method)
-    ("previous", ("previous.kd", "previous.kp"), (50.0, 3000.0), (45.0, 60.0)),
-])
-def test_margin_gradient_matches_finite_differences(x64, method, names, x, magnitudes):
-    """jax.grad of the mean margin over a batch of pushes, with respect to gains by dotted
-    name, through the whole lax.scan (checkpointed body), equals central differences."""
-    base = as_arrays(P, jnp.float64)
-    params, axes = _pushes(base, magnitudes, 1.5)
-    m = Method[method]
+    "previous": (("previous.kd", "previous.kp"), (50.0, 3000.0), (45.0, 60.0)),
+}
 
-    def f(v):  # (the mean margin, as ob.mean_margin; the labels)
-        mg = ob.margins(v, params, axes, names, m, 250)
+
+def test_margin_gradient_matches_finite_differences(x64):
+    """jax.grad of the mean margin over a batch of pushes, with respect to gains by dotted
+    name, through the whole lax.scan (checkpointed body), equals central differences; for
+    each method, its own batch and branch. The other method's gains get a zero gradient."""
+    base = as_arrays(P, jnp.float64)
+    methods = tuple(CASES)
+    names = tuple(n for m in methods for n in CASES[m][0])
+
+    def f(v, index, magnitudes):  # (the mean margin, as ob.mean_margin; the labels)
+        params, axes = _pushes(base, magnitudes, 1.5)
+        mg = ob.margins(v, params, axes, names, stepping.switch(methods, index), 250)
         return jnp.mean(mg.margin), mg.fell
 
-    # one compiled program gives the value (for the differences) and the gradient
+    # one compiled program gives both methods' values (for the differences) and gradients (the
+    # method index traced: lax.switch runs the method's own tick)
     vg = jax.jit(jax.value_and_grad(f, has_aux=True))
-    x0 = jnp.asarray(x, jnp.float64)
-    (_, labels), grad = vg(x0)
-    assert bool(jnp.all(labels)) == (method == "previous")  # the branch the case means to test
-    grad = np.asarray(grad)
-    for i in range(len(names)):
-        h = FD_EPS * float(x0[i])
-        e = jnp.zeros_like(x0).at[i].set(h)
-        fd = (float(vg(x0 + e)[0][0]) - float(vg(x0 - e)[0][0])) / (2 * h)
-        assert np.isfinite(grad[i]) and abs(fd) > 0, (names[i], fd)
-        assert grad[i] == pytest.approx(fd, rel=MARGIN_GRAD_RTOL), names[i]
+    x0 = jnp.asarray([x for m in methods for x in CASES[m][1]], jnp.float64)
+    for index, method in enumerate(methods):
+        own = [names.index(n) for n in CASES[method][0]]
+        mags = jnp.asarray(CASES[method][2], jnp.float64)
+        (_, labels), grad = vg(x0, index, mags)
+        assert bool(jnp.all(labels)) == (method == "previous")  # the branch the case tests
+        grad = np.asarray(grad)
+        for i in own:
+            h = FD_EPS * float(x0[i])
+            e = jnp.zeros_like(x0).at[i].set(h)
+            fd = (float(vg(x0 + e, index, mags)[0][0]) - float(vg(x0 - e, index, mags)[0][0])) / (2 * h)
+            assert np.isfinite(grad[i]) and abs(fd) > 0, (names[i], fd)
+            assert grad[i] == pytest.approx(fd, rel=MARGIN_GRAD_RTOL), names[i]
+        assert all(grad[i] == 0.0 for i in range(len(names)) if i not in own), (method, grad)
 
 
 def test_margin_sign_agrees_with_the_hard_label():

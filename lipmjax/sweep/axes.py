@@ -7,13 +7,15 @@ the interval its values must lie in, and the parameter leaf its column becomes. 
 report and the model gap (which column is the strength, which the timing) and the plots
 (labels) all read this table. Any :class:`~lipmjax.params.Params` leaf is an axis too, by its
 dotted name (its range is in its own field, lipmjax/params.py); this table is for the push.
-Pure Python: no JAX, so plotting may import it.
+NumPy only: no JAX, so plotting may import it.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+
+import numpy as np
 
 STRENGTH, DURATION, TIMING, DIRECTION = "strength", "duration", "timing", "direction"
 # role -> (required, what a sweep must give)
@@ -56,6 +58,18 @@ class PushAxis:
         if self.high is not None and value >= self.high:
             return f"must be < {self.high:g}"
         return None
+
+
+    def first_out_of_bounds(self, values: np.ndarray) -> int | None:
+        """The index of the first of the finite numbers ``values`` that :meth:`check` refuses
+        (``low`` / ``high``), or None: the check of a ``{start, stop, num}`` range without a
+        Python loop over its values."""
+        bad = np.zeros(values.shape, bool)
+        if self.low is not None:
+            bad |= values < self.low
+        if self.high is not None:
+            bad |= values >= self.high
+        return int(np.argmax(bad)) if bad.any() else None
 
 
 AXES: dict[str, PushAxis] = {a.name: a for a in (

@@ -17,7 +17,7 @@ import math
 import numpy as np
 import pandas as pd
 
-from lipmjax.sweep.config import SweepConfig
+from lipmjax.sweep.config import Range, SweepConfig
 from lipmjax.sweep.grid import push_columns
 
 # normals drawn per call while advancing a jitter stream (memory of the skip, 8 MB)
@@ -59,9 +59,11 @@ class LazyGrid:
     def __init__(self, cfg: SweepConfig):
         self.cfg = cfg
         self.names = list(cfg.axes)
-        # each axis' values as the whole grid's DataFrame(rows) constructor infers them
-        self.columns = [pd.DataFrame([(v,) for v in cfg.axis_values(n)], columns=[n])[n]
-                        for n in self.names]
+        # each axis' values as the whole grid's DataFrame(rows) constructor infers them (a
+        # {start, stop, num} range: float64, built without a Python loop over its values)
+        self.columns = [pd.Series(spec.array(), name=n) if isinstance(spec, Range) else
+                        pd.DataFrame([(v,) for v in spec], columns=[n])[n]
+                        for n, spec in cfg.axes.items()]
         self.shape = tuple(len(c) for c in self.columns)
         self.n_product = math.prod(self.shape)
         self.settings = cfg.settings() if cfg.sensitivity.gains else None

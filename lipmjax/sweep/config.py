@@ -16,6 +16,7 @@ import tomllib
 from pathlib import Path
 from typing import Any, Literal
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from lipmjax.params import (
@@ -49,10 +50,16 @@ class Range(_Strict):
     num: int = Field(ge=1, le=1_000_000)
 
     def values(self) -> list[float]:
+        return self.array().tolist()
+
+    def array(self) -> np.ndarray:
+        """The values as float64 (``start + i * step``, the same IEEE operations as Python's
+        floats: equal to the list, bit for bit), built without a Python loop (a range may hold
+        a million values)."""
         if self.num == 1:
-            return [self.start]
+            return np.array([self.start])
         step = (self.stop - self.start) / (self.num - 1)
-        return [self.start + i * step for i in range(self.num)]
+        return self.start + np.arange(self.num, dtype=np.float64) * step
 
 
 AxisValues = Range | list[bool | float | str]
@@ -232,6 +239,9 @@ def _check_axes(cfg: SweepConfig) -> None:
             raise ValueError(f"axes.{name} = []: must hold at least one value")
         if name in axes_table.AXES:
             spec = axes_table.AXES[name]
+            if isinstance(cfg.axes[name], Range):  # finite floats: only the first out of bounds
+                bad = spec.first_out_of_bounds(cfg.axes[name].array())
+                values = [] if bad is None else [values[bad]]
             for v in values:
                 why = spec.check(v)
                 if why:
