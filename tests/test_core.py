@@ -296,14 +296,17 @@ def test_fall_freezes_state_without_nan():
 def test_vmapped_batch_equals_python_loop():
     scen = [(0.0, 0.1, 1.0), (20.0, 0.1, 2.13), (35.0, 0.05, 2.5), (60.0, 0.2, 1.7), (12.0, 0.3, 2.9)]
     base = as_arrays(P)
+    n = int(round(SHORT / float(P.dt)))
     for method in Method:
         def one(m, d, o):
             p = base.replace(push=base.push.replace(magnitude=m, duration=d, onset=o, toward_swing=jnp.array(True)))
-            return rollout(p, method, 500)[1]  # noqa: B023 - traced within this iteration
+            return rollout(p, method, n)[1]  # noqa: B023 - traced within this iteration
         batch = jax.jit(jax.vmap(one))(*(jnp.array(c, jnp.float32) for c in zip(*scen)))
-        single = jax.jit(one)
+        # one scenario at a time: the CLI's program (the compilation cache serves it)
+        single = jax.jit(rollout, static_argnums=(1, 2, 3))
         for i, s in enumerate(scen):
-            o = single(*(jnp.float32(v) for v in s))
+            push = P.push.replace(magnitude=s[0], duration=s[1], onset=s[2], toward_swing=True)
+            o = single(as_arrays(P.replace(push=push)), method, n, False)[1]
             for name in ("fell", "steps", "criterion", "fall_time", "zmp_sat_time"):
                 assert np.asarray(getattr(o, name)) == np.asarray(getattr(batch, name))[i], (method, s, name)
             np.testing.assert_allclose(np.asarray(o.peak_width), np.asarray(batch.peak_width)[i],

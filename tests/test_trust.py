@@ -30,7 +30,9 @@ FOOT_Y, R, Q = 0.042, 0.042, 1.5  # nominal foot position, oscillator r, lateral
 STEP_LIFT = 0.005  # falls.step_lift [m]
 DT = 0.01
 
-N_LONG = 1000  # 10 s: unpushed cycles, regained (a rho = 0.8 cycle needs ~8 s to settle)
+# 20 s: unpushed cycles, regained (a rho = 0.8 cycle needs ~8 s to settle); the horizon of
+# tests/test_core.py's limit-cycle runs, so that the compilation cache serves one program
+N_LONG = 2000
 N_PUSH = 500  # 5 s: the pushed scenarios (the CLI's default horizon)
 
 
