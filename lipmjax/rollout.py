@@ -21,7 +21,8 @@ from lipmjax.struct import pytree_dataclass
 from lipmjax.vec import Vec2
 
 __all__ = ["ENGINES", "XLA_CPU_BLOCK", "Command", "Feet", "Method", "Stance", "State", "Trace",
-           "batched_rollout", "default_block", "finish", "init", "map_blocks", "rollout", "step"]
+           "batched_rollout", "default_block", "finish", "init", "map_blocks", "rollout",
+           "rollout_batch", "rollout_methods", "step"]
 
 
 @pytree_dataclass
@@ -166,6 +167,31 @@ def finish(params: Params, state: State):
     out = outcome_lib.set_regained(state.outcome, state.com_pos, state.com_vel, ref.y,
                                    state.tick * params.dt, params, zeta0)
     return state.replace(outcome=out), out
+
+
+def rollout_batch(params: Params, method: Method, n_steps: int, record: bool = False):
+    """:func:`rollout` of a batch: every leaf of ``params`` carries a leading batch axis
+    (:func:`lipmjax.params.stack`). Returns (Outcome, Trace or None), batched: the mirror of
+    :func:`lipmjax.mjx.rollout_batch` (the final states are dropped). ``method``, ``n_steps``
+    and ``record`` are static."""
+    return jax.vmap(lambda p: rollout(p, method, n_steps, record)[1:])(params)
+
+
+def rollout_methods(params: Params, methods: tuple, n_steps: int, record: bool = False):
+    """:func:`rollout_batch` of each of ``methods`` (names, static) on the same batch, in one
+    program (:func:`lipmjax.stepping.switch`, a method index per row): the mirror of
+    :func:`lipmjax.mjx.rollout_methods`. Returns (Outcome, Trace or None) with leading axes
+    (method, row); row ``[k, i]`` is ``methods[k]``'s rollout of row ``i``, equal to that
+    method's own program up to float rounding (tests/test_methods.py)."""
+    from lipmjax import stepping
+
+    k = len(methods)
+    n = jax.tree_util.tree_leaves(params)[0].shape[0]
+    rows = jax.tree_util.tree_map(lambda x: jnp.concatenate([x] * k), params)
+    index = jnp.repeat(jnp.arange(k), n)
+    out = jax.vmap(lambda p, i: rollout(p, stepping.switch(methods, i), n_steps, record)[1:])(
+        rows, index)
+    return jax.tree_util.tree_map(lambda x: x.reshape(k, n, *x.shape[1:]), out)
 
 
 ENGINES = ("xla", "triton")
