@@ -185,13 +185,11 @@ def rollout_methods(params: Params, methods: tuple, n_steps: int, record: bool =
     method's own program up to float rounding (tests/test_methods.py)."""
     from lipmjax import stepping
 
-    k = len(methods)
-    n = jax.tree_util.tree_leaves(params)[0].shape[0]
-    rows = jax.tree_util.tree_map(lambda x: jnp.concatenate([x] * k), params)
-    index = jnp.repeat(jnp.arange(k), n)
-    out = jax.vmap(lambda p, i: rollout(p, stepping.switch(methods, i), n_steps, record)[1:])(
-        rows, index)
-    return jax.tree_util.tree_map(lambda x: x.reshape(k, n, *x.shape[1:]), out)
+    def run(rows, index):
+        return jax.vmap(lambda p, i: rollout(p, stepping.switch(methods, i), n_steps,
+                                             record)[1:])(rows, index)
+
+    return stepping.over_methods(run, params, methods)
 
 
 ENGINES = ("xla", "triton")

@@ -106,6 +106,21 @@ def switch(methods, index) -> SteppingMethod:
                           swing=swing, lift_height=lift_height)
 
 
+def over_methods(run, params, methods):
+    """One program of several methods on one batch: ``run(rows, index)`` on ``len(methods)``
+    copies of the batch ``params`` stacked along the row axis (one vmap level: a nested vmap
+    of the MJX physics traced 1.6 times as long), ``index`` the method index of each row (an
+    int array, for :func:`switch`). The outputs get leading axes (method, row). The batch
+    half of ``rollout_methods`` in both backends."""
+    import jax
+
+    k = len(methods)
+    n = jax.tree_util.tree_leaves(params)[0].shape[0]
+    rows = jax.tree_util.tree_map(lambda x: jnp.concatenate([x] * k), params)
+    out = run(rows, jnp.repeat(jnp.arange(k), n))
+    return jax.tree_util.tree_map(lambda x: x.reshape(k, n, *x.shape[1:]), out)
+
+
 def _common_phase(out, like):
     pos, vel, phase = out
     return pos, vel, jnp.asarray(phase, like.dtype) * jnp.ones_like(like)

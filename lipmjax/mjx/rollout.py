@@ -335,15 +335,9 @@ def rollout_methods(params: Params, methods: tuple, n_steps: int, record: bool =
     (each row checked against MuJoCo C in tests/mjx_common.py). The tests and notebook 03 call
     it with the same batch and horizon, so that JAX's persistent compilation cache serves all
     of them."""
-    k = len(methods)
-    n = jax.tree_util.tree_leaves(params)[0].shape[0]
-    # one batch of k x n rows with a method index per row (one vmap level: tracing a nested
-    # vmap of the physics took 1.6 times as long)
-    rows = jax.tree_util.tree_map(lambda x: jnp.concatenate([x] * k), params)
-    index = jnp.repeat(jnp.arange(k), n)
-    out = _scan_vmapped(rows, lambda p, i: stepping.switch(methods, i), index, n_steps, record,
-                        mparams)
-    return jax.tree_util.tree_map(lambda x: x.reshape(k, n, *x.shape[1:]), out)
+    return stepping.over_methods(
+        lambda rows, index: _scan_vmapped(rows, lambda p, i: stepping.switch(methods, i), index,
+                                          n_steps, record, mparams), params, methods)
 
 
 def finish(params: Params, state: MjxState,

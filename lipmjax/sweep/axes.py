@@ -59,7 +59,6 @@ class PushAxis:
             return f"must be < {self.high:g}"
         return None
 
-
     def first_out_of_bounds(self, values: np.ndarray) -> int | None:
         """The index of the first of the finite numbers ``values`` that :meth:`check` refuses
         (``low`` / ``high``), or None: the check of a ``{start, stop, num}`` range without a
