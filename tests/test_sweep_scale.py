@@ -74,6 +74,22 @@ def both_modes(tmp_path_factory):
     return cfg, rows, cells
 
 
+def test_range_values_are_the_python_loop_and_a_million_are_checked():
+    """A {start, stop, num} axis built with NumPy gives start + i * step bit for bit, and the
+    first value of a million-value axis out of its bounds is named."""
+    from lipmjax.sweep.config import ConfigError, Range, parse_config
+
+    for start, stop, num in ((0.0, 60.0, 7), (0.3, -0.7, 13), (1e-3, 0.99, 1000), (2.5, 2.5, 1)):
+        step = (stop - start) / (num - 1) if num > 1 else 0.0
+        assert Range(start=start, stop=stop, num=num).values() == [start + i * step
+                                                                   for i in range(num)]
+    raw = {"sweep": {"name": "m", "methods": ["proposed"], "horizon": 4.0, "output": "unused"},
+           "axes": {"magnitude": {"start": 0.0, "stop": 60.0, "num": 7}, "duration": [0.1],
+                    "onset_phase": {"start": 0.5, "stop": 1.5, "num": 1_000_000}}}
+    with pytest.raises(ConfigError, match=r"axes.onset_phase value 1: must be < 1"):
+        parse_config(raw)
+
+
 def test_lazy_grid_equals_the_whole_grid():
     """Any row range of the row-range grid equals the whole grid's rows, jitter included, read
     forward, backward and across settings (sensitivity) and mixed directions."""

@@ -240,7 +240,7 @@ def _check_axes(cfg: SweepConfig) -> None:
         if name in axes_table.AXES:
             spec = axes_table.AXES[name]
             if isinstance(cfg.axes[name], Range):  # finite floats: only the first out of bounds
-                bad = spec.first_out_of_bounds(cfg.axes[name].array())
+                bad = spec.first_out_of_bounds(np.asarray(values))
                 values = [] if bad is None else [values[bad]]
             for v in values:
                 why = spec.check(v)
