@@ -168,9 +168,12 @@ def test_swing_foot_clears_floor(result):
 @pytest.mark.timeout(600)  # the first test of a file also pays for the batch's compilation
 def test_closed_loop_matches_mujoco_c(result, method):
     """The same controller closed-loop on MuJoCo C physics (float64, a host loop): the batched
-    MJX row has the same labels, the same steps at the same ticks, COM within CLOSED_LOOP_TOL."""
+    MJX row has the same labels, the same steps at the same ticks, COM within CLOSED_LOOP_TOL.
+    Both start from the MJX row's first physics state (:func:`lipmjax.mjx.init`'s)."""
     o, tr = row(result, UNPUSHED)
-    _, oc, trc = mb.rollout_c(as_arrays(ROWS[UNPUSHED][1]), method, N_TICKS, MPARAMS)
+    _, oc, trc = mb.rollout_c(as_arrays(ROWS[UNPUSHED][1]), method, N_TICKS, MPARAMS,
+                              start=(tr.qpos[0], tr.qvel[0]))
+    np.testing.assert_array_equal(trc.qpos[0], tr.qpos[0])
     assert bool(oc.fell) == bool(o.fell) and int(oc.criterion) == int(o.criterion)
     assert int(oc.steps) == int(o.steps)
     td, tdc = np.flatnonzero(tr.base.command.touchdown), np.flatnonzero(trc.base.command.touchdown)

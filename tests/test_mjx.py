@@ -21,6 +21,7 @@ from mjx_common import (  # noqa: F401  (the test_* names are collected here, fo
     REPLAY_TOL,
     ROWS,
     STANDING,
+    UNPUSHED,
     mb,
     row,
     run,
@@ -91,13 +92,20 @@ def test_leg_ik_round_trip():
             np.testing.assert_allclose(d.xmat[b].reshape(3, 3), np.eye(3), atol=1e-4)
 
 
-@pytest.mark.timeout(120)
-def test_init_places_com():
-    s = jax.jit(mb.init)(as_arrays(Params()), MPARAMS)
-    np.testing.assert_allclose(np.asarray(s.meas.com_pos), [0.0, 0.005, 0.26], atol=INIT_COM_TOL)
-    np.testing.assert_allclose(np.asarray(s.meas.sole_low), 0.0, atol=1e-5)
-    np.testing.assert_allclose(np.asarray(s.meas.sole_pos[:, :2]), [[0, 0.042], [0, -0.042]],
-                               atol=1e-5)
+@pytest.mark.timeout(300)
+def test_init_places_com(result):
+    """:func:`lipmjax.mjx.init` as the batch ran it: the first tick's record is its state."""
+    _, tr = row(result, UNPUSHED)
+    com = [*tr.base.com_pos.array()[0], tr.com_z[0]]
+    np.testing.assert_allclose(com, [0.0, 0.005, 0.26], atol=INIT_COM_TOL)
+    np.testing.assert_allclose(tr.sole_low[0], 0.0, atol=1e-5)
+    np.testing.assert_allclose(tr.sole_pos[0][:, :2], [[0, 0.042], [0, -0.042]], atol=1e-5)
+    # the same physics state measured by MuJoCo C
+    p = as_arrays(ROWS[UNPUSHED][1])
+    mc = mb.c_model_for(p, MPARAMS)
+    dc = mujoco.MjData(mc)
+    dc.qpos[:], dc.qvel[:] = np.asarray(tr.qpos[0], float), np.asarray(tr.qvel[0], float)
+    np.testing.assert_allclose(mb.measure_c(mc, dc).com_pos, com, atol=1e-6)
 
 
 @pytest.mark.timeout(300)

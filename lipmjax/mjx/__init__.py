@@ -82,6 +82,7 @@ from lipmjax.mjx.rollout import (
     rollout_batch,
     rollout_c,
     rollout_methods,
+    start_state,
     step,
 )
 
@@ -90,6 +91,6 @@ __all__ = [
     "MjxTrace", "Plan", "c_model_for", "complete_tick", "controller_input", "desired_com",
     "fall_check", "finish", "geometry", "init", "joint_targets", "leg_ik", "load_model",
     "measure", "measure_c", "measured_zmp", "model_for", "observe_com", "physics", "physics_c",
-    "plan", "pose_com", "pose_qpos", "rollout", "rollout_batch", "rollout_c", "rollout_methods", "servo_inputs", "sole_contact",
-    "step", "support_margin", "torso_target",
+    "plan", "pose_com", "pose_qpos", "rollout", "rollout_batch", "rollout_c", "rollout_methods",
+    "servo_inputs", "sole_contact", "start_state", "step", "support_margin", "torso_target",
 ]

@@ -157,10 +157,20 @@ def init(params: Params, mparams: MjxParams = MjxParams()) -> MjxState:
     vel = jnp.concatenate([jnp.asarray(params.initial.com_vel, dtype), jnp.zeros(1, dtype)])
     q_dot = (pose(torso + vel * _INIT_VEL_EPS)[0] - q) / _INIT_VEL_EPS
     qvel = jnp.concatenate([vel, jnp.zeros(3, dtype), q_dot])
-    d, meas = measure(m, d.replace(qpos=qpos, qvel=qvel, ctrl=q))
+    return start_state(params, *measure(m, d.replace(qpos=qpos, qvel=qvel, ctrl=q)))
+
+
+def start_state(params: Params, data: mjx.Data, meas: Measured) -> MjxState:
+    """The :class:`MjxState` at tick 0 of a physics state ``data`` (the pelvis upright at
+    ``qpos[:3]``, the servo references ``ctrl`` = the joint angles ``qpos[7:]``) and its
+    :class:`Measured`: the reference model on the measured COM, the controller's feet nominal,
+    no outcome yet. :func:`init` builds ``data`` from ``params``; :func:`rollout_c` can start
+    from a state recorded by an MJX rollout instead (``MjxTrace.qpos[0]``, ``qvel[0]``)."""
+    dtype = meas.com_pos.dtype
     return MjxState(
-        data=d, meas=meas, com_des=meas.com_pos[:2], vel_des=meas.com_vel[:2], ctrl=q,
-        com_offset=meas.com_pos - torso, feet=feet, zmp=meas.com_pos[:2],
+        data=data, meas=meas, com_des=meas.com_pos[:2], vel_des=meas.com_vel[:2],
+        ctrl=data.qpos[7:], com_offset=meas.com_pos - data.qpos[:3],
+        feet=nominal_feet(params, dtype), zmp=meas.com_pos[:2],
         push_dir=push.fixed_direction(params.push).array().astype(dtype),
         tick=jnp.array(0, jnp.int32),
         outcome=outcome_lib.init_outcome(dtype))
@@ -362,22 +372,35 @@ def finish(params: Params, state: MjxState,
 
 @functools.cache
 def _jitted(methods: tuple):
-    """init, plan, complete_tick and finish, jitted; ``plan`` takes the index of its method in
+    """init, :func:`start_state` of a given physics state, plan, complete_tick and finish,
+    jitted; ``plan`` takes the index of its method in
     ``methods`` as a traced argument (:func:`lipmjax.stepping.switch`), so that one compiled plan
     serves every method (each compiles in seconds on a CPU; the index runs one branch)."""
 
     def plan_of(params, state, index, mparams):
         return plan(params, state, stepping.switch(methods, index), mparams)
 
-    return jax.jit(init), jax.jit(plan_of), jax.jit(complete_tick), jax.jit(finish)
+    return (jax.jit(init), jax.jit(_start_from), jax.jit(plan_of), jax.jit(complete_tick),
+            jax.jit(finish))
 
 
-def rollout_c(params: Params, method: Method, n_steps: int, mparams: MjxParams = MjxParams()):
+def _start_from(params: Params, qpos, qvel, meas: Measured, mparams: MjxParams) -> MjxState:
+    """:func:`start_state` of the physics state (qpos, qvel) measured as ``meas``."""
+    data = mjx.make_data(model_for(params, mparams))
+    return start_state(params, data.replace(qpos=qpos, qvel=qvel, ctrl=qpos[7:]), meas)
+
+
+def rollout_c(params: Params, method: Method, n_steps: int, mparams: MjxParams = MjxParams(),
+              start=None):
     """:func:`rollout` (``record=True``) with MuJoCo C (``mj_step``, float64) as the physics.
 
     The identical :func:`init`, :func:`plan` and :func:`complete_tick` (jitted, in the default JAX
     dtype) run on the host every tick; only :func:`physics` / :func:`measure` are replaced by
-    :func:`physics_c` / :func:`measure_c`. ``params`` / ``mparams`` unbatched. Slow (a Python
+    :func:`physics_c` / :func:`measure_c`. ``params`` / ``mparams`` unbatched. ``start``: an
+    optional physics state ``(qpos, qvel)`` to start from instead of :func:`init`'s, e.g. the
+    first tick of an MJX rollout's trace (``MjxTrace.qpos[0]``, ``qvel[0]``: then both loops
+    start from the same state, and :func:`init` need not be compiled again); the rest of the
+    starting state is :func:`start_state`'s, measured by :func:`measure_c`. Slow (a Python
     loop over ticks): a reference for tests, not for sweeps. Returns (final MjxState, Outcome,
     MjxTrace stacked on the host).
     """
@@ -385,13 +408,21 @@ def rollout_c(params: Params, method: Method, n_steps: int, mparams: MjxParams =
     names = methods_lib.names()  # the registered methods share one plan; an unregistered one alone
     registered = method.name in names and methods_lib.get(method.name) is method
     group, index = (names, names.index(method.name)) if registered else ((method,), 0)
-    j_init, j_plan, j_complete, j_finish = _jitted(group)
-    state = j_init(params, mparams)
+    j_init, j_start, j_plan, j_complete, j_finish = _jitted(group)
     mc = c_model_for(params, mparams)
     dc = mujoco.MjData(mc)
-    dc.qpos[:] = np.asarray(state.data.qpos, np.float64)
-    dc.qvel[:] = np.asarray(state.data.qvel, np.float64)
-    dc.ctrl[:] = np.asarray(state.data.ctrl, np.float64)
+    if start is None:
+        state = j_init(params, mparams)
+        qpos, qvel = state.data.qpos, state.data.qvel
+    else:
+        qpos, qvel = start
+    dc.qpos[:] = np.asarray(qpos, np.float64)
+    dc.qvel[:] = np.asarray(qvel, np.float64)
+    dc.ctrl[:] = dc.qpos[7:]  # the servo references of a start: the joint angles
+    if start is not None:
+        dtype = np.dtype(jnp.result_type(float))  # the default JAX dtype, as the stages run
+        meas = jax.tree_util.tree_map(lambda x: np.asarray(x, dtype), measure_c(mc, dc))
+        state = j_start(params, np.asarray(qpos, dtype), np.asarray(qvel, dtype), meas, mparams)
     dtype = np.dtype(state.meas.com_pos.dtype)  # host arrays in it: jit moves them (no eager op)
     traces = []
     for _ in range(n_steps):
