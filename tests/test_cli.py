@@ -22,16 +22,19 @@ from lipmjax.sweep.config import ConfigError, load_config, parse_config
 
 ROOT = Path(__file__).resolve().parents[1]
 
+# 8 scenarios per method, in one chunk of 8 over 4 s: the chunk program of tests/test_sweep.py's
+# and tests/test_sweep_scale.py's sweeps (the same horizon, chunk size and swept leaves), so that
+# the suite compiles it once
 TINY = """
 [sweep]
 name = "tiny"
 methods = ["previous", "proposed"]
-horizon = 3.0
+horizon = 4.0
 output = "unused"
-chunk_size = 4
+chunk_size = 8
 
 [axes]
-magnitude = [0.0, 30.0, 60.0]
+magnitude = [0.0, 20.0, 40.0, 60.0]
 duration = [0.1]
 onset = [2.0, 2.3]
 {extra}
@@ -209,11 +212,11 @@ def test_push_past_the_horizon_is_an_error(tmp_path, capsys):
     err = _error(capsys)
     assert "--onset + --duration = 4.9 + 0.2 = 5.1 s" in err and "horizon, 5 s" in err
     cfg = _write(tmp_path, TINY.format(extra="").replace("onset = [2.0, 2.3]",
-                                                        "onset = [2.0, 2.95]"))
+                                                        "onset = [2.0, 3.95]"))
     assert cli_main(["sweep", str(cfg), "--out", str(tmp_path / "o")]) == 2
     err = _error(capsys)
-    assert "axes.onset value 2.95 + axes.duration value 0.1 = 3.05 s" in err
-    assert "sweep.horizon = 3 s" in err
+    assert "axes.onset value 3.95 + axes.duration value 0.1 = 4.05 s" in err
+    assert "sweep.horizon = 4 s" in err
     assert not (tmp_path / "o").exists()
 
 
@@ -243,7 +246,7 @@ def test_plot_slice_must_be_a_grid_value(tmp_path):
     on = off.replace("0.15", "0.2")
     assert load_config(_write(tmp_path, on, "on.toml")).plot.maps[0].where == {"duration": 0.2}
     # a derived strength: magnitude = impulse / duration
-    imp = on.replace("magnitude = [0.0, 30.0, 60.0]", "impulse = [0.0, 3.0]").replace(
+    imp = on.replace("magnitude = [0.0, 20.0, 40.0, 60.0]", "impulse = [0.0, 3.0]").replace(
         'y = "magnitude"', 'y = "impulse"').replace("duration = 0.2", "magnitude = 15.0")
     load_config(_write(tmp_path, imp, "imp.toml"))
     with pytest.raises(ConfigError, match="magnitude takes 0, 15, 30"):
@@ -367,7 +370,7 @@ def test_replay_where_selects_exactly_one_row(tiny_run, capsys):
     df = pd.read_parquet(out / "results.parquet")
     assert cli_main(["replay", str(out), "--where", "method=proposed", "onset=2.3"]) == 2
     err = _error(capsys)
-    assert "3 rows match, must be exactly one" in err and "magnitude takes 0, 30, 60" in err
+    assert "4 rows match, must be exactly one" in err and "magnitude takes 0, 20, 40, 60" in err
     assert cli_main(["replay", str(out), "--where", "onset=2.2"]) == 2
     assert "--where onset=2.2: no row holds it; onset takes 2, 2.3" in _error(capsys)
     assert cli_main(["replay", str(out), "--where", "onst=2.3"]) == 2
@@ -376,9 +379,9 @@ def test_replay_where_selects_exactly_one_row(tiny_run, capsys):
     assert "onset is a number" in _error(capsys)
     assert cli_main(["replay", str(out), "--row", str(len(df))]) == 2
     assert f"holds rows 0..{len(df) - 1}" in _error(capsys)
-    row = int(df.index[(df["method"] == "previous") & (df["magnitude"] == 30.0)
+    row = int(df.index[(df["method"] == "previous") & (df["magnitude"] == 40.0)
                        & (df["onset"] == 2.3)][0])
-    assert cli_main(["replay", str(out), "--where", "method=previous", "magnitude=30",
+    assert cli_main(["replay", str(out), "--where", "method=previous", "magnitude=40",
                      "onset=2.3"]) == 0
     text = capsys.readouterr().out
     assert text.startswith(f"row {row} of ") and "equals the stored row" in text

@@ -20,15 +20,16 @@ from lipmjax.cli import main as cli_main
 from lipmjax.sweep.config import load_config
 
 # A reduced default grid: the default sweep's axes (magnitude x duration x onset phase,
-# toward-swing pushes) with fewer values, replicas with jitter, and chunks of 16 rows, so that
-# cells of 3 replicas straddle chunk boundaries.
+# toward-swing pushes) with fewer values, replicas with jitter, and chunks of 8 rows, so that
+# cells of 3 replicas straddle chunk boundaries (and the chunk program is tests/test_sweep.py's
+# and tests/test_cli.py's: the same horizon, chunk size and swept leaves, compiled once).
 REDUCED_DEFAULT = """
 [sweep]
 name = "reduced_default"
 methods = ["previous", "proposed"]
 horizon = 4.0
 output = "unused"
-chunk_size = 16
+chunk_size = 8
 replicas = 3
 seed = 2
 
@@ -192,7 +193,7 @@ def test_resume_recomputes_a_corrupted_part(both_modes, tmp_path, capsys):
     err = capsys.readouterr().err
     assert f"part {part.name} does not read back" in err and "runs again" in err
     manifest = json.loads((out / "manifest.json").read_text())
-    assert manifest["rows_computed"] == 16 and manifest["rows_resumed"] == 2 * 84 - 16
+    assert manifest["rows_computed"] == 8 and manifest["rows_resumed"] == 2 * 84 - 8
     pd.testing.assert_frame_equal(pd.read_parquet(rows / "results.parquet"),
                                   pd.read_parquet(out / "results.parquet"))
 
@@ -275,7 +276,7 @@ def test_dry_run_prints_the_plan_and_writes_nothing(tmp_path):
     assert r.returncode == 0, r.stderr[-2000:]
     text = r.stdout
     for want in ("scenarios per method: 84 (28 cells x 3 replicas)",
-                 "chunks per method: 6 of 16 scenarios", "estimated device memory",
+                 "chunks per method: 11 of 8 scenarios", "estimated device memory",
                  "estimated host memory", "estimated time", "verdict: fits this machine"):
         assert want in text, text
     assert not out.exists()
