@@ -283,7 +283,8 @@ def test_float32_and_float64_labels_agree_next_to_the_boundary_only(tmp_path):
                                                        "onset = [2.0, 2.1, 2.2, 2.3, 2.4, 2.5]")
     cfg = _config(tmp_path, body=body)
     a, b = tmp_path / "f32", tmp_path / "f64"
-    assert _sweep(cfg, a, "--set", "sweep.chunk_size=0", *NO_FIGURES, *ONE_METHOD) == 0
+    # float32 in small_run's chunks of 8 (its compiled program); float64 in one chunk
+    assert _sweep(cfg, a, *NO_FIGURES, *ONE_METHOD) == 0
     assert _sweep(cfg, b, "--set", "sweep.x64=true", "--set", "sweep.chunk_size=0",
                   *NO_FIGURES, *ONE_METHOD) == 0
     fa = pd.read_parquet(a / "results.parquet")
@@ -311,7 +312,7 @@ def test_boundary_mode_matches_the_dense_grid(tmp_path):
         """)
     cfg = _config(tmp_path, body=body)
     out = tmp_path / "b"
-    assert _sweep(cfg, out, "--set", "sweep.chunk_size=0", *ONE_METHOD) == 0
+    assert _sweep(cfg, out, *ONE_METHOD) == 0  # small_run's chunks of 8 (its compiled program)
     dense = pd.read_parquet(out / "results.parquet")
     bnd = pd.read_parquet(out / "boundary.parquet")
     assert (out / "boundary_onset.png").exists()
