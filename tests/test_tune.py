@@ -15,7 +15,6 @@ import pytest
 
 from lipmjax import margin, stepping
 from lipmjax.cli import main as cli_main
-from lipmjax.methods import Method
 from lipmjax.params import Params, as_arrays
 from lipmjax.sweep.config import ConfigError, load_config
 from lipmjax.tune import objective as ob
@@ -96,9 +95,15 @@ def test_margin_sign_agrees_with_the_hard_label():
     base = as_arrays(P)
     mags, onsets = np.meshgrid(np.linspace(2.0, 62.0, 16), [2.0, 2.2, 2.4, 2.6])
     params, axes = _pushes(base, mags.ravel(), onsets.ravel())
-    for method in ("previous", "proposed"):
-        m = jax.jit(jax.vmap(lambda q, me=Method[method]: margin.rollout_margin(q, me, 350),
-                             in_axes=(axes,)))(params)
+    methods = ("previous", "proposed")
+
+    @jax.jit  # one program for both methods: the index is traced (a scalar: one branch runs)
+    def margins(params, index):
+        me = stepping.switch(methods, index)
+        return jax.vmap(lambda q: margin.rollout_margin(q, me, 350), in_axes=(axes,))(params)
+
+    for index, method in enumerate(methods):
+        m = margins(params, index)
         fell = np.asarray(m.fell)
         assert 0.2 < np.mean(fell) < 0.8  # a pushed set: both labels occur
         assert np.mean(np.asarray(m.margin > 0) == ~fell) >= AGREEMENT_MIN, method
