@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from reference_numpy import lipm_step_modes, reference_rollout
 
+from lipmjax import stepping
 from lipmjax.controller import Method
 from lipmjax.params import Params, Push, as_arrays
 from lipmjax.rollout import rollout
@@ -51,13 +52,16 @@ SCENARIOS = {
 
 @pytest.fixture(scope="module")
 def jax_rollouts():
-    """x64 on for this module only (restored afterwards); one jitted rollout per method."""
+    """x64 on for this module only (restored afterwards); one jitted rollout for both methods
+    (the method's index traced, :func:`lipmjax.stepping.switch`: a scalar index runs that
+    method's own stage), compiled once."""
     previous = jax.config.read("jax_enable_x64")
     jax.config.update("jax_enable_x64", True)
-    fns = {m: jax.jit(lambda p, m=m: rollout(p, m, N_TICKS, record=True)) for m, _ in METHODS}
+    methods = tuple(m for m, _ in METHODS)
+    fn = jax.jit(lambda p, i: rollout(p, stepping.switch(methods, i), N_TICKS, record=True))
 
     def run(params, method):
-        state, out, trace = fns[method](as_arrays(params, jnp.float64))
+        state, out, trace = fn(as_arrays(params, jnp.float64), methods.index(method))
         assert trace.com_pos.x.dtype == jnp.float64
         return {
             "com_pos": np.concatenate([trace.com_pos.array(), state.com_pos.array()[None]]),
