@@ -233,15 +233,21 @@ def test_horizontal_gain_properties_3_to_7():
 
 # ----------------------------------------------------------------------- pushes
 
-def _push_grid(method, mags, durs, onsets):
+@jax.jit  # one program for both methods: the index is traced (a scalar: one branch runs)
+def _fell_grid(index, mags, durs, onsets):
     base = as_arrays(P)
+    method = stepping.switch((Method.PREVIOUS, Method.PROPOSED), index)
 
     def one(m, d, o):
         p = base.replace(push=base.push.replace(magnitude=m, duration=d, onset=o, toward_swing=jnp.array(True)))
         return rollout(p, method, 600)[1].fell
 
+    return jax.vmap(one)(mags, durs, onsets)
+
+
+def _push_grid(method, mags, durs, onsets):
     g = np.array(np.meshgrid(mags, durs, onsets, indexing="ij")).reshape(3, -1).astype(np.float32)
-    fell = jax.jit(jax.vmap(one))(*map(jnp.asarray, g))
+    fell = _fell_grid((Method.PREVIOUS, Method.PROPOSED).index(method), *map(jnp.asarray, g))
     return g, np.asarray(fell)
 
 
