@@ -373,9 +373,9 @@ def finish(params: Params, state: MjxState,
 @functools.cache
 def _jitted(methods: tuple):
     """init, :func:`start_state` of a given physics state, plan, complete_tick and finish,
-    jitted; ``plan`` takes the index of its method in
-    ``methods`` as a traced argument (:func:`lipmjax.stepping.switch`), so that one compiled plan
-    serves every method (each compiles in seconds on a CPU; the index runs one branch)."""
+    jitted; ``plan`` takes the index of its method in ``methods`` as a traced argument
+    (:func:`lipmjax.stepping.switch`), so that one compiled plan serves every method (each
+    compiles in seconds on a CPU; the index runs one branch)."""
 
     def plan_of(params, state, index, mparams):
         return plan(params, state, stepping.switch(methods, index), mparams)
