@@ -3,8 +3,6 @@ rollout, both in float64, on a batch of random pushes and both methods."""
 
 from __future__ import annotations
 
-import functools
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -57,32 +55,25 @@ def x64_module():
         jax.config.update("jax_enable_x64", old)
 
 
-@functools.cache
-def _batch_fn():
-    """vmap(rollout) over pushes, jitted once for both methods (the method's index traced,
-    :func:`lipmjax.stepping.switch`: a scalar index runs that method's own stage)."""
-    methods = tuple(m for m, _ in METHODS)
+@jax.jit  # one program for both methods: the index is traced (a scalar: one branch runs)
+def _batch(index, *args):
+    """vmap(rollout) over pushes of ``METHODS[index]`` (float64: traced under x64_module)."""
+    base = as_arrays(Params(), jnp.float64)
+    method = stepping.switch(tuple(m for m, _ in METHODS), index)
 
-    def batch(index, *args):
-        base = as_arrays(Params(), jnp.float64)
-        method = stepping.switch(methods, index)
+    def one(m, d, o, a, s):
+        p = base.replace(push=base.push.replace(magnitude=m, duration=d, onset=o, direction=a,
+                                                toward_swing=s))
+        state, out, _ = rollout(p, method, N_TICKS)
+        return state.com_pos.array(), out
 
-        def one(m, d, o, a, s):
-            p = base.replace(push=base.push.replace(magnitude=m, duration=d, onset=o,
-                                                    direction=a, toward_swing=s))
-            state, out, _ = rollout(p, method, N_TICKS)
-            return state.com_pos.array(), out
-
-        return jax.vmap(one)(*args)
-
-    return methods, jax.jit(batch)
+    return jax.vmap(one)(*args)
 
 
 def _jax_batch(method: Method, pushes: dict):
-    methods, fn = _batch_fn()
     args = [jnp.asarray(pushes[k], bool if k == "toward_swing" else jnp.float64)
             for k in ("magnitude", "duration", "onset", "direction", "toward_swing")]
-    com, out = fn(methods.index(method), *args)
+    com, out = _batch([m for m, _ in METHODS].index(method), *args)
     assert com.dtype == jnp.float64
     return np.asarray(com), jax.tree_util.tree_map(np.asarray, out)
 
