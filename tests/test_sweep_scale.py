@@ -5,7 +5,6 @@ manifest's stages, and resume with a corrupted part or table."""
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 import textwrap
@@ -59,10 +58,14 @@ def _sweep(cfg: Path, out: Path, *more: str) -> int:
     return cli_main(["sweep", str(cfg), "--out", str(out), "--no-progress", *more])
 
 
-def _cli(*args: str, **kw) -> subprocess.CompletedProcess:
-    env = dict(os.environ, JAX_PLATFORMS="cpu")
-    return subprocess.run([sys.executable, "-m", "lipmjax", *args], env=env, capture_output=True,
-                          text=True, **kw)
+def _cli(capsys, *args: str) -> tuple[int, str, str]:
+    """``lipmjax ARGS`` in this process: (exit code, stdout, stderr). In-process rather than a
+    subprocess (which would import JAX, pandas and matplotlib again, 4-6 s of CPU each): the
+    CLI's messages and exit codes are the same."""
+    capsys.readouterr()
+    code = cli_main(list(args))
+    out = capsys.readouterr()
+    return code, out.out, out.err
 
 
 @pytest.fixture(scope="module")
@@ -231,7 +234,8 @@ def test_merge_pieces_take_the_later_part_where_parts_overlap(tmp_path):
         _pieces(files[:3], 9)
 
 
-def test_lock_refuses_a_second_sweep_and_a_stale_lock_is_taken_over(both_modes, tmp_path):
+def test_lock_refuses_a_second_sweep_and_a_stale_lock_is_taken_over(both_modes, tmp_path,
+                                                                    capsys):
     """A sweep into a folder that a running sweep holds is refused at once, naming the
     process; after that process is killed, the next sweep takes the lock over."""
     cfg, rows, _ = both_modes
@@ -248,20 +252,20 @@ def test_lock_refuses_a_second_sweep_and_a_stale_lock_is_taken_over(both_modes, 
     try:
         assert holder.stdout.readline().strip() == "held"
         start = time.time()
-        r = _cli("sweep", str(cfg), "--out", str(out), "--no-progress", timeout=120)
-        assert r.returncode == 2, r.stderr[-2000:]
-        assert f"output folder '{out}' is in use by another sweep: process {holder.pid}" in r.stderr
-        assert "lipmjax sweep other.toml" in r.stderr and "Traceback" not in r.stderr
-        assert time.time() - start < 30  # refused before JAX starts any work
+        code, _, err = _cli(capsys, "sweep", str(cfg), "--out", str(out), "--no-progress")
+        assert code == 2, err[-2000:]
+        assert f"output folder '{out}' is in use by another sweep: process {holder.pid}" in err
+        assert "lipmjax sweep other.toml" in err and "Traceback" not in err
+        assert time.time() - start < 30  # refused before any compilation or rollout
         assert not (out / "manifest.json").exists()
     finally:
         holder.kill()
         holder.wait()
     # (one method: the lock is the same for every method, and the full table is compared)
-    r = _cli("sweep", str(cfg), "--out", str(out), "--no-progress", *NO_FIGURES,
-             "--set", 'sweep.methods=["proposed"]', timeout=600)
-    assert r.returncode == 0, r.stderr[-2000:]
-    assert f"taking over the stale lock of '{out}' left by process {holder.pid}" in r.stderr
+    code, _, err = _cli(capsys, "sweep", str(cfg), "--out", str(out), "--no-progress",
+                        *NO_FIGURES, "--set", 'sweep.methods=["proposed"]')
+    assert code == 0, err[-2000:]
+    assert f"taking over the stale lock of '{out}' left by process {holder.pid}" in err
     full = pd.read_parquet(rows / "results.parquet")
     pd.testing.assert_frame_equal(full[full["method"] == "proposed"].reset_index(drop=True),
                                   pd.read_parquet(out / "results.parquet"))
@@ -269,12 +273,11 @@ def test_lock_refuses_a_second_sweep_and_a_stale_lock_is_taken_over(both_modes, 
     assert lock["pid"] != holder.pid and lock["released"]
 
 
-def test_dry_run_prints_the_plan_and_writes_nothing(tmp_path):
+def test_dry_run_prints_the_plan_and_writes_nothing(tmp_path, capsys):
     cfg = _config(tmp_path)
     out = tmp_path / "dry"
-    r = _cli("sweep", str(cfg), "--out", str(out), "--dry-run", timeout=300)
-    assert r.returncode == 0, r.stderr[-2000:]
-    text = r.stdout
+    code, text, err = _cli(capsys, "sweep", str(cfg), "--out", str(out), "--dry-run")
+    assert code == 0, err[-2000:]
     for want in ("scenarios per method: 84 (28 cells x 3 replicas)",
                  "chunks per method: 11 of 8 scenarios", "estimated device memory",
                  "estimated host memory", "estimated time", "verdict: fits this machine"):
@@ -282,22 +285,22 @@ def test_dry_run_prints_the_plan_and_writes_nothing(tmp_path):
     assert not out.exists()
 
 
-def test_a_sweep_too_large_for_host_memory_is_refused_before_work(tmp_path):
+def test_a_sweep_too_large_for_host_memory_is_refused_before_work(tmp_path, capsys):
     """2e12 scenarios per method: refused at once, naming the keys that would fix it."""
     body = REDUCED_DEFAULT.replace("num = 7 }", "num = 1000000 }").replace(
         "onset_phase = [0.0, 0.25]", "onset_phase = { start = 0.0, stop = 0.99, num = 1000000 }")
     cfg = _config(tmp_path, body)
     out = tmp_path / "huge"
     start = time.time()
-    r = _cli("sweep", str(cfg), "--out", str(out), "--no-progress", timeout=120)
-    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr[-2000:]
-    assert "of host memory" in r.stderr and 'table = "cells"' in r.stderr
-    assert "memory_check = false" in r.stderr
+    code, _, err = _cli(capsys, "sweep", str(cfg), "--out", str(out), "--no-progress")
+    assert code == 2 and "Traceback" not in err, err[-2000:]
+    assert "of host memory" in err and 'table = "cells"' in err
+    assert "memory_check = false" in err
     assert time.time() - start < 60 and not (out / "manifest.json").exists()
     # (the dry run measures one chunk: of one method here, which the refusal does not change)
-    r = _cli("sweep", str(cfg), "--out", str(out), "--dry-run", "--set",
-             'sweep.methods=["proposed"]', timeout=300, input="")
-    assert r.returncode == 0 and "REFUSED before work" in r.stdout, r.stderr[-2000:]
+    code, text, err = _cli(capsys, "sweep", str(cfg), "--out", str(out), "--dry-run", "--set",
+                           'sweep.methods=["proposed"]')
+    assert code == 0 and "REFUSED before work" in text, err[-2000:]
 
 
 def test_manifest_stages_and_plot_of_an_unfinished_sweep(tmp_path, monkeypatch, capsys):
