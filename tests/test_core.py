@@ -303,11 +303,19 @@ def test_vmapped_batch_equals_python_loop():
     scen = [(0.0, 0.1, 1.0), (20.0, 0.1, 2.13), (35.0, 0.05, 2.5), (60.0, 0.2, 1.7), (12.0, 0.3, 2.9)]
     base = as_arrays(P)
     n = int(round(SHORT / float(P.dt)))
-    for method in Method:
+    names = tuple(m.name.lower() for m in Method)
+
+    # one batched program for both methods: the method's index is traced and not batched (a
+    # scalar: lax.switch runs that method's own stage on every row)
+    @jax.jit
+    def batched(index, *columns):
         def one(m, d, o):
             p = base.replace(push=base.push.replace(magnitude=m, duration=d, onset=o, toward_swing=jnp.array(True)))
-            return rollout(p, method, n)[1]  # noqa: B023 - traced within this iteration
-        batch = jax.jit(jax.vmap(one))(*(jnp.array(c, jnp.float32) for c in zip(*scen)))
+            return rollout(p, stepping.switch(names, index), n)[1]
+        return jax.vmap(one)(*columns)
+
+    for index, method in enumerate(Method):
+        batch = batched(index, *(jnp.array(c, jnp.float32) for c in zip(*scen)))
         # one scenario at a time: the CLI's program (the compilation cache serves it)
         single = jax.jit(rollout, static_argnums=(1, 2, 3))
         for i, s in enumerate(scen):
