@@ -65,7 +65,9 @@ def test_third_method_steps_in_place_and_recovers(registered):
     assert float(jnp.max(trace.foot_pos[:, :, 2])) > 0.8 * float(Params().previous.h)
     pushed = as_arrays(Params().replace(push=Params().push.replace(
         magnitude=10.0, duration=0.1, onset=2.3, toward_swing=True)))
-    _, out, _ = run(pushed, CAPTURE_POINT, 600, False)
+    # 5 s at dt = 0.01 s: the CLI's default horizon, so the program is the CLI test's below (the
+    # compilation cache serves it)
+    _, out, _ = run(pushed, CAPTURE_POINT, 500, False)
     assert not bool(out.fell)
 
 
