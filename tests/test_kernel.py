@@ -78,8 +78,9 @@ def test_scan_blocks_rejects_bad_arguments():
 def test_triton_engine_equals_xla_engine(method):
     """Same outcome labels for every scenario; float metrics equal up to operation order
     (benchmarks/check_engines.py, the check that runs on GPUs, here in interpret mode)."""
-    # 64 pushes in two blocks of 32, 4 s (interpret mode is slow; both labels still occur)
-    res = check_engines.compare(method.name.lower(), 64, 400, interpret=True, block=32)
+    # 70 pushes in three blocks of 32, the last one padded, 4 s (interpret mode is slow; both
+    # labels still occur); the XLA side is test_blocked_xla_engine_equals_one_vmap's program
+    res = check_engines.compare(method.name.lower(), 70, 400, interpret=True, block=32)
     a, b = res["outcomes"]
     assert res["labels_agree"] == 1.0 and res["n_disagree"] == 0
     assert 0.2 < a.fell.mean() < 0.8  # both sides of the boundary are exercised
