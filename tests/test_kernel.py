@@ -108,6 +108,14 @@ def _triton_lowering_available() -> bool:
     return True
 
 
+def _cuda_target():
+    """Lowering the Triton kernel reads the GPU's compute capability: from JAX 0.11 on, off a GPU
+    this needs an abstract GPU device in scope (0.10 fell back by itself)."""
+    mesh = jax.sharding.AbstractMesh((1,), ("x",), abstract_device=jax.sharding.AbstractDevice(
+        device_kind="NVIDIA H100 80GB HBM3", num_cores=132, platform="gpu"))
+    return jax.sharding.use_abstract_mesh(mesh)
+
+
 @pytest.mark.skipif(not _triton_lowering_available(),
                     reason="this jaxlib has no Triton dialect to lower Pallas kernels with")
 @pytest.mark.parametrize("method", list(Method))
@@ -116,7 +124,8 @@ def test_step_lowers_to_triton_for_cuda(method):
     vector-valued arrays, no scalar-literal selects): lowered for CUDA on this CPU."""
     params, axes = check_engines.lateral_pushes(1000)
     fn = jax.jit(lambda p: batched_rollout(p, axes, method, 400, "triton")[1])
-    text = fn.trace(params).lower(lowering_platforms=("cuda",)).as_text()
+    with _cuda_target():
+        text = fn.trace(params).lower(lowering_platforms=("cuda",)).as_text()
     assert "lipmjax_rollout" in text  # the Pallas kernel's custom call is in the module
 
 
