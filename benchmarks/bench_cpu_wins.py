@@ -29,13 +29,13 @@ import numpy as np
 
 
 def child(args) -> dict:
-    from lipmjax import xla_flags
+    from lipmjax.runtime import xla_flags
 
     xla_flags.use_all_cpu_cores()
     import jax
 
+    from lipmjax.scenarios.config import load_config
     from lipmjax.sweep import runner
-    from lipmjax.sweep.config import load_config
 
     cfg = load_config("sweeps/default.toml", {"sweep.horizon": args.steps * 0.01})
     rng = np.random.default_rng(0)

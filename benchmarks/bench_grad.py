@@ -1,4 +1,4 @@
-"""Gradient throughput of the smooth fall margin (lipmjax/margin.py, docs/tune.md): forward only
+"""Gradient throughput of the smooth fall margin (lipmjax/backends/margin.py, docs/tune.md): forward only
 (the hard rollout, and the margin rollout) against forward + backward (``jax.value_and_grad`` of
 the mean margin over a batch of pushes with respect to gains), compile time apart.
 
@@ -31,7 +31,7 @@ def _batch(batch: int, seed: int = 0):
     import jax
     import jax.numpy as jnp
 
-    from lipmjax.params import Params, as_arrays
+    from lipmjax.core.params import Params, as_arrays
 
     rng = np.random.default_rng(seed)
     base = as_arrays(Params())
@@ -64,9 +64,9 @@ def bench(method: str, batch: int, horizon: float, repeats: int, checkpoint: boo
     import jax
     import jax.numpy as jnp
 
+    from lipmjax.backends.point_mass import rollout
+    from lipmjax.core.params import Params, iter_leaves
     from lipmjax.methods import Method
-    from lipmjax.params import Params, iter_leaves
-    from lipmjax.rollout import rollout
     from lipmjax.tune import objective as ob
 
     m, names = Method[method], GAINS[method]

@@ -41,13 +41,13 @@ WRITER = "part files (writer thread, overlapped)"
 
 def child(args) -> dict:
     """One run in this process: the timed sweep (run_sweep) with zero ticks."""
-    from lipmjax import xla_flags
+    from lipmjax.runtime import xla_flags
 
     xla_flags.use_all_cpu_cores()
     import jax
 
+    from lipmjax.scenarios.config import load_config
     from lipmjax.sweep import runner
-    from lipmjax.sweep.config import load_config
 
     sets = {"sweep.chunk_size": args.chunk, **dict(s.split("=", 1) for s in args.set)}
     sets = {k: (json.loads(v) if isinstance(v, str) else v) for k, v in sets.items()}

@@ -23,8 +23,8 @@ def main() -> int:
     import numpy as np
     import pandas as pd
 
+    from lipmjax.scenarios.config import load_config
     from lipmjax.sweep import limits
-    from lipmjax.sweep.config import load_config
     from lipmjax.sweep.runner import method_reference
 
     imported = time.perf_counter() - T0

@@ -1,4 +1,4 @@
-"""Rigid-body (MJX) throughput: physics steps per second of jit(vmap(lipmjax.mjx.rollout)) at
+"""Rigid-body (MJX) throughput: physics steps per second of jit(vmap(lipmjax.backends.mjx.rollout)) at
 several batch sizes, trace and compile time apart from run time, and MuJoCo C stepping the same
 scenarios on all CPU cores (``mujoco.rollout``) in the same run.
 
@@ -37,7 +37,7 @@ def scenarios(batch: int, seed: int):
     """Batched Params: random pushes toward the swing foot (the paper's experiment)."""
     import jax.numpy as jnp
 
-    from lipmjax.params import Params, as_arrays
+    from lipmjax.core.params import Params, as_arrays
 
     rng = np.random.default_rng(seed)
     base = as_arrays(Params())
@@ -60,8 +60,8 @@ def _axes(base, params):
 
 def mjx_params(limits: bool):
     """Default MjxParams, or with mighty's limits on (joint ranges, effort limits, leg check)."""
-    from lipmjax import mjx as mb
-    from lipmjax.params import as_arrays
+    from lipmjax.backends import mjx as mb
+    from lipmjax.core.params import as_arrays
 
     return as_arrays(mb.MjxParams().with_limits() if limits else mb.MjxParams())
 
@@ -70,8 +70,8 @@ def bench_mjx(method: str, batch: int, steps: int, repeats: int, seed: int,
               limits: bool = False) -> dict:
     import jax
 
-    from lipmjax import mjx as mb
-    from lipmjax.controller import Method
+    from lipmjax.backends import mjx as mb
+    from lipmjax.core.controller import Method
 
     mparams = mjx_params(limits)
     base, params = scenarios(batch, seed)
@@ -118,10 +118,10 @@ def open_loop_controls(mc, ctrl, force, qpos0, qvel0):
     """
     import mujoco
 
-    from lipmjax import mjx as mb
-    from lipmjax.vec import Vec2
+    from lipmjax.backends import mjx as mb
+    from lipmjax.core.vec import Vec2
 
-    if isinstance(force, Vec2):  # the traces hold one leaf per component (lipmjax/vec.py)
+    if isinstance(force, Vec2):  # the traces hold one leaf per component (lipmjax/core/vec.py)
         force = force.array()
     ctrl, force = np.asarray(ctrl, np.float64), np.asarray(force, np.float64)
     pool, steps, s, _ = ctrl.shape
@@ -140,11 +140,11 @@ def open_loop_controls(mc, ctrl, force, qpos0, qvel0):
 def record_controls(method: str, pool: int, steps: int, seed: int, limits: bool = False):
     """Servo inputs and push forces of ``pool`` MJX scenarios, as MuJoCo C control vectors
     (:func:`open_loop_controls`), and the initial physics state (every scenario starts from
-    :func:`lipmjax.mjx.init`'s, which pushes do not change: the first tick's record)."""
+    :func:`lipmjax.backends.mjx.init`'s, which pushes do not change: the first tick's record)."""
     import jax
 
-    from lipmjax import mjx as mb
-    from lipmjax.controller import Method
+    from lipmjax.backends import mjx as mb
+    from lipmjax.core.controller import Method
 
     mparams = mjx_params(limits)
     base, params = scenarios(pool, seed)
@@ -197,7 +197,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=None, help="JSON output path")
     args = ap.parse_args(argv)
 
-    from lipmjax.xla_flags import avoid_mjx_cpu_deadlock
+    from lipmjax.runtime.xla_flags import avoid_mjx_cpu_deadlock
 
     # the same guard the sweep CLI applies (before JAX initialises); True if this script set it
     flag_set = avoid_mjx_cpu_deadlock()

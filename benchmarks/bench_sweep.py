@@ -34,9 +34,9 @@ def bench_jax(method: str, batch: int, steps: int, repeats: int, unroll: int = 1
     import jax
     import jax.numpy as jnp
 
-    from lipmjax.controller import Method
-    from lipmjax.params import Params, as_arrays
-    from lipmjax.rollout import batched_rollout, default_block, rollout
+    from lipmjax.backends.point_mass import batched_rollout, default_block, rollout
+    from lipmjax.core.controller import Method
+    from lipmjax.core.params import Params, as_arrays
 
     base = as_arrays(Params())
     p = _pushes(batch)
@@ -93,7 +93,7 @@ def bench_jax(method: str, batch: int, steps: int, repeats: int, unroll: int = 1
 
 
 def bench_numpy(method: str, batch: int, steps: int) -> dict:
-    from lipmjax.params import Params
+    from lipmjax.core.params import Params
 
     if __package__:  # imported as benchmarks.bench_sweep
         from benchmarks.numpy_rollout import numpy_rollout
@@ -125,13 +125,13 @@ def main() -> int:
     ap.add_argument("--unroll", type=int, nargs="+", default=[1],
                     help="xla engine: lax.scan unroll values (k > 1: one vmap, no blocks)")
     ap.add_argument("--engines", nargs="+", default=["xla"], choices=["xla", "triton"],
-                    help="rollout engines (lipmjax.rollout.batched_rollout); triton: CUDA only")
+                    help="rollout engines (lipmjax.backends.point_mass.batched_rollout); triton: CUDA only")
     ap.add_argument("--blocks", type=int, nargs="+", default=[0],
                     help="scenarios per block: per Triton program, or per lax.map step of the xla "
-                         "engine (0: lipmjax.rollout.default_block for the platform; -1: xla "
+                         "engine (0: lipmjax.backends.point_mass.default_block for the platform; -1: xla "
                          "without blocks, one vmap)")
     ap.add_argument("--warps", type=int, nargs="+", default=[0],
-                    help="triton engine: warps per program (0: lipmjax.kernel's default)")
+                    help="triton engine: warps per program (0: lipmjax.backends.kernel's default)")
     ap.add_argument("--cpu-devices", type=int, default=0,
                     help="XLA CPU devices to shard over (0: as JAX starts, one)")
     ap.add_argument("--out", help="JSON file for the results")

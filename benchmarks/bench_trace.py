@@ -1,6 +1,6 @@
 """Tracing and compiling a batched rollout: ``vmap`` of the scan (the plain definition) against
-the scan of a vmapped tick (what lipmjax runs: ``lipmjax.rollout.batched_rollout``'s XLA
-engine, ``lipmjax.mjx.rollout_methods``), in one process, each form timed on its own programs.
+the scan of a vmapped tick (what lipmjax runs: ``lipmjax.backends.point_mass.batched_rollout``'s XLA
+engine, ``lipmjax.backends.mjx.rollout_methods``), in one process, each form timed on its own programs.
 
     python benchmarks/bench_trace.py                    # point mass: 4096 pushes, 600 ticks
     python benchmarks/bench_trace.py --mjx              # also the MJX test batch (4 rows x 2
@@ -41,8 +41,8 @@ def point_mass(batch: int, steps: int, compile_too: bool) -> dict:
     import jax
 
     from benchmarks.check_engines import lateral_pushes
+    from lipmjax.backends.point_mass import batched_rollout, rollout
     from lipmjax.methods import Method
-    from lipmjax.rollout import batched_rollout, rollout
 
     params, axes = lateral_pushes(batch)
     res = {}
@@ -67,13 +67,14 @@ def point_mass(batch: int, steps: int, compile_too: bool) -> dict:
 
 
 def mjx_batch(compile_too: bool) -> dict:
-    from lipmjax.xla_flags import avoid_mjx_cpu_deadlock
+    from lipmjax.runtime.xla_flags import avoid_mjx_cpu_deadlock
 
     avoid_mjx_cpu_deadlock()
     import jax
 
-    from lipmjax import mjx, stepping
-    from lipmjax.params import Params, as_arrays, stack
+    from lipmjax.backends import mjx
+    from lipmjax.core import stepping
+    from lipmjax.core.params import Params, as_arrays, stack
 
     base = Params()
     rows = stack([base.replace(push=base.push.replace(magnitude=m, duration=0.1, onset=0.5,

@@ -1,5 +1,5 @@
 """Do the two rollout engines give the same outcomes? ``xla`` (vmap of lax.scan) against
-``triton`` (the whole rollout in one kernel, lipmjax.kernel) on random lateral pushes.
+``triton`` (the whole rollout in one kernel, lipmjax.backends.kernel) on random lateral pushes.
 
     python benchmarks/check_engines.py --batch 100000 --steps 600        # on a CUDA GPU
     python benchmarks/check_engines.py --batch 256 --steps 400 --interpret   # CPU (slow)
@@ -23,7 +23,7 @@ def lateral_pushes(batch: int, seed: int = 0):
     import jax
     import jax.numpy as jnp
 
-    from lipmjax.params import Params, as_arrays
+    from lipmjax.core.params import Params, as_arrays
 
     rng = np.random.default_rng(seed)
     base = as_arrays(Params(), jnp.float32)
@@ -47,8 +47,8 @@ def compare(method: str, batch: int, steps: int, interpret: bool, seed: int = 0,
     ``"outcomes"``, the two Outcomes (NumPy) for closer checks."""
     import jax
 
-    from lipmjax.controller import Method
-    from lipmjax.rollout import batched_rollout
+    from lipmjax.backends.point_mass import batched_rollout
+    from lipmjax.core.controller import Method
 
     params, axes = lateral_pushes(batch, seed)
 

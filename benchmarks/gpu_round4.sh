@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Fourth device call: the one-kernel rollout engine (lipmjax.kernel, --engines triton) against
+# Fourth device call: the one-kernel rollout engine (lipmjax.backends.kernel, --engines triton) against
 # the XLA engine on the same card, its block/warps knobs, the engines' label agreement on the
 # GPU, and the gpu_large/default sweeps. Everything goes to $OUT/log.txt as it comes.
 set -u

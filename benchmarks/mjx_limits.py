@@ -8,10 +8,10 @@ Pushes: random lateral pushes toward the swing foot, impulse U(0, --max-impulse)
 from (0.05, 0.1, 0.2, 0.3) s (magnitude = impulse / duration), onset U(--onset) s, drawn with
 ``--seed`` (the ranges of sweeps/mjx_paper.toml); both methods, both
 landing rules (``landing.target``, alternating over the pushes). Every push runs on the same
-controller closed-loop on MuJoCo C (:func:`lipmjax.mjx.rollout_c`) with the limits off and on;
+controller closed-loop on MuJoCo C (:func:`lipmjax.backends.mjx.rollout_c`) with the limits off and on;
 reported: the label changes, the criteria, the peak servo torque (at the tick starts) and the
 joint angles' range with the limits off. ``--mjx`` also runs the pushes in MJX with the limits
-on (:func:`lipmjax.mjx.rollout_methods`, batches of ``--mjx-batch``) and compares its labels
+on (:func:`lipmjax.backends.mjx.rollout_methods`, batches of ``--mjx-batch``) and compares its labels
 with MuJoCo C's. Prints markdown; writes JSON (command, versions, date) to ``--out``.
 """
 
@@ -41,7 +41,7 @@ def pushes(n: int, seed: int, max_impulse: float, onset: tuple[float, float]) ->
 
 
 def params_of(push: dict):
-    from lipmjax.params import LandingTarget, Params
+    from lipmjax.core.params import LandingTarget, Params
 
     p = Params()
     target = int(LandingTarget[push["target"].upper()])
@@ -52,9 +52,9 @@ def params_of(push: dict):
 
 
 def c_run(p, method, n_ticks, mparams) -> dict:
-    from lipmjax import mjx as mb
-    from lipmjax.outcome import Criterion
-    from lipmjax.params import as_arrays
+    from lipmjax.backends import mjx as mb
+    from lipmjax.core.outcome import Criterion
+    from lipmjax.core.params import as_arrays
 
     _, o, tr = mb.rollout_c(as_arrays(p), method, n_ticks, as_arrays(mparams))
     q, qd = np.asarray(tr.qpos[:, 7:], float), np.asarray(tr.qvel[:, 6:], float)
@@ -72,8 +72,8 @@ def mjx_labels(ps: list, methods: tuple, n_ticks: int, mparams, batch: int) -> n
     """fell of every push (rows) and method (columns) in MJX, batches of ``batch`` pushes."""
     import jax
 
-    from lipmjax import mjx as mb
-    from lipmjax.params import as_arrays, stack
+    from lipmjax.backends import mjx as mb
+    from lipmjax.core.params import as_arrays, stack
 
     run = jax.jit(mb.rollout_methods, static_argnums=(1, 2, 3))
     mp = as_arrays(mparams)
@@ -132,13 +132,13 @@ def main(argv=None) -> int:
                     help="MuJoCo C with the limits on only (for the MJX check; no comparison)")
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
-    from lipmjax.xla_flags import avoid_mjx_cpu_deadlock
+    from lipmjax.runtime.xla_flags import avoid_mjx_cpu_deadlock
 
     avoid_mjx_cpu_deadlock()  # before JAX initialises (docs/mjx.md)
     import jax
     import mujoco
 
-    from lipmjax import mjx as mb
+    from lipmjax.backends import mjx as mb
 
     methods = ("previous", "proposed")
     n_ticks = int(round(args.horizon / 0.01))

@@ -22,10 +22,10 @@ def _metrics(tr, o, dt: float) -> dict:
     import jax
     import jax.numpy as jnp
 
-    from lipmjax import mjx as mb
-    from lipmjax import support
-    from lipmjax.params import Params
-    from lipmjax.vec import Vec2
+    from lipmjax.backends import mjx as mb
+    from lipmjax.core import support
+    from lipmjax.core.params import Params
+    from lipmjax.core.vec import Vec2
 
     half = jnp.asarray(Params().robot.sole_half, jnp.float32)
     loaded = tr.foot_force > 1.0
@@ -76,16 +76,16 @@ def main(argv=None) -> int:
                     help="push magnitudes [N], 0.1 s toward the swing foot at 2 s")
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
-    from lipmjax.xla_flags import MJX_CPU_DEADLOCK_FLAG, add_xla_flag
+    from lipmjax.runtime.xla_flags import MJX_CPU_DEADLOCK_FLAG, add_xla_flag
 
     add_xla_flag(MJX_CPU_DEADLOCK_FLAG)  # before JAX initialises (docs/mjx.md)
 
     import jax
 
-    from lipmjax import mjx as mb
-    from lipmjax.controller import Method
-    from lipmjax.params import Params, as_arrays
-    from lipmjax.rollout import rollout as pm_rollout
+    from lipmjax.backends import mjx as mb
+    from lipmjax.backends.point_mass import rollout as pm_rollout
+    from lipmjax.core.controller import Method
+    from lipmjax.core.params import Params, as_arrays
 
     n = int(round(args.seconds / 0.01))
     mparams = as_arrays(mb.MjxParams())

@@ -1,6 +1,6 @@
 """NumPy baseline of the point-mass rollout, vectorised over scenarios.
 
-The same model as ``lipmjax.rollout.rollout`` (docs/model.md, steps 1-12 of "One control
+The same model as ``lipmjax.backends.point_mass.rollout`` (docs/model.md, steps 1-12 of "One control
 tick"), written the way one writes a NumPy simulator: every state variable is an array with
 a leading batch axis of B scenarios, branches are ``np.where`` masks, and time is a plain
 Python loop over ticks. It is the baseline the JAX backend is compared against in the
@@ -14,7 +14,7 @@ Only the push varies across the batch (``pushes``); every other parameter is the
 
 Usage::
 
-    from lipmjax.params import Params
+    from lipmjax.core.params import Params
     out = numpy_rollout(Params(), "proposed", 400, pushes)   # pushes: dict of (B,) arrays
 
 Run as a script for a one-off timing: ``python benchmarks/numpy_rollout.py [B] [n_steps]``.
@@ -24,11 +24,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from lipmjax import oscillator
-from lipmjax.leg import HOVER
-from lipmjax.outcome import SATURATION_EPS, Criterion
-from lipmjax.push import SNAP_TICKS
-from lipmjax.support import EDGE_EPS
+from lipmjax.core import oscillator
+from lipmjax.core.leg import HOVER
+from lipmjax.core.outcome import SATURATION_EPS, Criterion
+from lipmjax.core.push import SNAP_TICKS
+from lipmjax.core.support import EDGE_EPS
 
 __all__ = ["numpy_rollout", "PUSH_KEYS"]
 
@@ -108,13 +108,13 @@ def _in_ticks(t, dt):
 def numpy_rollout(params, method: str, n_steps: int, pushes: dict, dtype=np.float64) -> dict:
     """Run ``n_steps`` ticks of ``method`` ("previous" or "proposed") for B pushes at once.
 
-    ``params``: a :class:`lipmjax.params.Params` with scalar leaves (its push is ignored).
+    ``params``: a :class:`lipmjax.core.params.Params` with scalar leaves (its push is ignored).
     ``pushes``: (B,) arrays "magnitude" [N], "duration" [s], "onset" [s], "direction" [deg]
     and "toward_swing" (bool). ``dtype``: np.float32 or np.float64, the precision of every
     float computation.
 
     Returns (B,) arrays "fell" (bool), "fall_time" [s] (-1 if none), "steps" (int32),
-    "criterion" (int32, :class:`lipmjax.outcome.Criterion`), "com_pos" (B, 2) [m] final,
+    "criterion" (int32, :class:`lipmjax.core.outcome.Criterion`), "com_pos" (B, 2) [m] final,
     plus the rest of the outcome: "com_vel" (B, 2), "foot_pos" (B, 2, 3), "last_touchdown",
     "touchdowns" (int32), "last_contact", "zmp_sat_time", "peak_icp_out", "peak_width",
     "impulse" (B, 2), "regained".
@@ -329,7 +329,7 @@ def numpy_rollout(params, method: str, n_steps: int, pushes: dict, dtype=np.floa
         new_com = u + x0 * ch + vel / zeta * sh
         new_vel_com = x0 * zeta * sh + vel * ch
 
-        # 12. outcome on the new state; fall criteria (lipmjax/outcome.py fall_check)
+        # 12. outcome on the new state; fall criteria (lipmjax/core/outcome.py fall_check)
         t1 = dtype.type(tick + 1) * dt
         g_new = new_feet[:, :, 2] <= 0.0
         rel = new_feet[:, :, :2] - new_com[:, None, :]
@@ -381,7 +381,7 @@ def numpy_rollout(params, method: str, n_steps: int, pushes: dict, dtype=np.floa
         impulse = impulse + np.where(l2, force * dt, 0.0)
         fell = fell | now
 
-    # regained (model.md, end of "One control tick"; lipmjax/outcome.py set_regained)
+    # regained (model.md, end of "One control tick"; lipmjax/core/outcome.py set_regained)
     t_end = dtype.type(n_steps) * dt
     gam = np.sqrt((com[:, 1] - dy) ** 2 + vel[:, 1] ** 2 / (zeta**2 * q_y) + 1e-30)
     tol = f(params.falls.regained_tol)
@@ -419,7 +419,7 @@ def _main() -> None:
     import sys
     import time
 
-    from lipmjax.params import Params
+    from lipmjax.core.params import Params
 
     B = int(sys.argv[1]) if len(sys.argv) > 1 else 4096
     n = int(sys.argv[2]) if len(sys.argv) > 2 else 400

@@ -18,9 +18,9 @@ import time
 import jax
 import jax.numpy as jnp
 
-from lipmjax.controller import Method
-from lipmjax.params import Params, as_arrays
-from lipmjax.rollout import rollout
+from lipmjax.backends.point_mass import rollout
+from lipmjax.core.controller import Method
+from lipmjax.core.params import Params, as_arrays
 
 
 def main() -> int:

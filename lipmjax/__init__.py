@@ -1,8 +1,8 @@
 """lipmjax: JAX-vectorised push-recovery maps of LIPM-potential and ZMP-phase biped stepping.
 
-The point-mass backend is ``lipmjax.rollout`` (``init`` / ``step`` / ``rollout``), the rigid body
-``lipmjax.mjx`` (registry: ``lipmjax.backends``); both take a :class:`~lipmjax.params.Params` and
-a :class:`~lipmjax.stepping.SteppingMethod` from the registry :mod:`lipmjax.methods`
+The point-mass backend is ``lipmjax.backends.point_mass`` (``init`` / ``step`` / ``rollout``), the rigid body
+``lipmjax.backends.mjx`` (registry: ``lipmjax.backends``); both take a :class:`~lipmjax.core.params.Params` and
+a :class:`~lipmjax.core.stepping.SteppingMethod` from the registry :mod:`lipmjax.methods`
 (``Method.PREVIOUS``, ``Method["proposed"]``).
 """
 
@@ -12,10 +12,10 @@ import importlib
 __version__ = "0.1.0"
 
 # the names below are imported on first use (PEP 562), so that a module that needs no JAX
-# (the figures, the CLI's checks, the drawing processes of lipmjax.sweep.figure_pool) can be
+# (the figures, the CLI's checks, the drawing processes of lipmjax.viz.figure_pool) can be
 # imported without importing JAX
-_LAZY = {"Method": "lipmjax.methods", "ParameterError": "lipmjax.params",
-         "Params": "lipmjax.params", "validate": "lipmjax.params"}
+_LAZY = {"Method": "lipmjax.methods", "ParameterError": "lipmjax.core.params",
+         "Params": "lipmjax.core.params", "validate": "lipmjax.core.params"}
 
 __all__ = ["Method", "ParameterError", "Params", "validate", "__version__"]
 

@@ -1,6 +1,6 @@
 """``python -m lipmjax``: the same as the ``lipmjax`` command (clean interruptions included,
-:mod:`lipmjax.entry`)."""
+:mod:`lipmjax.app.entry`)."""
 
-from lipmjax.entry import run
+from lipmjax.app.entry import run
 
 run()

@@ -24,7 +24,7 @@ os.environ.setdefault("LIPMJAX_FIGURE_WORKERS", "0")
 
 # The MJX tests (and notebook 03's kernel, which inherits the environment) need this flag on
 # JAX < 0.11 (docs/mjx.md); set for the whole run so that every compilation sees the same flags.
-from lipmjax.xla_flags import add_xla_flag, avoid_mjx_cpu_deadlock  # noqa: E402
+from lipmjax.runtime.xla_flags import add_xla_flag, avoid_mjx_cpu_deadlock  # noqa: E402
 
 avoid_mjx_cpu_deadlock()
 # One XLA CPU device here and, through the environment, in the CLI subprocesses and notebook

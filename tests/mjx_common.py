@@ -3,7 +3,7 @@ the IK and the initial pose; tests/test_mjx_proposed.py: the proposed method, pu
 diverging physics).
 
 An MJX rollout takes about a minute to compile on a CPU, far longer than it runs, so every test
-reads one batched rollout of both methods (:func:`lipmjax.mjx.rollout_methods`: one program,
+reads one batched rollout of both methods (:func:`lipmjax.backends.mjx.rollout_methods`: one program,
 compiled once, its physics shared by the methods): the rows of :data:`ROWS` are the unpushed
 stepping in place, a small and a large push, and standing still. Results are kept per batch
 (:func:`run`), and both test files run on one pytest worker (tests/conftest.py, ``JOIN``), so
@@ -22,12 +22,13 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from lipmjax import export_cache, support
-from lipmjax.outcome import Criterion
-from lipmjax.params import Params, as_arrays, stack
-from lipmjax.vec import Vec2
+from lipmjax.core import support
+from lipmjax.core.outcome import Criterion
+from lipmjax.core.params import Params, as_arrays, stack
+from lipmjax.core.vec import Vec2
+from lipmjax.runtime import export_cache
 
-mb = pytest.importorskip("lipmjax.mjx")
+mb = pytest.importorskip("lipmjax.backends.mjx")
 
 N_TICKS = 350  # 3.5 s at dt = 0.01 s (notebook 03's quick horizon: one compilation for both)
 
@@ -49,7 +50,7 @@ UNPUSHED, SMALL_PUSH, LARGE_PUSH, STANDING = range(len(ROWS))
 # --- tolerances (each with where its error comes from) ---
 # [m] IK round trip through MuJoCo C kinematics: float32 trigonometry on lengths ~0.3 m.
 IK_TOL = 2e-5
-# [m] COM height after init vs z0: eight fixed-point corrections (lipmjax.mjx.rollout._INIT_ITERS),
+# [m] COM height after init vs z0: eight fixed-point corrections (lipmjax.backends.mjx.rollout._INIT_ITERS),
 # each shrinking the error about 5x in z from an initial guess 2 cm off.
 INIT_COM_TOL = 1e-4
 # [m] Measured ZMP outside the hull of the soles that carry load: the corner spheres
@@ -83,7 +84,7 @@ TOUCHDOWN_TICKS = 2
 
 MPARAMS = as_arrays(mb.MjxParams())
 METHODS = ("previous", "proposed")  # the methods of the one program (its leading axis)
-# jitted with its trace kept (lipmjax.export_cache): notebook 03 loads it instead of tracing
+# jitted with its trace kept (lipmjax.runtime.export_cache): notebook 03 loads it instead of tracing
 rollout_methods = export_cache.jit(mb.rollout_methods, static_argnums=(1, 2, 3))
 _RESULTS: dict = {}  # (id of mparams, id of rows) -> (mparams, rows, both methods' result)
 
@@ -169,7 +170,7 @@ def test_swing_foot_clears_floor(result):
 def test_closed_loop_matches_mujoco_c(result, method):
     """The same controller closed-loop on MuJoCo C physics (float64, a host loop): the batched
     MJX row has the same labels, the same steps at the same ticks, COM within CLOSED_LOOP_TOL.
-    Both start from the MJX row's first physics state (:func:`lipmjax.mjx.init`'s)."""
+    Both start from the MJX row's first physics state (:func:`lipmjax.backends.mjx.init`'s)."""
     o, tr = row(result, UNPUSHED)
     _, oc, trc = mb.rollout_c(as_arrays(ROWS[UNPUSHED][1]), method, N_TICKS, MPARAMS,
                               start=(tr.qpos[0], tr.qvel[0]))

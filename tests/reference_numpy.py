@@ -2,7 +2,7 @@
 
 Plain scalar Python (``math``) with an explicit loop over ticks; NumPy only to hand back
 arrays. Nothing is imported from lipmjax: ``params`` is any object shaped like
-:class:`lipmjax.params.Params` with float / NumPy leaves (no batch axis). The structure
+:class:`lipmjax.core.params.Params` with float / NumPy leaves (no batch axis). The structure
 deliberately differs from the JAX code so that a physics bug in either shows up as a
 disagreement:
 
@@ -384,7 +384,7 @@ def reference_rollout(params, method: str, n_steps: int) -> dict:
                 sat_time += dt
             _, icp_out = _project(icp, region)
             peak_icp_out = max(peak_icp_out, icp_out)
-            # fall criteria (lipmjax/outcome.py docstrings; docs/falls.md is not written)
+            # fall criteria (lipmjax/core/outcome.py docstrings; docs/falls.md is not written)
             reach_ok = any(
                 f[2] <= 0.0 and math.hypot(f[0] - ncom[0], f[1] - ncom[1]) <= com_reach
                 for f in new_feet)

@@ -1,4 +1,4 @@
-"""The backend registry (lipmjax/backends.py): names, errors, one signature, one outcome schema."""
+"""The backend registry (lipmjax/backends/__init__.py): names, errors, one signature, one outcome schema."""
 
 from __future__ import annotations
 
@@ -12,9 +12,9 @@ import jax
 import pytest
 
 from lipmjax import Method, Params, backends
-from lipmjax.outcome import Outcome
-from lipmjax.params import as_arrays
-from lipmjax.sweep.config import SweepSection
+from lipmjax.core.outcome import Outcome
+from lipmjax.core.params import as_arrays
+from lipmjax.scenarios.config import SweepSection
 
 # The point-mass signatures every backend repeats (its own parameters may follow).
 SIGNATURES = {

@@ -17,9 +17,11 @@ import pandas as pd
 import pytest
 from tiny_sweep import TINY_WITH as TINY
 
-from lipmjax import cli, cli_common, envvars
-from lipmjax.cli import main as cli_main
-from lipmjax.sweep.config import ConfigError, load_config, parse_config
+from lipmjax.app import cli
+from lipmjax.app import common as cli_common
+from lipmjax.app.cli import main as cli_main
+from lipmjax.runtime import envvars
+from lipmjax.scenarios.config import ConfigError, load_config, parse_config
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -82,8 +84,8 @@ def test_every_help_example_parses_and_its_set_values_are_accepted(monkeypatch, 
     sweep's configs load with their --set overrides."""
     monkeypatch.chdir(ROOT)
     parser = cli._build_parser()
-    from lipmjax.tune.cli import TUNE_EXAMPLES
-    from lipmjax.tune.config import load_tune_config
+    from lipmjax.app.tune_cli import TUNE_EXAMPLES
+    from lipmjax.scenarios.tune_config import load_tune_config
 
     examples = [cli.ROLLOUT_EXAMPLES, cli.SWEEP_EXAMPLES, cli.REPLAY_EXAMPLES,
                 cli.FIGURES_EXAMPLES, TUNE_EXAMPLES]
@@ -206,7 +208,7 @@ def test_push_past_the_horizon_is_an_error(tmp_path, capsys):
 
 def test_phase_and_jitter_onsets_past_the_horizon_are_an_error():
     """Onset phases (resolved on the cycle) and jittered onsets are checked when resolved."""
-    from lipmjax.sweep.grid import resolve_onsets
+    from lipmjax.scenarios.grid import resolve_onsets
 
     df = pd.DataFrame({"onset_phase": [0.0, 0.9], "duration": [0.1, 0.3],
                        "jitter_onset": [0.0, 0.0]})
@@ -242,7 +244,7 @@ def test_shipped_configs_pass_every_check():
     table) as tuning configs."""
     import tomllib
 
-    from lipmjax.tune.config import load_tune_config
+    from lipmjax.scenarios.tune_config import load_tune_config
 
     kinds = {"sweep": 0, "tune": 0}
     for path in sorted((ROOT / "sweeps").glob("*.toml")):
@@ -253,7 +255,7 @@ def test_shipped_configs_pass_every_check():
 
 
 def test_plotting_select_never_takes_the_nearest_value():
-    from lipmjax.sweep.slices import select
+    from lipmjax.scenarios.slices import select
 
     df = pd.DataFrame({"duration": [0.1, 0.2, 0.30000000000000004], "fell": [True, False, True]})
     assert len(select(df, {"duration": 0.3})) == 1
@@ -264,7 +266,7 @@ def test_plotting_select_never_takes_the_nearest_value():
 # ------------------------------------------------------------------ columns and units
 
 def test_every_column_of_a_sweep_has_a_unit_and_the_docs_are_current(tiny_run):
-    from lipmjax import columns
+    from lipmjax.io import columns
 
     _, out = tiny_run
     for table in (pd.read_parquet(out / "results.parquet"), pd.read_csv(out / "summary.csv")):
@@ -274,7 +276,7 @@ def test_every_column_of_a_sweep_has_a_unit_and_the_docs_are_current(tiny_run):
     with pytest.raises(KeyError, match="not documented"):
         columns.describe("nonsense")
     assert (ROOT / "docs" / "columns.md").read_text() == columns.markdown()
-    from lipmjax.sweep.cells import COUNTS, SUMS  # the cells table's own columns
+    from lipmjax.io.cells import COUNTS, SUMS  # the cells table's own columns
 
     for col in (*COUNTS, *(f"mean_{k}" for k in SUMS)):
         assert columns.describe(col).unit, col
@@ -290,7 +292,7 @@ def test_rollout_json_has_units_and_owns_stdout(capsys):
 
 def test_mjx_import_prints_nothing_on_stdout():
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    res = subprocess.run([sys.executable, "-c", "import lipmjax.mjx"], env=env, cwd=ROOT,
+    res = subprocess.run([sys.executable, "-c", "import lipmjax.backends.mjx"], env=env, cwd=ROOT,
                          capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
     assert res.stdout == ""
@@ -387,7 +389,7 @@ def test_cpu_device_count_flag_is_left_alone_once_jax_has_started(monkeypatch):
     compilation cache's keys of later compilations and the environment of child processes."""
     import jax
 
-    from lipmjax.xla_flags import use_all_cpu_cores
+    from lipmjax.runtime.xla_flags import use_all_cpu_cores
 
     jax.devices()
     # whatever an earlier CLI call of this process set before JAX started, without the count
@@ -401,7 +403,7 @@ def test_cpu_device_count_flag_is_left_alone_once_jax_has_started(monkeypatch):
 def test_ctrl_c_before_a_commands_own_handler_is_a_message(monkeypatch, capsys):
     """Ctrl-C while a command still imports (before its own handler, such as the sweep's
     resume hint): exit code 130 and one line, no traceback."""
-    import lipmjax.sweep.cli as sweep_cli
+    import lipmjax.app.sweep_cli as sweep_cli
 
     def interrupted(args):
         raise KeyboardInterrupt
@@ -457,7 +459,7 @@ def test_a_failed_report_leaves_stage_report_and_plot_redraws(tiny_run, tmp_path
     """A figure that cannot be drawn after the work: exit 1 with a message and the redraw
     command, the manifest at stage 'report' (not 'finished'), summary.csv written;
     `lipmjax plot` redraws and finishes it."""
-    from lipmjax.sweep import figure_pool
+    from lipmjax.viz import figure_pool
 
     cfg, done = tiny_run
     out = tmp_path / "again"

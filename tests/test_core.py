@@ -11,12 +11,13 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from lipmjax import dynamics, oscillator, proposed, stepping, support
-from lipmjax.cli import main as cli_main
-from lipmjax.controller import Method
-from lipmjax.params import ParameterError, Params, as_arrays, set_by_name, validate
-from lipmjax.rollout import rollout
-from lipmjax.vec import Vec2
+from lipmjax.app.cli import main as cli_main
+from lipmjax.backends.point_mass import rollout
+from lipmjax.core import dynamics, oscillator, stepping, support
+from lipmjax.core.controller import Method
+from lipmjax.core.params import ParameterError, Params, as_arrays, set_by_name, validate
+from lipmjax.core.vec import Vec2
+from lipmjax.methods import proposed
 
 P = Params()
 ZETA = math.sqrt(9.8 / 0.26)
@@ -427,7 +428,7 @@ ATAN2_ULPS = 2.0
 
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
 def test_fastmath_atan2_matches_numpy(dtype):
-    from lipmjax import fastmath
+    from lipmjax.core import fastmath
 
     rng = np.random.default_rng(3)
     n = 100_000
@@ -453,7 +454,7 @@ def test_fastmath_atan2_matches_numpy(dtype):
 def test_materialize_is_the_identity():
     """vec.materialize changes no value (NaN, infinities, signed zeros, the smallest normal
     number, ints) nor gradient. (Subnormals flush to zero, as in any XLA CPU arithmetic.)"""
-    from lipmjax import vec
+    from lipmjax.core import vec
 
     x = jnp.array([1.5, -0.0, 0.0, jnp.inf, -jnp.inf, jnp.nan, 1.1754944e-38], jnp.float32)
     tree = (vec.Vec2(x, 2 * x), jnp.arange(7, dtype=jnp.int32))
@@ -467,7 +468,7 @@ def test_materialize_is_the_identity():
 
 
 def test_vec_arithmetic_is_componentwise():
-    from lipmjax.vec import Vec2, Vec3, per_axis
+    from lipmjax.core.vec import Vec2, Vec3, per_axis
 
     a, b = Vec2(1.0, 2.0), Vec2(3.0, -4.0)
     assert (a + b).array().tolist() == [4.0, -2.0]

@@ -13,8 +13,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from lipmjax.cli import main as cli_main
-from lipmjax.sweep import mapinfo
+from lipmjax.app.cli import main as cli_main
+from lipmjax.scenarios import mapinfo
 
 # test_sweep.py's small sweep (same horizon, chunk size and swept leaves: the programs its
 # sweep compiled and stored are loaded here, not compiled again)
@@ -87,7 +87,7 @@ def test_maps_explain_themselves():
     """The PNG map of a synthetic table: the limit drawn where the table has it (and said
     missing where not), every line in the legend, a line off the plot listed with its value,
     what a cell averages over, a discrete colour bar for one push per cell."""
-    from lipmjax import plotting
+    from lipmjax.viz import plotting
 
     methods = ["previous", "proposed"]
     bound = {"r_max": 0.036, "l_max": 0.242, "t_min": 0.1, "icp_offset": 0.02,
@@ -270,7 +270,7 @@ def test_explorer_in_a_browser_replays_the_clicked_cell(small_sweep, tmp_path):
 
 
 def test_free_port_is_refused_when_taken():
-    from lipmjax.cli_common import UsageError
+    from lipmjax.app.common import UsageError
     from lipmjax.explore.server import bind
 
     sock = bind("127.0.0.1", 0)

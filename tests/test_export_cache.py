@@ -1,4 +1,4 @@
-"""The exported-program cache (lipmjax/export_cache.py): a stored program is loaded instead of
+"""The exported-program cache (lipmjax/runtime/export_cache.py): a stored program is loaded instead of
 traced, gives bit for bit what the traced one gives, and any change of the key (shapes, static
 arguments) or a damaged file falls back to tracing."""
 
@@ -9,10 +9,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from lipmjax import export_cache
+from lipmjax.backends.point_mass import rollout
+from lipmjax.core.params import Params, as_arrays
 from lipmjax.methods import Method
-from lipmjax.params import Params, as_arrays
-from lipmjax.rollout import rollout
+from lipmjax.runtime import export_cache
 
 
 @pytest.fixture
@@ -138,7 +138,7 @@ def test_a_class_registered_again_is_no_error(cache_dir):
     name already taken: no error (programs over the new classes compile the usual way)."""
     import dataclasses
 
-    from lipmjax.vec import Vec2
+    from lipmjax.core.vec import Vec2
 
     export_cache.register(Vec2)  # registered at import already
     twin = dataclasses.make_dataclass("Vec2", [("x", float)], frozen=True)

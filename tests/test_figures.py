@@ -13,10 +13,11 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-from lipmjax import figures, oscillator
-from lipmjax.cli import main as cli_main
+from lipmjax import figures
+from lipmjax.app.cli import main as cli_main
+from lipmjax.core import oscillator
+from lipmjax.core.params import Params
 from lipmjax.figures.oscillator import _y_range
-from lipmjax.params import Params
 
 # Relative error of the limit-cycle radius measured on the RK4 trajectory of eq. (9)
 # (figures.FIG2_DT = 1 ms over figures.FIG2_T_END = 12 s) against the f(gamma*) = 0 radius.

@@ -35,8 +35,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from tiny_sweep import TINY
 
-from lipmjax.cli import main as cli_main
-from lipmjax.params import check_model, field_shape, iter_fields, leaf_names, validate
+from lipmjax.app.cli import main as cli_main
+from lipmjax.core.params import check_model, field_shape, iter_fields, leaf_names, validate
 
 ROOT = Path(__file__).resolve().parents[1]
 LONG = os.environ.get("FUZZ_PROFILE") == "long"
@@ -119,7 +119,7 @@ def leaf_default(key: str):
 
 
 def _defaults():
-    from lipmjax.params import Params
+    from lipmjax.core.params import Params
 
     return Params()
 
@@ -211,7 +211,7 @@ def _check_params(params, horizon: float) -> None:
 
 
 def _check_sweep_config(cfg) -> None:
-    from lipmjax.params import set_by_name
+    from lipmjax.core.params import set_by_name
 
     _check_finite(cfg.as_dict())
     base = cfg.base_params()
@@ -269,11 +269,11 @@ def folders(tmp_path_factory):
 @pytest.fixture
 def recorder(monkeypatch):
     """Replace the work by a check of what reaches it, and the figure processes by nothing."""
-    import lipmjax.cli as cli
-    import lipmjax.replay as replay
+    import lipmjax.app.cli as cli
+    import lipmjax.app.replay as replay
     import lipmjax.sweep.runner as runner
     import lipmjax.tune.run as tune_run
-    from lipmjax.sweep import figure_pool
+    from lipmjax.viz import figure_pool
 
     def run_sweep(cfg, out, ids=None, **kw):
         _check_sweep_config(cfg)

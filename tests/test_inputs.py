@@ -18,10 +18,10 @@ import pandas as pd
 import pytest
 from tiny_sweep import TINY
 
-from lipmjax.cli import main as cli_main
-from lipmjax.params import ParameterError, Params, set_by_name, validate
-from lipmjax.sweep.config import ConfigError, load_config
-from lipmjax.tune.config import load_tune_config
+from lipmjax.app.cli import main as cli_main
+from lipmjax.core.params import ParameterError, Params, set_by_name, validate
+from lipmjax.scenarios.config import ConfigError, load_config
+from lipmjax.scenarios.tune_config import load_tune_config
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -56,7 +56,7 @@ def _refused(capsys, argv: list[str]) -> str:
     ("reference.recenter", [True, False], "must be a scalar"),
 ])
 def test_every_leaf_has_its_fields_shape(name, value, msg):
-    """The shape comes from the field's default (lipmjax/params.py): nothing is indexed out of
+    """The shape comes from the field's default (lipmjax/core/params.py): nothing is indexed out of
     range, broadcast or silently truncated later."""
     with pytest.raises(ParameterError) as err:
         validate(set_by_name(Params(), name, value))
@@ -97,7 +97,7 @@ def test_sweep_refuses_wrong_shapes_and_vector_axes(tmp_path, capsys):
 def test_check_model_bounds_come_from_the_dynamics():
     """The control period must give MIN_TICKS_PER_STEP ticks per step of the unpushed cycle,
     pi / (zeta sqrt(q_y)) = 0.418 s for mighty; a step must fit the horizon."""
-    from lipmjax.params import MIN_TICKS_PER_STEP, check_model, step_time
+    from lipmjax.core.params import MIN_TICKS_PER_STEP, check_model, step_time
 
     p = Params()
     zeta = np.sqrt(9.8 / 0.26)
@@ -140,7 +140,7 @@ def test_rollout_sweep_tune_refuse_a_meaningless_model_the_same_way(tmp_path, ca
 
 def test_replay_validates_through_the_same_function(tmp_path):
     """replay and plot read the manifest's config through parse_config: the same checks."""
-    from lipmjax.sweep.config import parse_config
+    from lipmjax.scenarios.config import parse_config
 
     raw = {"sweep": {"name": "x", "methods": ["proposed"], "horizon": 4.0, "output": "o"},
            "axes": {"magnitude": [0.0], "duration": [0.1], "onset": [2.0]},
@@ -266,13 +266,13 @@ def test_a_folder_that_is_not_a_finished_sweep_says_what_it_is(tmp_path, capsys)
 def test_a_long_command_prints_a_stage_line_at_once(tmp_path):
     """The console script prints its first stage line before importing anything (importing
     lipmjax imports JAX: seconds), so `--dry-run` and `replay` are not silent."""
-    from lipmjax.entry import first_stage
+    from lipmjax.app.entry import first_stage
 
     assert first_stage(["sweep", "c.toml", "--dry-run"]).startswith("lipmjax: sweep (dry run)")
     assert first_stage(["replay", "d", "--row", "0"]).startswith("lipmjax: replay: starting")
     assert first_stage(["sweep", "--help"]) is None and first_stage(["--version"]) is None
     code = ("import sys, time; t0 = time.perf_counter(); sys.argv = ['lipmjax', 'replay', "
-            f"{str(tmp_path)!r}, '--row', '0']; import lipmjax.entry as e; "
+            f"{str(tmp_path)!r}, '--row', '0']; import lipmjax.app.entry as e; "
             "print(e.first_stage(sys.argv[1:]), time.perf_counter() - t0, "
             "'jax' in sys.modules)")
     t0 = time.perf_counter()
@@ -286,7 +286,7 @@ def test_a_long_command_prints_a_stage_line_at_once(tmp_path):
 
 GC_CALLBACK = """
 import gc, os, signal, sys, time
-from lipmjax.entry import install_handlers
+from lipmjax.app.entry import install_handlers
 install_handlers()
 fired = []
 def callback(phase, info):  # as JAX's _xla_gc_callback: Python ignores its exceptions
@@ -306,7 +306,7 @@ except KeyboardInterrupt:
 """
 FINALISER = """
 import os, signal, time
-from lipmjax.entry import install_handlers
+from lipmjax.app.entry import install_handlers
 install_handlers()
 class Dropped:
     def __del__(self):  # Python ignores a finaliser's exceptions too

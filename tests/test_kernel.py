@@ -1,4 +1,4 @@
-"""The one-kernel rollout engine (lipmjax.kernel, engine "triton"): the generic block scan
+"""The one-kernel rollout engine (lipmjax.backends.kernel, engine "triton"): the generic block scan
 against a Python loop, the rollout against the XLA engine in Pallas' interpret mode on CPU,
 and the step's Triton lowering for CUDA (done on CPU: no GPU needed to lower)."""
 
@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from benchmarks import check_engines
-from lipmjax import kernel
-from lipmjax.controller import Method
-from lipmjax.rollout import batched_rollout, rollout
-from lipmjax.struct import pytree_dataclass
-from lipmjax.vec import Vec2
+from lipmjax.backends import kernel
+from lipmjax.backends.point_mass import batched_rollout, rollout
+from lipmjax.core.controller import Method
+from lipmjax.core.struct import pytree_dataclass
+from lipmjax.core.vec import Vec2
 
 
 @pytree_dataclass
@@ -133,7 +133,7 @@ def test_map_blocks_equals_one_vmap():
     """Blocks of a batch one after the other (the XLA engine's cache blocking on CPU): the same
     values for a batch that is a multiple of the block, one that is not, and one below it;
     shared leaves (in_axes None) reach every block."""
-    from lipmjax.rollout import map_blocks
+    from lipmjax.backends.point_mass import map_blocks
 
     p, axes, s0 = _toy(70)
     tree = (p, s0)

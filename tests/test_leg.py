@@ -1,4 +1,4 @@
-"""The legs' bounds on the plant (lipmjax/leg.py) and the labels that read the feet: steps
+"""The legs' bounds on the plant (lipmjax/core/leg.py) and the labels that read the feet: steps
 counted by lift or by shift, ``regained`` on every steady gait, pedi2's fore-aft landing."""
 
 from __future__ import annotations
@@ -10,11 +10,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from lipmjax import landing, leg, outcome
+from lipmjax.backends.point_mass import rollout
+from lipmjax.core import landing, leg, outcome
+from lipmjax.core.params import LandingTarget, Params, as_arrays, set_by_name
+from lipmjax.core.vec import Vec2
 from lipmjax.methods import Method
-from lipmjax.params import LandingTarget, Params, as_arrays, set_by_name
-from lipmjax.rollout import rollout
-from lipmjax.vec import Vec2
 
 # [m] float32 rounding of sole positions of order 0.3 m after a clip or a scaled step
 POS_EPS = 1e-6
@@ -80,7 +80,7 @@ def test_bound_swing_clips_speed_and_reach():
     """The stage itself: a step beyond the reach is clipped onto it, a fast one is slowed to
     v_max dt, and the velocity is then the bounded displacement over dt."""
     p = Params()
-    from lipmjax.vec import Vec3
+    from lipmjax.core.vec import Vec3
 
     old = Vec3(jnp.asarray(0.0), jnp.asarray(-0.084), jnp.asarray(0.01))  # right foot, left pivot
     far = Vec3(jnp.asarray(0.0), jnp.asarray(-0.4), jnp.asarray(0.01))

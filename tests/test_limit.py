@@ -1,4 +1,4 @@
-"""The ideal-controller limit (lipmjax/limit.py) against closed forms, an independent
+"""The ideal-controller limit (lipmjax/core/limit.py) against closed forms, an independent
 simulation of its own schedules, a larger search, and the rollouts it must bound."""
 
 from __future__ import annotations
@@ -10,9 +10,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from lipmjax import capture, limit
-from lipmjax.params import Params, set_by_name
-from lipmjax.vec import Vec2
+from lipmjax.core import capture, limit
+from lipmjax.core.params import Params, set_by_name
+from lipmjax.core.vec import Vec2
 
 # [N s] the closed forms are limits of an instantaneous push; the test's push lasts IMPULSIVE
 # seconds, over which the ICP moves by about zeta * 1e-9 of its offset: far below 1e-6 N s
@@ -180,9 +180,9 @@ def test_no_rollout_beats_its_limit(target):
     """Both methods, both landing rules, a few (duration, onset) cells of the default gait and
     impulses up to twice each cell's limit: no rollout recovers an impulse above its cell's
     limit (the committed check over every shipped sweep: docs/scripts/check_limit.py)."""
+    from lipmjax.backends.point_mass import rollout
+    from lipmjax.core.params import as_arrays
     from lipmjax.methods import Method
-    from lipmjax.params import as_arrays
-    from lipmjax.rollout import rollout
     from lipmjax.sweep import limits as sweep_limits
 
     params = set_by_name(Params(), "landing.target", target)

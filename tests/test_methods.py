@@ -12,12 +12,13 @@ import jax.numpy as jnp
 import pandas as pd
 import pytest
 
-from lipmjax import methods, previous
-from lipmjax.cli import main as cli_main
-from lipmjax.params import Params, as_arrays
-from lipmjax.rollout import rollout
-from lipmjax.stepping import SteppingMethod, SwingInput
-from lipmjax.vec import Vec3
+from lipmjax import methods
+from lipmjax.app.cli import main as cli_main
+from lipmjax.backends.point_mass import rollout
+from lipmjax.core.params import Params, as_arrays
+from lipmjax.core.stepping import SteppingMethod, SwingInput
+from lipmjax.core.vec import Vec3
+from lipmjax.methods import previous
 
 
 def capture_point_swing(params, s: SwingInput):
@@ -119,8 +120,8 @@ def test_switch_runs_each_rows_own_method():
     """``stepping.switch`` (several methods in one program, as the MJX tests run both): under
     vmap with a per-row method index each row's outcome is its own method's rollout, for the
     built-in methods and the registered third one alike."""
-    from lipmjax.params import stack
-    from lipmjax.stepping import switch
+    from lipmjax.core.params import stack
+    from lipmjax.core.stepping import switch
 
     names = ("previous", "proposed", CAPTURE_POINT)
     base = Params()

@@ -1,4 +1,4 @@
-"""The rigid-body MJX backend (lipmjax/mjx/), with the previous method: the model, the IK, the
+"""The rigid-body MJX backend (lipmjax/backends/mjx/), with the previous method: the model, the IK, the
 initial pose, standing and stepping in place, the measured ZMP, the swing clearance, MuJoCo C as
 the reference (open-loop replay and the same controller closed-loop). The proposed method,
 pushes, falls and diverging physics: tests/test_mjx_proposed.py; shared set-up and tolerances:
@@ -32,8 +32,8 @@ from mjx_common import (  # noqa: F401  (the test_* names are collected here, fo
     test_swing_foot_clears_floor,
 )
 
-from lipmjax.controller import Method
-from lipmjax.params import Params, as_arrays
+from lipmjax.core.controller import Method
+from lipmjax.core.params import Params, as_arrays
 
 pytestmark = pytest.mark.mjx
 
@@ -95,7 +95,7 @@ def test_leg_ik_round_trip():
 
 @pytest.mark.timeout(300)
 def test_init_places_com(result):
-    """:func:`lipmjax.mjx.init` as the batch ran it: the first tick's record is its state."""
+    """:func:`lipmjax.backends.mjx.init` as the batch ran it: the first tick's record is its state."""
     _, tr = row(result, UNPUSHED)
     com = [*tr.base.com_pos.array()[0], tr.com_z[0]]
     np.testing.assert_allclose(com, [0.0, 0.005, 0.26], atol=INIT_COM_TOL)
@@ -133,7 +133,7 @@ def test_standing_replay_in_mujoco_c(result):
 @pytest.mark.timeout(300)
 def test_benchmark_open_loop_replay(result):
     """The MuJoCo C half of benchmarks/bench_mjx.py: its control vectors (servo inputs and the
-    push on the torso, built from an MJX trace whose vectors are :class:`~lipmjax.vec.Vec2`)
+    push on the torso, built from an MJX trace whose vectors are :class:`~lipmjax.core.vec.Vec2`)
     replayed by ``mujoco.rollout`` give the standing trajectory of the MJX row (as the host-loop
     replay above), and carry the pushed row's force on the torso's xfrc_applied."""
     from mujoco import rollout as c_rollout
@@ -167,7 +167,7 @@ def test_benchmark_open_loop_replay(result):
 
 # [m] LEG_COLLISION's gap against MuJoCo's own geom distances: the capsule-box pairs are checked
 # with CAPSULE_SPHERES spheres along the capsule, which miss at most 3.9 mm of its surface
-# (lipmjax/mjx/legs.py); outside this band the signs (touching or not) must agree.
+# (lipmjax/backends/mjx/legs.py); outside this band the signs (touching or not) must agree.
 LEG_GAP_TOL = 4e-3
 # [m] Capsule-capsule gaps are exact (segment distance minus radii): float64 rounding only.
 CAPSULE_GAP_TOL = 1e-9
@@ -175,11 +175,11 @@ CAPSULE_GAP_TOL = 1e-9
 
 @pytest.mark.timeout(120)
 def test_leg_gap_against_mujoco():
-    """The legs' signed gap (lipmjax.mjx.legs) against ``mj_geomDistance`` over the same geom
+    """The legs' signed gap (lipmjax.backends.mjx.legs) against ``mj_geomDistance`` over the same geom
     pairs, on random leg poses (a quarter of them interpenetrating): the capsule pairs to float
     rounding, the overall sign (collision or not) wherever MuJoCo's distance is farther than
     LEG_GAP_TOL from zero; and the JAX version equals the NumPy one."""
-    from lipmjax.mjx import legs
+    from lipmjax.backends.mjx import legs
 
     m = mb.load_model()
     geo = mb.geometry()
@@ -222,7 +222,7 @@ def test_limits_option():
     """The limits option of MjxParams: off by default (no limited joint, unlimited efforts,
     LEG_COLLISION off); ``with_limits()`` writes the MJCF's ranges and the assumed effort limit
     into both the MJX and the MuJoCo C model, and the nominal pose is inside every range."""
-    from lipmjax.mjx.model import MIGHTY_TORQUE_MAX, model_for
+    from lipmjax.backends.mjx.model import MIGHTY_TORQUE_MAX, model_for
 
     p = as_arrays(Params())
     off = mb.MjxParams()
@@ -243,7 +243,7 @@ def test_limits_option():
 def test_leg_collision_criterion():
     """LEG_COLLISION fires when the legs' gap is below ``leg_margin`` (after the other criteria),
     and not at the default margin (-inf: off)."""
-    from lipmjax.outcome import Criterion
+    from lipmjax.core.outcome import Criterion
 
     meas = mb.Measured(com_pos=np.zeros(3), com_vel=np.zeros(3),
                        torso_pos=np.array([0.0, 0.0, 0.27]), tilt=np.array(0.0),
@@ -292,7 +292,7 @@ def test_one_program_sweep_equals_one_program_per_method(tmp_path, monkeypatch):
     import pandas as pd
 
     from lipmjax import backends
-    from lipmjax.cli import main as cli_main
+    from lipmjax.app.cli import main as cli_main
 
     cfg = tmp_path / "one.toml"
     cfg.write_text(ONE_PROGRAM_SWEEP)
@@ -317,7 +317,7 @@ def test_one_program_sweep_equals_one_program_per_method(tmp_path, monkeypatch):
 def test_sweep_limits_key_is_for_the_rigid_body_only(tmp_path):
     """``sweep.limits`` (the robot's limits in a rigid-body sweep) is refused, naming the fix,
     for the point-mass backend; accepted for MJX."""
-    from lipmjax.sweep.config import ConfigError, load_config
+    from lipmjax.scenarios.config import ConfigError, load_config
 
     cfg = tmp_path / "one.toml"
     cfg.write_text(ONE_PROGRAM_SWEEP)
@@ -331,7 +331,7 @@ def test_default_compilation_cache_respects_the_users_choice(tmp_path, monkeypat
     """Rigid-body sweeps turn the persistent compilation cache on in the default folder
     (``$XDG_CACHE_HOME/lipmjax/jax``) only where the user chose nothing: a folder set in
     ``JAX_COMPILATION_CACHE_DIR`` is kept, the empty string keeps the cache off."""
-    from lipmjax import export_cache
+    from lipmjax.runtime import export_cache
 
     before = jax.config.jax_compilation_cache_dir
     try:

@@ -25,8 +25,8 @@ from mjx_common import (  # noqa: F401  (the test_* names are collected here, fo
     test_swing_foot_clears_floor,
 )
 
-from lipmjax.controller import Method
-from lipmjax.outcome import Criterion
+from lipmjax.core.controller import Method
+from lipmjax.core.outcome import Criterion
 
 pytestmark = pytest.mark.mjx
 

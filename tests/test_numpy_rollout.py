@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from benchmarks.numpy_rollout import numpy_rollout
-from lipmjax import stepping
-from lipmjax.controller import Method
-from lipmjax.params import Params, as_arrays
-from lipmjax.rollout import rollout
+from lipmjax.backends.point_mass import rollout
+from lipmjax.core import stepping
+from lipmjax.core.controller import Method
+from lipmjax.core.params import Params, as_arrays
 
 # [m] final COM agreement between the NumPy and JAX rollouts, both in float64. Both evaluate
 # the same formulas in nearly the same order; they differ only by rounding (XLA's fusion and

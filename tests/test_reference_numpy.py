@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 from reference_numpy import lipm_step_modes, reference_rollout
 
-from lipmjax import stepping
-from lipmjax.controller import Method
-from lipmjax.params import Params, Push, as_arrays
-from lipmjax.rollout import rollout
+from lipmjax.backends.point_mass import rollout
+from lipmjax.core import stepping
+from lipmjax.core.controller import Method
+from lipmjax.core.params import Params, Push, as_arrays
 
 # [m] agreement of COM, feet and ZMP between the JAX and NumPy rollouts, both in float64.
 # The two evaluate the same formulas in a different order (hull vs hexagon projection, mode
@@ -53,7 +53,7 @@ SCENARIOS = {
 @pytest.fixture(scope="module")
 def jax_rollouts():
     """x64 on for this module only (restored afterwards); one jitted rollout for both methods
-    (the method's index traced, :func:`lipmjax.stepping.switch`: a scalar index runs that
+    (the method's index traced, :func:`lipmjax.core.stepping.switch`: a scalar index runs that
     method's own stage), compiled once."""
     previous = jax.config.read("jax_enable_x64")
     jax.config.update("jax_enable_x64", True)
@@ -219,8 +219,8 @@ PUSH_EDGE = Push(magnitude=25.0, duration=0.1, onset=1.0, toward_swing=True)
 
 def test_sole_contains_its_own_edge(jax_rollouts):
     """The closed sole rectangle contains the point c + h that saturation produces."""
-    from lipmjax import support
-    from lipmjax.vec import Vec2
+    from lipmjax.core import support
+    from lipmjax.core.vec import Vec2
 
     centre = jnp.array([0.0, 0.04721679343187635], jnp.float64)  # a landed foot, tick 115 of (b)
     half = jnp.asarray(Params().robot.sole_half, jnp.float64)

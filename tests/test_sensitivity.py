@@ -9,12 +9,12 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from lipmjax import proposed
-from lipmjax.cli import main as cli_main
-from lipmjax.params import Params
+from lipmjax.app.cli import main as cli_main
+from lipmjax.core.params import Params
+from lipmjax.methods import proposed
+from lipmjax.scenarios.config import ConfigError, parse_config
+from lipmjax.scenarios.grid import scenario_grid
 from lipmjax.sweep import report
-from lipmjax.sweep.config import ConfigError, parse_config
-from lipmjax.sweep.grid import scenario_grid
 
 BASE = {
     "sweep": {"name": "sens", "methods": ["previous", "proposed"], "horizon": 4.0,

@@ -17,8 +17,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from lipmjax.cli import main as cli_main
-from lipmjax.sweep.config import ConfigError, load_config
+from lipmjax.app.cli import main as cli_main
+from lipmjax.scenarios.config import ConfigError, load_config
 
 SMALL = """
 [sweep]
@@ -130,15 +130,15 @@ def test_plot_redraws_from_saved_results(small_run, tmp_path, capsys):
 
 
 def test_figure_workers_draw_what_the_main_process_draws(small_run, tmp_path, monkeypatch):
-    """The drawing processes (lipmjax.sweep.figure_pool) write the maps pixel for pixel as the
+    """The drawing processes (lipmjax.viz.figure_pool) write the maps pixel for pixel as the
     main process does; a figure that fails there raises here; a worker that dies is replaced
     by drawing in the main process."""
     import shutil
 
     from matplotlib.image import imread
 
-    from lipmjax.sweep import figure_pool
     from lipmjax.sweep.report import write_report
+    from lipmjax.viz import figure_pool
 
     _, out = small_run
     stems = ("map_magnitude_duration", "map_onset_magnitude", "map_limit_share_duration_onset")
@@ -193,7 +193,7 @@ def test_resume_after_a_real_interruption_equals_uninterrupted(small_run, tmp_pa
     slow_parts = ("import signal, sys, time; signal.signal(signal.SIGINT, signal.default_int_handler); "
                   "import lipmjax.sweep.runner as r; w = r.write_parquet_atomic; "
                   "r.write_parquet_atomic = lambda df, path: (w(df, path), time.sleep(0.5)); "
-                  "from lipmjax.cli import main; sys.exit(main(sys.argv[1:]))")
+                  "from lipmjax.app.cli import main; sys.exit(main(sys.argv[1:]))")
     cmd = [sys.executable, "-c", slow_parts, "sweep", str(cfg), "--out", str(part),
            "--no-progress", *NO_FIGURES]  # small_run's programs (the compilation cache's)
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
@@ -408,9 +408,9 @@ def test_runner_kernel_engine_chunk_equals_xla_chunk(tmp_path, monkeypatch):
     import dataclasses
     import functools
 
-    import lipmjax.rollout as rollout_mod
+    import lipmjax.backends.point_mass as rollout_mod
+    from lipmjax.scenarios.grid import resolve_onsets, scenario_grid
     from lipmjax.sweep import runner
-    from lipmjax.sweep.grid import resolve_onsets, scenario_grid
 
     monkeypatch.setattr(rollout_mod, "batched_rollout",
                         functools.partial(rollout_mod.batched_rollout, interpret=True))

@@ -16,8 +16,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from lipmjax.cli import main as cli_main
-from lipmjax.sweep.config import load_config
+from lipmjax.app.cli import main as cli_main
+from lipmjax.scenarios.config import load_config
 
 # A reduced default grid: the default sweep's axes (magnitude x duration x onset phase,
 # toward-swing pushes) with fewer values, replicas with jitter, and chunks of 8 rows, so that
@@ -82,7 +82,7 @@ def both_modes(tmp_path_factory):
 def test_range_values_are_the_python_loop_and_a_million_are_checked():
     """A {start, stop, num} axis built with NumPy gives start + i * step bit for bit, and the
     first value of a million-value axis out of its bounds is named."""
-    from lipmjax.sweep.config import ConfigError, Range, parse_config
+    from lipmjax.scenarios.config import ConfigError, Range, parse_config
 
     for start, stop, num in ((0.0, 60.0, 7), (0.3, -0.7, 13), (1e-3, 0.99, 1000), (2.5, 2.5, 1)):
         step = (stop - start) / (num - 1) if num > 1 else 0.0
@@ -98,8 +98,8 @@ def test_range_values_are_the_python_loop_and_a_million_are_checked():
 def test_lazy_grid_equals_the_whole_grid():
     """Any row range of the row-range grid equals the whole grid's rows, jitter included, read
     forward, backward and across settings (sensitivity) and mixed directions."""
+    from lipmjax.scenarios.grid import scenario_grid
     from lipmjax.sweep.chunks import LazyGrid
-    from lipmjax.sweep.grid import scenario_grid
 
     for path, sets in [("sweeps/paper_lateral.toml", {}),
                        ("sweeps/default.toml", {"axes.direction": [90.0, "toward_swing"],
@@ -122,9 +122,9 @@ def test_leaves_from_row_indices_equal_the_table_path():
     the padding of a last chunk included."""
     import jax
 
+    from lipmjax.scenarios.grid import resolve_onsets
     from lipmjax.sweep import runner
     from lipmjax.sweep.chunks import LazyGrid, chunk_leaves
-    from lipmjax.sweep.grid import resolve_onsets
 
     ref = {"cycle_start": 2.1, "period": 0.7}
     for path, sets in [("sweeps/paper_lateral.toml", {}),
@@ -165,7 +165,7 @@ def test_cells_mode_counts_equal_scenarios_mode(both_modes):
     """Per-cell counts reduced on the device (cells mode) equal those of the rows (scenarios
     mode) and of a groupby of the result table; means agree to float32 rounding; the summary
     is the same."""
-    from lipmjax.sweep.cells import COUNTS, SUMS
+    from lipmjax.io.cells import COUNTS, SUMS
 
     _, rows, cells = both_modes
     assert not (cells / "results.parquet").exists()
@@ -250,7 +250,7 @@ def test_merge_pieces_take_the_later_part_where_parts_overlap(tmp_path):
     part latest in file-name order (as the old merge's drop_duplicates keep='last' over the
     sorted parts: the later start, then the later stop); a missing row is an
     error that says to run the sweep again."""
-    from lipmjax.sweep.config import ConfigError
+    from lipmjax.scenarios.config import ConfigError
     from lipmjax.sweep.runner import _part_name, _pieces
 
     files = [tmp_path / _part_name("m", a, b) for a, b in [(0, 4), (4, 8), (2, 6), (8, 10)]]
@@ -270,7 +270,7 @@ def test_lock_refuses_a_second_sweep_and_a_stale_lock_is_taken_over(both_modes, 
     holder = subprocess.Popen(
         [sys.executable, "-c", textwrap.dedent(f"""
             import sys, time
-            from lipmjax.sweep.lock import FolderLock
+            from lipmjax.io.lock import FolderLock
             sys.argv = ["lipmjax", "sweep", "other.toml"]
             with FolderLock({str(out)!r}):
                 print("held", flush=True)

@@ -13,13 +13,14 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from lipmjax import capture, outcome, previous
-from lipmjax.cli import main as cli_main
-from lipmjax.controller import Method
-from lipmjax.outcome import Criterion
-from lipmjax.params import Params, as_arrays, set_by_name
-from lipmjax.rollout import rollout
-from lipmjax.vec import Vec2, Vec3
+from lipmjax.app.cli import main as cli_main
+from lipmjax.backends.point_mass import rollout
+from lipmjax.core import capture, outcome
+from lipmjax.core.controller import Method
+from lipmjax.core.outcome import Criterion
+from lipmjax.core.params import Params, as_arrays, set_by_name
+from lipmjax.core.vec import Vec2, Vec3
+from lipmjax.methods import previous
 
 P = Params()
 # mighty, written out here (not read from lipmjax) for the first-principles checks
@@ -39,7 +40,7 @@ N_PUSH = 500  # 5 s: the pushed scenarios (the CLI's default horizon)
 
 def _amplitude(rho: float = 1.0, k: float = 1.0) -> float:
     """Lateral ICP amplitude A on the cycle of eq. (9): gamma* sqrt(1 + q), gamma* from
-    f(gamma*) = 0 (independent of lipmjax.oscillator)."""
+    f(gamma*) = 0 (independent of lipmjax.core.oscillator)."""
     return R / (Q + 1.0) * math.sqrt(1.0 + math.log(rho) / k) * math.sqrt(1.0 + Q)
 
 
@@ -181,8 +182,8 @@ def test_onset_offsets_span_the_cycle(unpushed, method):
 
 
 def test_sweep_capture_by_onset_reads_the_unpushed_cycle(unpushed):
+    from lipmjax.scenarios.config import parse_config
     from lipmjax.sweep import runner
-    from lipmjax.sweep.config import parse_config
 
     cfg = parse_config({"sweep": {"name": "trust", "methods": ["previous"], "horizon": 4.0,
                                   "output": "unused"},

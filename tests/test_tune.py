@@ -1,4 +1,4 @@
-"""The smooth fall margin (lipmjax/margin.py) and ``lipmjax tune`` (lipmjax/tune/): gradients
+"""The smooth fall margin (lipmjax/backends/margin.py) and ``lipmjax tune`` (lipmjax/tune/): gradients
 against central finite differences (float64), the margin's sign against the hard label, config
 validation, a tiny tuning run and its tuned.toml in a sweep (docs/tune.md). Small sizes only."""
 
@@ -13,12 +13,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from lipmjax import margin, stepping
-from lipmjax.cli import main as cli_main
-from lipmjax.params import Params, as_arrays
-from lipmjax.sweep.config import ConfigError, load_config
+from lipmjax.app.cli import main as cli_main
+from lipmjax.backends import margin
+from lipmjax.core import stepping
+from lipmjax.core.params import Params, as_arrays
+from lipmjax.scenarios.config import ConfigError, load_config
+from lipmjax.scenarios.tune_config import parse_tune_config
 from lipmjax.tune import objective as ob
-from lipmjax.tune.config import parse_tune_config
 
 # [-] relative agreement of jax.grad of the mean margin with central differences, float64,
 # 2.5 s of stepping: the rollout is piecewise smooth (pivot switches, touchdowns, clamps and

@@ -62,9 +62,9 @@ def plant_violations(cfg, cells, rng) -> dict:
     import jax
     import jax.numpy as jnp
 
+    from lipmjax.backends.point_mass import rollout
+    from lipmjax.core.params import as_arrays, set_by_name
     from lipmjax.methods import Method
-    from lipmjax.params import as_arrays, set_by_name
-    from lipmjax.rollout import rollout
 
     params = cfg.base_params()
     dt, reach, swing = float(params.dt), params.reach, params.swing
@@ -118,7 +118,7 @@ def plant_violations(cfg, cells, rng) -> dict:
 
 
 def main(names: list[str]) -> int:
-    from lipmjax.sweep.config import parse_config
+    from lipmjax.scenarios.config import parse_config
     from lipmjax.sweep.runner import run_sweep
 
     rng = np.random.default_rng(0)

@@ -16,10 +16,10 @@ import numpy as np
 
 
 def main() -> int:
-    from lipmjax import margin
+    from lipmjax.backends import margin
     from lipmjax.methods import Method
-    from lipmjax.sweep.config import load_config
-    from lipmjax.sweep.grid import resolve_onsets, scenario_grid
+    from lipmjax.scenarios.config import load_config
+    from lipmjax.scenarios.grid import resolve_onsets, scenario_grid
     from lipmjax.sweep.runner import batched_params, cycle_reference, swept_leaf_columns
 
     out = {"config": "sweeps/paper_lateral.toml (replicas = 1)", "cases": []}

@@ -143,7 +143,7 @@ def main(results: str, tune: str, out: str) -> int:
             if f.is_file():
                 hist[f"{method}, {label}"] = pd.read_parquet(f)
     if hist:
-        from lipmjax.tune.plot import convergence
+        from lipmjax.viz.tune_plot import convergence
 
         convergence(hist, out / "convergence_icp.png",
                     title="tune_icp.toml: best training no-fall fraction at equal rollouts")

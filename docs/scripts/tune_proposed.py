@@ -9,8 +9,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from lipmjax import Method, Params
-from lipmjax.params import as_arrays
-from lipmjax.rollout import rollout
+from lipmjax.backends.point_mass import rollout
+from lipmjax.core.params import as_arrays
 
 base = as_arrays(Params())
 tun = list(

@@ -6,7 +6,7 @@ it: every swept axis with its values (each one may be a map's x, y or a slider),
 cell and method (the axis values as indices, the counts, the scenario it replays, the
 physical limit where the table has it) and the texts the PNG maps show (labels, title, the
 Koolen reference). The page aggregates the cells over the axes a map does not show, as
-:func:`lipmjax.sweep.mapinfo.cell_grid` does.
+:func:`lipmjax.scenarios.mapinfo.cell_grid` does.
 """
 
 from __future__ import annotations
@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from lipmjax.cli_common import UsageError
-from lipmjax.sweep import axes as push_axes
-from lipmjax.sweep import mapinfo
+from lipmjax.app.common import UsageError
+from lipmjax.scenarios import axes as push_axes
+from lipmjax.scenarios import mapinfo
 
 
 def _number(v):
@@ -41,10 +41,10 @@ def _jsonable(obj):
 
 def load_sweep(folder: Path) -> tuple[dict, object, pd.DataFrame]:
     """(manifest, config, cells table) of the finished sweep in ``folder``; a
-    :class:`~lipmjax.cli_common.UsageError` (one line) for a folder that holds none."""
-    from lipmjax.sweep.config import ConfigError, parse_config
+    :class:`~lipmjax.app.common.UsageError` (one line) for a folder that holds none."""
+    from lipmjax.io.saved import check_saved_tables
+    from lipmjax.scenarios.config import ConfigError, parse_config
     from lipmjax.sweep.report import TableError, as_cells, read_table
-    from lipmjax.sweep.saved import check_saved_tables
 
     folder = Path(folder)
     if folder.is_dir() and not (folder / "manifest.json").exists():

@@ -1,6 +1,6 @@
 // lipmjax map explorer: interactive push-recovery maps of one or more sweep folders.
 // The data (lipmjax/explore/data.py) hold one entry per (method, cell); a map aggregates the
-// cells over the axes it does not show, as the PNG maps do (lipmjax/sweep/mapinfo.py).
+// cells over the axes it does not show, as the PNG maps do (lipmjax/scenarios/mapinfo.py).
 "use strict";
 
 const DATA = JSON.parse(document.getElementById("lipmjax-data").textContent);

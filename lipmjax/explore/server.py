@@ -1,6 +1,6 @@
 """``lipmjax explore DIR [DIR ...]``: the maps of one or more sweeps in a local web page
 (Starlette, served by uvicorn); a click on a cell replays its push for every method of the
-sweep through :func:`lipmjax.replay.replay_row`, the code path of ``lipmjax replay``, and
+sweep through :func:`lipmjax.app.replay.replay_row`, the code path of ``lipmjax replay``, and
 checks the outcome against the stored row bit for bit."""
 
 from __future__ import annotations
@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from lipmjax.cli_common import UsageError
+from lipmjax.app.common import UsageError
 from lipmjax.explore.data import load_sweep, page_data
 
-# the trace columns the page draws (lipmjax.results.trace_frame)
+# the trace columns the page draws (lipmjax.io.results.trace_frame)
 FRAME_COLUMNS = ("t", "com_x", "com_y", "zmp_x", "zmp_y", "icp_x", "icp_y", "left_x", "left_y",
                  "left_z", "right_x", "right_y", "right_z", "force_x", "force_y", "fell")
 
@@ -30,7 +30,7 @@ class Sweep:
         self.folder = Path(folder)
         self.manifest, self.cfg, self.cells = load_sweep(self.folder)
         self._rows: pd.DataFrame | None = None
-        self.chunks: dict = {}  # each replayed chunk's outcome (lipmjax.replay.replay_row)
+        self.chunks: dict = {}  # each replayed chunk's outcome (lipmjax.app.replay.replay_row)
 
     def rows(self) -> pd.DataFrame | None:
         """The result rows (None for a sweep run with ``table = "cells"``)."""
@@ -72,7 +72,7 @@ def replay_cell(sweep: Sweep, scenario: int) -> dict:
     "replay_s", ...} (JSON-ready)."""
     import jax
 
-    from lipmjax.replay import _scalar, compare, replay_row
+    from lipmjax.app.replay import _scalar, compare, replay_row
 
     cfg = sweep.cfg
     out = {"scenario": int(scenario), "methods": {}}
@@ -107,7 +107,7 @@ def replay_cell(sweep: Sweep, scenario: int) -> dict:
     out["replay_s"] = time.perf_counter() - t0
     out["equal"] = all(m["equal"] for m in out["methods"].values())
     out["z0"] = float(np.asarray(cfg.base_params().robot.z0))
-    from lipmjax.outcome import Criterion
+    from lipmjax.core.outcome import Criterion
 
     out["criteria"] = ("fall criteria (checked every tick; the first that fires is the one "
                        "named): " + ", ".join(c.name.lower() for c in Criterion if c.value))
@@ -173,7 +173,7 @@ def cmd_explore(args) -> int:
     if not 0 <= args.port <= 65535:
         raise UsageError(f"--port {args.port}: must be 0..65535 (0: any free port)")
     if any(cfg.sweep.backend == "mjx" for _, cfg, _ in sweeps):
-        from lipmjax.xla_flags import avoid_mjx_cpu_deadlock
+        from lipmjax.runtime.xla_flags import avoid_mjx_cpu_deadlock
 
         avoid_mjx_cpu_deadlock()  # before JAX starts, as lipmjax replay does
     app = create_app(folders)

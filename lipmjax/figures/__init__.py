@@ -1,8 +1,8 @@
 """The paper's figures, regenerated from the package's code: ``lipmjax figures OUTDIR``.
 
 Every curve is computed by the library's pure functions (eqs. (5)-(9) from
-:mod:`lipmjax.oscillator`, eq. (29)-(30) from :mod:`lipmjax.dynamics`, eqs. (31)-(35) from
-:mod:`lipmjax.proposed`, the rollouts of :mod:`lipmjax.rollout`, the sweeps of
+:mod:`lipmjax.core.oscillator`, eq. (29)-(30) from :mod:`lipmjax.core.dynamics`, eqs. (31)-(35) from
+:mod:`lipmjax.methods.proposed`, the rollouts of :mod:`lipmjax.backends.point_mass`, the sweeps of
 :mod:`lipmjax.sweep`); nothing is hard-coded. One module per figure group, each with three
 layers:
 
@@ -12,7 +12,7 @@ layers:
   point (the library itself never jits: CONTRIBUTING.md). They return NumPy arrays or DataFrames.
 * **plots** (``plot_*``): matplotlib only, from arrays / DataFrames (no JAX: CONTRIBUTING.md);
   the drawing shared with other plots (loci, fall maps, field panels, the frontal panel) is in
-  :mod:`lipmjax.plotting`.
+  :mod:`lipmjax.viz.plotting`.
 * **figures** (``fig*``): data + plot + caption, each returning a :class:`Figure`;
   :func:`main` saves ``<name>.png`` and ``<name>.txt`` (title and parameters) for each.
 
@@ -43,7 +43,8 @@ import matplotlib
 
 matplotlib.use("Agg")  # before any figure module imports pyplot
 
-from lipmjax.figures.common import (  # noqa: E402
+from lipmjax.core.params import Params  # noqa: E402
+from lipmjax.figures.common import (
     ANIM_FPS,
     ANIM_STRIDE,
     ANIM_WINDOW,
@@ -75,8 +76,8 @@ from lipmjax.figures.common import (  # noqa: E402
     RIGID_WINDOW,
     Figure,
     _save,
-)
-from lipmjax.figures.loci import (  # noqa: E402
+)  # noqa: E402
+from lipmjax.figures.loci import (
     choose_contrast_push,
     contrast_push_scan,
     figs10_11,
@@ -84,17 +85,17 @@ from lipmjax.figures.loci import (  # noqa: E402
     loci_frames,
     push_recovery_animation,
     write_animation,
-)
+)  # noqa: E402
 from lipmjax.figures.maps import push_map_config, push_maps, run_push_map  # noqa: E402
-from lipmjax.figures.oscillator import (  # noqa: E402
+from lipmjax.figures.oscillator import (
     cycle_period,
     cycle_radius,
     eq9_desired_zmp,
     eq9_trajectories,
     fig2,
     plot_phase_portrait,
-)
-from lipmjax.figures.potential import (  # noqa: E402
+)  # noqa: E402
+from lipmjax.figures.potential import (
     fig4,
     fig5,
     lipm_flow,
@@ -103,15 +104,15 @@ from lipmjax.figures.potential import (  # noqa: E402
     plot_potential_trajectories,
     potential_grid,
     potential_trajectories,
-)
-from lipmjax.figures.rigid import (  # noqa: E402
+)  # noqa: E402
+from lipmjax.figures.rigid import (
     RIGID_RENDER_SCRIPT,
     gl_backend,
     render_rigid_gif,
     rigid_animation,
     rigid_traces,
-)
-from lipmjax.figures.velocity import (  # noqa: E402
+)  # noqa: E402
+from lipmjax.figures.velocity import (
     air_segment,
     fig7,
     fig8,
@@ -120,8 +121,7 @@ from lipmjax.figures.velocity import (  # noqa: E402
     plot_vertical_fields,
     swing_paths,
     vertical_velocity_field,
-)
-from lipmjax.params import Params  # noqa: E402
+)  # noqa: E402
 
 __all__ = [
     # entry points

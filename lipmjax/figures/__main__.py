@@ -2,7 +2,7 @@
 
 import sys
 
-from lipmjax.cli import main
+from lipmjax.app.cli import main
 
 if __name__ == "__main__":
     sys.exit(main(["figures", *sys.argv[1:]]))

@@ -3,9 +3,9 @@ frontal-view animation of the same rollouts (``push_recovery.gif``, the paper's 
 
 Data (``contrast_push_scan`` and ``choose_contrast_push``: the push magnitude that shows the
 paper's contrast; ``loci_frames``, ``landing_targets``: the recorded rollouts), the animation
-(``write_animation``, on :func:`lipmjax.plotting.frontal_panel`), figures and captions
+(``write_animation``, on :func:`lipmjax.viz.plotting.frontal_panel`), figures and captions
 (``figs10_11``, ``push_recovery_animation``). The loci are drawn by
-:func:`lipmjax.plotting.plot_loci`.
+:func:`lipmjax.viz.plotting.plot_loci`.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from lipmjax import plotting
+from lipmjax.core.params import Params
 from lipmjax.figures.common import (
     ANIM_FPS,
     ANIM_STRIDE,
@@ -34,14 +34,14 @@ from lipmjax.figures.common import (
     Figure,
     _with_push,
 )
-from lipmjax.params import Params
+from lipmjax.viz import plotting
 
 # ======================================================================= data (JAX)
 
 
 def _scan_pushes(params, magnitudes, durations, onset, method, n_steps):
     """(fell, steps, peak_width, regained) of a toward-swing push per (magnitude, duration)."""
-    from lipmjax.rollout import rollout
+    from lipmjax.backends.point_mass import rollout
 
     def one(m, d):
         _, out, _ = rollout(_with_push(params, m, d, onset), method, n_steps)
@@ -53,8 +53,8 @@ def _scan_pushes(params, magnitudes, durations, onset, method, n_steps):
 @functools.cache
 def _push_scan():
     """:func:`_scan_pushes` jitted once per process (its trace kept across runs:
-    :mod:`lipmjax.export_cache`)."""
-    from lipmjax import export_cache
+    :mod:`lipmjax.runtime.export_cache`)."""
+    from lipmjax.runtime import export_cache
 
     return export_cache.jit(_scan_pushes, static_argnums=(4, 5))
 
@@ -67,8 +67,8 @@ def contrast_push_scan(params: Params, magnitudes=LOCI_MAGNITUDES, onset: float 
 
     Returns one row per (method, magnitude, duration): fell, steps, peak_width, regained.
     """
-    from lipmjax.controller import Method
-    from lipmjax.params import as_arrays
+    from lipmjax.core.controller import Method
+    from lipmjax.core.params import as_arrays
 
     n_steps = int(round(horizon / float(params.dt)))
     mags, durs = np.meshgrid(np.asarray(magnitudes, float), [duration, duration + longer],
@@ -111,9 +111,9 @@ def choose_contrast_push(scan: pd.DataFrame, duration: float = LOCI_DURATION) ->
 @functools.cache
 def _recorded_rollout():
     """The jitted point-mass rollout of the loci figures (one per process; its trace kept
-    across runs by :mod:`lipmjax.export_cache`)."""
-    from lipmjax import export_cache
-    from lipmjax.rollout import rollout
+    across runs by :mod:`lipmjax.runtime.export_cache`)."""
+    from lipmjax.backends.point_mass import rollout
+    from lipmjax.runtime import export_cache
 
     return export_cache.jit(rollout, static_argnums=(1, 2, 3))
 
@@ -121,9 +121,9 @@ def _recorded_rollout():
 def loci_frames(params: Params, magnitude: float, duration: float, onset: float = LOCI_ONSET,
                 horizon: float = LOCI_HORIZON) -> dict[str, pd.DataFrame]:
     """Recorded rollouts of both methods under one toward-swing push, as trace frames
-    (:func:`lipmjax.results.trace_frame`) with the swing foot's landing target added."""
-    from lipmjax.controller import Method
-    from lipmjax.results import trace_frame
+    (:func:`lipmjax.io.results.trace_frame`) with the swing foot's landing target added."""
+    from lipmjax.core.controller import Method
+    from lipmjax.io.results import trace_frame
 
     n_steps = int(round(horizon / float(params.dt)))
     run = _recorded_rollout()

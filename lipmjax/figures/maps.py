@@ -1,6 +1,6 @@
 """The push-recovery maps of both methods (no figure of the paper): a small sweep through
 :mod:`lipmjax.sweep` and its two figures, ``push_maps`` (impulse x duration) and
-``push_maps_onset`` (onset phase x impulse), drawn by :func:`lipmjax.plotting.plot_fall_maps`.
+``push_maps_onset`` (onset phase x impulse), drawn by :func:`lipmjax.viz.plotting.plot_fall_maps`.
 """
 
 from __future__ import annotations
@@ -11,14 +11,14 @@ from pathlib import Path
 
 import pandas as pd
 
-from lipmjax import plotting
+from lipmjax.core.params import Params
 from lipmjax.figures.common import MAP_FULL, MAP_HORIZON, MAP_QUICK, Figure
-from lipmjax.params import Params
-from lipmjax.sweep.slices import select
+from lipmjax.scenarios.slices import select
+from lipmjax.viz import plotting
 
 
 def push_map_config(quick: bool, out_name: str = "figures_push_maps") -> dict:
-    """The sweep config (as a dict for :func:`lipmjax.sweep.config.parse_config`) of the
+    """The sweep config (as a dict for :func:`lipmjax.scenarios.config.parse_config`) of the
     push-recovery maps: toward-swing pushes in impulse x duration x onset phase."""
     return {
         "sweep": {"name": "figures_push_maps" + ("_quick" if quick else ""),
@@ -30,7 +30,7 @@ def push_map_config(quick: bool, out_name: str = "figures_push_maps") -> dict:
 
 def run_push_map(cfg_dict: dict, out_dir: Path) -> pd.DataFrame:
     """Run the sweep ``cfg_dict`` into ``out_dir`` (lipmjax.sweep) and return its table."""
-    from lipmjax.sweep.config import parse_config
+    from lipmjax.scenarios.config import parse_config
     from lipmjax.sweep.runner import run_sweep
 
     cfg = parse_config(cfg_dict, "figures")

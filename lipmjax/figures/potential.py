@@ -17,6 +17,8 @@ import matplotlib.pyplot as plt
 import matplotlib.ticker
 import numpy as np
 
+from lipmjax.core.params import Params
+from lipmjax.core.vec import Vec2
 from lipmjax.figures.common import (
     FIG5_COM0,
     FIG5_DIRECTIONS,
@@ -27,8 +29,6 @@ from lipmjax.figures.common import (
     Figure,
     _zeta,
 )
-from lipmjax.params import Params
-from lipmjax.vec import Vec2
 
 # ======================================================================= data (JAX)
 
@@ -42,9 +42,9 @@ def lipm_modes(y_t, yd_t):
 
 def potential_grid(zeta0: float, z0: float, y_t, yd_t) -> np.ndarray:
     """eq. (29) on a grid of the dimensionless state y~ = (y - y_Z-bar) / z0 and
-    dy~/dt~ = ydot / (zeta z0), through :func:`lipmjax.dynamics.potential` (eq. 30 with
+    dy~/dt~ = ydot / (zeta z0), through :func:`lipmjax.core.dynamics.potential` (eq. 30 with
     x = x_Z-bar)."""
-    from lipmjax import dynamics
+    from lipmjax.core import dynamics
 
     y_t, yd_t = np.broadcast_arrays(np.asarray(y_t, float), np.asarray(yd_t, float))
     zero = jnp.zeros(y_t.shape)
@@ -56,7 +56,7 @@ def potential_grid(zeta0: float, z0: float, y_t, yd_t) -> np.ndarray:
 
 def lipm_flow(zeta0: float, z0: float, y_t, yd_t) -> tuple[np.ndarray, np.ndarray]:
     """The dimensionless LIPM flow (dy~/dt~, d2y~/dt~2) of eq. (24) via eq. (2)."""
-    from lipmjax import dynamics
+    from lipmjax.core import dynamics
 
     acc = np.asarray(dynamics.com_accel(np.asarray(y_t) * z0, 0.0, 0.0, 1.0, zeta0))
     return np.asarray(yd_t, float), acc / (zeta0**2 * z0)
@@ -70,7 +70,7 @@ def potential_trajectories(com0=FIG5_COM0, z0: float = FIG5_Z0, speed: float = F
 
     Returns ``t`` (T,), ``pos`` / ``vel`` (n, T, 2), ``phi`` (n, T), ``directions`` (n,).
     """
-    from lipmjax import dynamics
+    from lipmjax.core import dynamics
 
     zeta0 = math.sqrt(g / z0)
     zmp = jnp.zeros(2)
@@ -189,11 +189,11 @@ def fig4(params: Params) -> Figure:
     caption = "\n".join([
         title, "",
         "phi(y, ydot, y_Z-bar) = -(y - y_Z-bar) ydot / (zeta0 z0^2) (eq. 29), evaluated by "
-        "lipmjax.dynamics.potential on the dimensionless state y~ = (y - y_Z-bar) / z0, "
+        "lipmjax.core.dynamics.potential on the dimensionless state y~ = (y - y_Z-bar) / z0, "
         "dy~/dt~ = ydot / (zeta0 z0) (eqs. 22-23), in [-1, 1]^2. In these units phi = -y~ dy~/dt~ "
         "is independent of z0 and zeta0 (here z0 = "
         f"{z0:g} m, zeta0 = {zeta0:.3f} 1/s).",
-        "Streamlines: the LIPM flow of eq. (24), d2y~/dt~2 = y~ (lipmjax.dynamics.com_accel). "
+        "Streamlines: the LIPM flow of eq. (24), d2y~/dt~2 = y~ (lipmjax.core.dynamics.com_accel). "
         "Thick lines: the mode axes of eq. (26), w2~ = 0 (y~ = dy~/dt~: only the unstable mode / "
         "DCM, along which the COM diverges) and w1~ = 0 (y~ = -dy~/dt~: only the stable mode / "
         "CCM, along which it converges to the ZMP). phi = -(w1~^2 - w2~^2) / 2 (eq. 28): "
@@ -219,11 +219,11 @@ def fig5() -> Figure:
     caption = "\n".join([
         title, "",
         f"The LIPM of eqs. (1)-(2) with COM height z0 = {FIG5_Z0:g} m (zeta0 = {d['zeta']:.3f} 1/s), "
-        "the ZMP held at the origin, integrated exactly (lipmjax.dynamics.lipm_step, "
+        "the ZMP held at the origin, integrated exactly (lipmjax.core.dynamics.lipm_step, "
         f"dt = {FIG5_DT:g} s, {FIG5_T_END:g} s) from (x, y) = {FIG5_COM0} m with speed "
         f"{FIG5_SPEED:g} m/s in directions {', '.join(f'{a:.0f}' for a in d['directions'])} deg "
         "(from +x toward +y). Phi = -((x - x_Z) xdot + (y - y_Z) ydot) / (zeta0 z0^2) by "
-        "lipmjax.dynamics.potential.",
+        "lipmjax.core.dynamics.potential.",
         "Phi decreases strictly along every trajectory (dPhi/dt = -(|v|^2 + zeta0^2 |x - x_Z|^2) / "
         f"(zeta0 z0^2) < 0); largest step-to-step change max(diff Phi) = {dphi.max():.3e} < 0. "
         "It crosses zero where the COM turns (its distance to the ZMP is smallest): open circles.",

@@ -1,4 +1,4 @@
-"""``rigid_body.gif``: the Figs. 10-11 push on the MJX rigid body (:mod:`lipmjax.mjx`),
+"""``rigid_body.gif``: the Figs. 10-11 push on the MJX rigid body (:mod:`lipmjax.backends.mjx`),
 rendered by MuJoCo in a subprocess whose MUJOCO_GL names a working OpenGL backend; skipped,
 with a message, where none exists.
 """
@@ -15,6 +15,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
+from lipmjax.core.params import Params
 from lipmjax.figures.common import (
     ANIM_FPS,
     ANIM_STRIDE,
@@ -24,7 +25,6 @@ from lipmjax.figures.common import (
     Figure,
     _with_push,
 )
-from lipmjax.params import Params
 
 # the renderer's subprocess imports the function from the package (lipmjax.figures re-exports it)
 RIGID_RENDER_SCRIPT = """
@@ -56,10 +56,10 @@ def gl_backend() -> str | None:
 
 def rigid_traces(params: Params, magnitude: float, duration: float, onset: float,
                  horizon: float) -> dict:
-    """MJX rollouts (``lipmjax.mjx``) of both methods under one toward-swing push:
+    """MJX rollouts (``lipmjax.backends.mjx``) of both methods under one toward-swing push:
     per method the physics state ``qpos`` (T, nq), time, fell, and the outcome."""
-    from lipmjax import mjx as mb
-    from lipmjax.controller import Method
+    from lipmjax.backends import mjx as mb
+    from lipmjax.core.controller import Method
 
     n_steps = int(round(horizon / float(params.dt)))
     run = jax.jit(mb.rollout, static_argnums=(1, 2, 3))
@@ -84,7 +84,7 @@ def render_rigid_gif(npz_path: str, gif_path: str) -> None:
     import mujoco
     from PIL import Image, ImageDraw  # Pillow (a declared dependency) writes the GIF
 
-    from lipmjax import mjx as mb
+    from lipmjax.backends import mjx as mb
 
     data = np.load(npz_path)
     methods = [k[:-5] for k in data.files if k.endswith("_qpos")]
@@ -146,7 +146,7 @@ def rigid_animation(params: Params, magnitude: float, duration: float, outdir: P
             last = (res.stderr.strip().splitlines() or ["no message"])[-1][:300]
             raise RuntimeError(f"MuJoCo's renderer (MUJOCO_GL={backend}) failed: {last}")
     title = "Rigid body (MJX backend) under the Figs. 10-11 push, rendered by MuJoCo"
-    from lipmjax.outcome import Criterion
+    from lipmjax.core.outcome import Criterion
 
     def status(tr):
         if not tr["fell_final"]:
@@ -157,7 +157,7 @@ def rigid_animation(params: Params, magnitude: float, duration: float, outdir: P
     outcome = "; ".join(f"{k}: {status(tr)}, {tr['steps']} steps" for k, tr in traces.items())
     caption = "\n".join([
         title, "",
-        f"lipmjax.mjx.rollout (default MjxParams) of both methods, {magnitude:g} N x "
+        f"lipmjax.backends.mjx.rollout (default MjxParams) of both methods, {magnitude:g} N x "
         f"{duration:g} s toward the swing foot at {LOCI_ONSET:g} s; frames {RIGID_WINDOW[0]:g}-"
         f"{RIGID_WINDOW[1]:g} s every {ANIM_STRIDE} ticks at {ANIM_FPS} fps (half speed), "
         f"rendered with MUJOCO_GL={backend}, front view (looking along +x).",

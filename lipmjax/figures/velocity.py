@@ -4,7 +4,7 @@ eq. (31) over (z_F - h, Phi); Fig. 8: the horizontal velocity of eq. (32) over
 rollout (``swing_paths``, ``air_segment`` on the frames of :mod:`lipmjax.figures.loci`).
 
 Data (``*_velocity_field``, ``swing_paths``, ``air_segment``), plots (``plot_*_fields``, on
-:func:`lipmjax.plotting.field_panel`), figures and captions (``fig7``, ``fig8``).
+:func:`lipmjax.viz.plotting.field_panel`), figures and captions (``fig7``, ``fig8``).
 """
 
 from __future__ import annotations
@@ -13,16 +13,16 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from lipmjax import plotting
+from lipmjax.core.params import Params
 from lipmjax.figures.common import PAPER_FIG7, PAPER_FIG8, Figure
-from lipmjax.params import Params
+from lipmjax.viz import plotting
 
 # ======================================================================= data
 
 
 def vertical_velocity_field(z_minus_h, phi, a: float, v_max: float, h: float = 0.025):
-    """eq. (31) d_v_z(z_F - h, Phi) on a grid, by :func:`lipmjax.proposed.vertical_velocity`."""
-    from lipmjax import proposed
+    """eq. (31) d_v_z(z_F - h, Phi) on a grid, by :func:`lipmjax.methods.proposed.vertical_velocity`."""
+    from lipmjax.methods import proposed
 
     return np.asarray(proposed.vertical_velocity(np.asarray(z_minus_h) + h, np.asarray(phi), h,
                                                  a, v_max))
@@ -32,12 +32,12 @@ def horizontal_velocity_field(x_minus_dest, phi, b: float, c: float, k_p: float,
                               printed: bool = False):
     """eq. (32) d_v_x(x_F - d_x_F, Phi) = gain(Phi) (d_x_F - x_F) on a grid.
 
-    ``printed=False``: the gain as we read it, :func:`lipmjax.proposed.horizontal_gain`
+    ``printed=False``: the gain as we read it, :func:`lipmjax.methods.proposed.horizontal_gain`
     (alpha(-b Phi), docs/model.md). ``printed=True``: the gain as the paper prints it,
     alpha(+b Phi), i.e. the same function with the sign of b flipped back. Properties 6-7
     (not in the printed equation) are not part of this field.
     """
-    from lipmjax import proposed
+    from lipmjax.methods import proposed
 
     gain = proposed.horizontal_gain(np.asarray(phi), -b if printed else b, c, k_p)
     return np.asarray(gain) * -np.asarray(x_minus_dest)
@@ -130,12 +130,12 @@ def fig7(params: Params, cycle: pd.DataFrame | None = None) -> Figure:
     caption = "\n".join([
         title, "",
         "d_v_z(z_F - h, Phi) = v_max (2 alpha(beta(a (z_F - h), Phi)) - 1) (eq. 31; alpha, beta of "
-        "eqs. 34-35), by lipmjax.proposed.vertical_velocity; it equals "
+        "eqs. 34-35), by lipmjax.methods.proposed.vertical_velocity; it equals "
         "v_max tanh(min(Phi, a (h - z_F))). Thick line: d_v_z = 0.",
         f"Left: the paper's picture parameters a = {PAPER_FIG7['a']:g}, v_max = "
         f"{PAPER_FIG7['v_max']:g} over z_F - h in [-20, 20] and Phi in [-2, 2] (the paper gives "
         "no units or ranges; these ranges make both arguments of the min span [-2, 2]).",
-        f"Right: our tuned defaults (lipmjax.params.Proposed: a = {a:g} 1/m, v_max = {v_max:g} m/s, "
+        f"Right: our tuned defaults (lipmjax.methods.proposed.ProposedGains: a = {a:g} 1/m, v_max = {v_max:g} m/s, "
         f"h = {h:g} m) over the physical range z_F in [0, h + 0.01] m and Phi in [-0.01, 0.01] "
         "(the range Phi spans on the in-place cycle); "
         "green: (z_F - h, Phi) of the swing foot during one step of the unpushed proposed "
@@ -175,7 +175,7 @@ def fig8(params: Params, pushed: pd.DataFrame | None = None) -> Figure:
     caption = "\n".join([
         title, "",
         "d_v_x(x_F - d_x_F, Phi) = k_px (alpha(+-b Phi)(1 - c) + c)(d_x_F - x_F), from "
-        "lipmjax.proposed.horizontal_gain. Top row: as we read eq. (32) (the sign of b flipped, "
+        "lipmjax.methods.proposed.horizontal_gain. Top row: as we read eq. (32) (the sign of b flipped, "
         "docs/model.md: the printed alpha(b Phi) raises the gain for Phi > 0, against "
         "properties 4-5); bottom row: as printed, for comparison. The field is eq. (32) only: "
         "properties 6 (higher gain past the destination) and 7 (speed bound v_xy_max), which "

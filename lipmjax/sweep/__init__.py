@@ -6,7 +6,7 @@ import importlib
 __all__ = ["ConfigError", "SweepConfig", "load_config"]
 
 
-def __getattr__(name: str):  # on first use (PEP 562): lipmjax.sweep.axes needs no pydantic
+def __getattr__(name: str):  # on first use (PEP 562): lipmjax.scenarios.axes needs no pydantic
     if name in __all__:
-        return getattr(importlib.import_module("lipmjax.sweep.config"), name)
+        return getattr(importlib.import_module("lipmjax.scenarios.config"), name)
     raise AttributeError(f"module 'lipmjax.sweep' has no attribute {name!r}")

@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from lipmjax.sweep import axes as axes_table
-from lipmjax.sweep.config import SweepConfig
-from lipmjax.sweep.grid import resolve_onsets
+from lipmjax.scenarios import axes as axes_table
+from lipmjax.scenarios.config import SweepConfig
+from lipmjax.scenarios.grid import resolve_onsets
 from lipmjax.sweep.runner import (
     ChunkRunner,
     batched_params,

@@ -1,6 +1,6 @@
 """The scenario grid by row range, without building it whole.
 
-:func:`lipmjax.sweep.grid.scenario_grid` builds every row of a sweep at once: about 100 B per
+:func:`lipmjax.scenarios.grid.scenario_grid` builds every row of a sweep at once: about 100 B per
 row on the host, 10 GB for 10^8 rows. :class:`LazyGrid` gives the same rows (same columns,
 dtypes and values, the replica jitter included) for any range ``[start, stop)`` in O(stop -
 start) memory: row r is scenario ``r // replicas`` (its axis values by ``np.unravel_index`` of
@@ -18,9 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from lipmjax.sweep.config import Range, SweepConfig
-from lipmjax.sweep.grid import push_columns
-from lipmjax.sweep.jitter import (  # noqa: F401 - re-exported (the device's grid decode)
+from lipmjax.scenarios.config import Range, SweepConfig
+from lipmjax.scenarios.grid import push_columns
+from lipmjax.scenarios.jitter import (  # noqa: F401 - re-exported (the device's grid decode)
     JITTER_STREAMS,
     jitter_dtype,
     jitter_keys,
@@ -30,7 +30,7 @@ from lipmjax.sweep.jitter import (  # noqa: F401 - re-exported (the device's gri
 
 
 class LazyGrid:
-    """The rows of :func:`~lipmjax.sweep.grid.scenario_grid` by range (:meth:`rows`), and the
+    """The rows of :func:`~lipmjax.scenarios.grid.scenario_grid` by range (:meth:`rows`), and the
     grid's size (:attr:`n_rows`, :attr:`n_scenarios`) without building it."""
 
     def __init__(self, cfg: SweepConfig):
@@ -62,7 +62,7 @@ class LazyGrid:
         # a gather of each axis' values (its array's own take: strings stay Arrow strings)
         df = pd.DataFrame({n: col.array.take(i) for n, col, i in zip(self.names, self.columns, idx)})
         if self.settings:
-            from lipmjax.params import iter_leaves
+            from lipmjax.core.params import iter_leaves
 
             base = dict(iter_leaves(self.cfg.base_params()))
             which = s // self.n_product
@@ -139,9 +139,9 @@ class GridTables:
 def grid_tables(grid: LazyGrid, cycle_start: float, period: float) -> GridTables:
     """The :class:`GridTables` of ``grid`` for a method with this cycle reference. Raises
     ValueError where a nominal push ends after the horizon (as
-    :func:`~lipmjax.sweep.grid.resolve_onsets`)."""
-    from lipmjax.params import encode, field_meta
-    from lipmjax.sweep.config import PUSH_FIT_TOL
+    :func:`~lipmjax.scenarios.grid.resolve_onsets`)."""
+    from lipmjax.core.params import encode, field_meta
+    from lipmjax.scenarios.config import PUSH_FIT_TOL
 
     cfg = grid.cfg
     first = 1 if grid.settings else 0
@@ -183,7 +183,7 @@ def grid_tables(grid: LazyGrid, cycle_start: float, period: float) -> GridTables
     leaves["initial.com_pos"] = (np.asarray(cfg.base_params().initial.com_pos,
                                             np.float64)[None, :], ())
     if grid.settings:
-        from lipmjax.params import iter_leaves
+        from lipmjax.core.params import iter_leaves
 
         base = dict(iter_leaves(cfg.base_params()))
     for name in cfg.param_axes():
@@ -200,8 +200,8 @@ def grid_tables(grid: LazyGrid, cycle_start: float, period: float) -> GridTables
 
 def cast_tables(tables: GridTables, dtype, xp=np) -> dict:
     """Each leaf's table in the dtype the rollout receives it in (reals in ``dtype``, flags
-    bool, choices int32: :func:`lipmjax.params.as_arrays`), as ``xp`` arrays."""
-    from lipmjax.params import field_meta
+    bool, choices int32: :func:`lipmjax.core.params.as_arrays`), as ``xp`` arrays."""
+    from lipmjax.core.params import field_meta
 
     out = {}
     for name, (table, _) in tables.leaves.items():

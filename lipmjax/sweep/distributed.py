@@ -19,7 +19,7 @@ def maybe_initialize() -> bool:
     process compiles for itself."""
     import jax
 
-    from lipmjax import envvars
+    from lipmjax.runtime import envvars
 
     envvars.check_all()  # EnvError (naming the variable, its value, what is allowed)
     coord = envvars.read("LIPMJAX_COORDINATOR")

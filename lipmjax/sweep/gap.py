@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from lipmjax.sweep import axes as axes_table
+from lipmjax.scenarios import axes as axes_table
 
 IDENTITY = ["method", "scenario", "replica"]
 CATEGORIES = {0: "both fall", 1: "only rigid body recovers", 2: "only point mass recovers",
@@ -114,7 +114,7 @@ def load_labels(folder: Path) -> pd.DataFrame:
 
 
 def write_gap(point_mass_dir: Path, rigid_dir: Path, out: Path, log=print) -> dict:
-    from lipmjax import plotting
+    from lipmjax.viz import plotting
 
     pm = load_labels(point_mass_dir)
     rb = load_labels(rigid_dir)

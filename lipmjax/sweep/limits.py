@@ -1,4 +1,4 @@
-"""The ideal-controller limit of every cell of a sweep (:mod:`lipmjax.limit`), from each
+"""The ideal-controller limit of every cell of a sweep (:mod:`lipmjax.core.limit`), from each
 method's own unpushed gait at the cell's onset (docs/paper.md, "Limits no controller can beat").
 
 A cell's limit depends on its push's duration, onset and direction, on the robot's state at the
@@ -16,7 +16,7 @@ import math
 import numpy as np
 import pandas as pd
 
-from lipmjax.push import SNAP_TICKS
+from lipmjax.core.push import SNAP_TICKS
 
 LIMIT_COLUMNS = ("limit_impulse", "limit_impulse_1step", "limit_steps")
 # a seed for the limit's random search (recorded in the manifest); the search is converged
@@ -27,7 +27,7 @@ _COMPILED: dict = {}
 
 
 def snapped_ticks(t, dt: float) -> np.ndarray:
-    """Time ``t`` [s] in ticks, snapped onto a tick boundary as :func:`lipmjax.push.in_ticks`."""
+    """Time ``t`` [s] in ticks, snapped onto a tick boundary as :func:`lipmjax.core.push.in_ticks`."""
     k = np.asarray(t, np.float64) / dt
     nearest = np.floor(k + 0.5)
     return np.where(np.abs(k - nearest) < SNAP_TICKS, nearest, k)
@@ -35,7 +35,7 @@ def snapped_ticks(t, dt: float) -> np.ndarray:
 
 def push_rates(onset, duration, dt: float, n_ticks: int) -> tuple[np.ndarray, np.ndarray]:
     """(first tick, rates): the tick holding each onset and the force per unit impulse [1/s] of
-    the ``n_ticks`` ticks from it on, as :func:`lipmjax.push.overlap_fraction` spreads it."""
+    the ``n_ticks`` ticks from it on, as :func:`lipmjax.core.push.overlap_fraction` spreads it."""
     start, end = snapped_ticks(onset, dt), snapped_ticks(np.asarray(onset) + duration, dt)
     k0 = np.floor(start).astype(np.int64)
     ticks = k0[:, None] + np.arange(n_ticks)[None, :]
@@ -79,12 +79,13 @@ def cell_limits(params, trace: dict, onset, duration, direction, n_ticks: int | 
                 seed: int = SEED, search: tuple[int, int, int] | None = None) -> dict:
     """The limit of each (onset [s], duration [s], direction: "toward_swing" or degrees) for
     one parameter set and its unpushed ``trace`` (:func:`recorded_cycle`). Host arrays in, host
-    arrays out ({column: (n,)}). ``search``: :func:`lipmjax.limit.cell_limit`'s (static)."""
+    arrays out ({column: (n,)}). ``search``: :func:`lipmjax.core.limit.cell_limit`'s (static)."""
     import jax
     import jax.numpy as jnp
 
-    from lipmjax import export_cache, limit
-    from lipmjax.vec import Vec2
+    from lipmjax.core import limit
+    from lipmjax.core.vec import Vec2
+    from lipmjax.runtime import export_cache
 
     dt = float(params.dt)
     onset = np.asarray(onset, np.float64)
@@ -129,10 +130,10 @@ def recorded_cycle(params, method: str, n_ticks: int) -> dict:
     tick): ``feet`` (T, 2, 3) [m] (left, right), ``pivot`` (T,), ``icp`` (T, 2) [m]."""
     import jax
 
-    from lipmjax import export_cache
+    from lipmjax.backends.point_mass import rollout
+    from lipmjax.core.params import as_arrays
     from lipmjax.methods import Method
-    from lipmjax.params import as_arrays
-    from lipmjax.rollout import rollout
+    from lipmjax.runtime import export_cache
 
     key = ("cycle", method, n_ticks)
     if key not in _COMPILED:
@@ -143,7 +144,7 @@ def recorded_cycle(params, method: str, n_ticks: int) -> dict:
 
 
 def trace_arrays(tr) -> dict:
-    """What the limit reads of a recorded rollout (:class:`lipmjax.rollout.Trace`): ``feet``
+    """What the limit reads of a recorded rollout (:class:`lipmjax.backends.point_mass.Trace`): ``feet``
     (T, 2, 3), ``pivot`` (T,), ``icp`` (T, 2), host float64."""
     return {"feet": np.asarray(tr.foot_pos, np.float64), "pivot": np.asarray(tr.pivot),
             "icp": np.stack([np.asarray(tr.command.icp.x, np.float64),
@@ -157,7 +158,7 @@ def limits_frame(cfg, table: pd.DataFrame, cycles: dict | None = None) -> pd.Dat
     (:data:`LIMIT_COLUMNS`). Each setting's gait is its own unpushed rollout; ``cycles``
     ({method: :func:`trace_arrays` of the base setting's unpushed rollout}, e.g. the sweep
     runner's) saves rerunning the base one."""
-    from lipmjax.params import set_by_name
+    from lipmjax.core.params import set_by_name
 
     params_cols = [c for c in cfg.param_axes() if c in table]
     keys = ["method", *params_cols, "duration", "onset", "direction"]
@@ -201,7 +202,7 @@ def attach(table: pd.DataFrame, lim: pd.DataFrame) -> pd.DataFrame:
 
 def assumptions(params) -> dict:
     """The plant bounds a sweep's limits assume (for the manifest)."""
-    from lipmjax import limit
+    from lipmjax.core import limit
 
     return {"t_min": float(params.swing.t_min), "v_max": float(params.swing.v_max),
             "width_min": float(params.reach.width_min),

@@ -14,12 +14,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from lipmjax.params import iter_leaves
-from lipmjax.sweep import axes as axes_table
-from lipmjax.sweep import figure_pool, mapinfo
-from lipmjax.sweep.axes import default_maps
-from lipmjax.sweep.config import SweepConfig, parse_config
-from lipmjax.sweep.slices import select
+from lipmjax.core import stepping
+from lipmjax.core.params import iter_leaves
+from lipmjax.scenarios import axes as axes_table
+from lipmjax.scenarios import mapinfo
+from lipmjax.scenarios.axes import default_maps
+from lipmjax.scenarios.config import SweepConfig, parse_config
+from lipmjax.scenarios.slices import select
+from lipmjax.viz import figure_pool
 
 
 class TableError(FileNotFoundError):
@@ -168,10 +170,10 @@ def overall_text(summary: pd.DataFrame, methods: list[str]) -> str:
 
 
 def map_bounds(manifest: dict, df: pd.DataFrame) -> dict | None:
-    """The capture bounds drawn on a sweep's maps (:func:`lipmjax.capture.capture_bounds`):
+    """The capture bounds drawn on a sweep's maps (:func:`lipmjax.core.capture.capture_bounds`):
     the most permissive lateral bound and each method's bound per onset (the manifest's
     ``capture``). None unless every push is lateral toward the swing foot."""
-    from lipmjax import capture
+    from lipmjax.core import capture
 
     if set(df["direction"].unique()) != {"toward_swing"}:
         return None  # the lateral bound applies to lateral (toward-swing) pushes only
@@ -318,9 +320,7 @@ def write_report(out: Path, log=print, formats: list[str] | None = None) -> dict
         sens = sensitivity_table(rows, cfg, accept)
         sens.to_csv(out / "sensitivity.csv", index=False)
         written.append("sensitivity.csv")
-        from lipmjax.proposed import stability_limits
-
-        limits = stability_limits(cfg.base_params())
+        limits = stepping.stability_limits(methods, cfg.base_params())
         base = {name: float(np.asarray(value)) for name, value in
                 ((n, dict(iter_leaves(cfg.base_params()))[n]) for n in cfg.sensitivity.gains)}
         for metric in ("no_fall_fraction", "mean_recoverable_impulse") if formats else ():
@@ -343,7 +343,7 @@ def cells_as_rows(cells: pd.DataFrame) -> pd.DataFrame:
     """A cells table as one row per cell for the row-based tables (sensitivity, model gap):
     ``replica`` 0 and ``fell`` where any replica of the cell fell (with one replica: the
     scenario's own label)."""
-    from lipmjax.sweep.cells import FALL_COUNTS
+    from lipmjax.io.cells import FALL_COUNTS
 
     # a table written before a criterion was added (LEG_COLLISION) lacks its count: none fell by it
     counts = cells.reindex(columns=list(FALL_COUNTS), fill_value=0).to_numpy()

@@ -1,12 +1,12 @@
 """The sweep runner: chunked, sharded over local devices, resumable, deterministic.
 
-Scenarios are the rows of :func:`lipmjax.sweep.grid.scenario_grid`, per method, built a chunk
+Scenarios are the rows of :func:`lipmjax.scenarios.grid.scenario_grid`, per method, built a chunk
 at a time (:class:`lipmjax.sweep.chunks.LazyGrid`: host memory follows the chunk, not the
 grid). They run in fixed-size chunks (the last one padded, so one compilation serves every
 chunk), each chunk a ``jit(vmap(rollout))`` whose scenario axis is sharded over a 1-D mesh of
 the chosen local devices (``NamedSharding``). Every finished chunk is written at once as its own
 Parquet part (named by its row range, written atomically): its rows (``table = "scenarios"``)
-or its per-cell sums reduced on the device (``table = "cells"``, :mod:`lipmjax.sweep.cells`).
+or its per-cell sums reduced on the device (``table = "cells"``, :mod:`lipmjax.io.cells`).
 An interrupted sweep loses at most the chunk in flight and a re-run computes only the missing
 chunks (a part that does not read back is recomputed). In a multi-process run
 (``jax.distributed``) each process takes every ``process_count``-th chunk and writes its own
@@ -15,7 +15,7 @@ parts; process 0 streams them into the tables.
 Stages (``manifest.json`` ``stage``): ``running`` (chunks), ``rows`` (tables written),
 ``boundary`` (bisection running), ``report`` (figures and summary being drawn; a sweep whose
 report failed stays there, and ``lipmjax plot`` redraws it), ``finished``. The output folder is locked for the run
-(:mod:`lipmjax.sweep.lock`).
+(:mod:`lipmjax.io.lock`).
 """
 
 from __future__ import annotations
@@ -37,11 +37,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from lipmjax import backends, export_cache
-from lipmjax.sweep import axes as axes_table
+from lipmjax import backends
+from lipmjax.runtime import export_cache
+from lipmjax.scenarios import axes as axes_table
+from lipmjax.scenarios.config import ConfigError, SweepConfig
+from lipmjax.scenarios.grid import resolve_onsets, swept_columns
 from lipmjax.sweep.chunks import LazyGrid, jitter_dtype
-from lipmjax.sweep.config import ConfigError, SweepConfig
-from lipmjax.sweep.grid import resolve_onsets, swept_columns
 
 PARTS = "parts"
 STAMP = "sweep.json"
@@ -152,7 +153,7 @@ def batched_params(cfg: SweepConfig, leaves: dict[str, np.ndarray], dtype):
     """(params, in_axes): the base params with the swept leaves batched on axis 0."""
     import jax
 
-    from lipmjax.params import as_arrays, iter_leaves, set_by_name
+    from lipmjax.core.params import as_arrays, iter_leaves, set_by_name
 
     params = cfg.base_params()
     for name, value in leaves.items():
@@ -179,14 +180,14 @@ def make_chunk_fn(cfg: SweepConfig, method_name: str, n_steps: int, in_axes, pla
 
     Returns (fn, shardings) where fn(params) -> dict of outcome arrays; for a backend with
     ``one_program`` fn(params, index) runs method ``cfg.sweep.methods[index]`` (a traced
-    scalar: one program for every method, :func:`lipmjax.stepping.switch`; unbatched, so each
+    scalar: one program for every method, :func:`lipmjax.core.stepping.switch`; unbatched, so each
     chunk runs one method's branch only) and ``method_name`` is not used.
     """
     import jax
     from jax.sharding import NamedSharding, PartitionSpec
 
-    from lipmjax import push as push_lib
-    from lipmjax import stepping
+    from lipmjax.core import push as push_lib
+    from lipmjax.core import stepping
     from lipmjax.methods import Method
 
     spec = backends.get(cfg.sweep.backend)
@@ -197,8 +198,8 @@ def make_chunk_fn(cfg: SweepConfig, method_name: str, n_steps: int, in_axes, pla
 
     extra = ()
     if cfg.sweep.limits:  # backend mjx (checked by the config): the robot's limits on
-        from lipmjax.mjx import MjxParams
-        from lipmjax.params import as_arrays
+        from lipmjax.backends.mjx import MjxParams
+        from lipmjax.core.params import as_arrays
 
         extra = (False, as_arrays(MjxParams().with_limits()))
 
@@ -248,9 +249,9 @@ def unpushed_cycle(cfg: SweepConfig, method_name: str, dtype) -> dict:
     direction rule sees them). Long enough for ``settle`` + 6 s and the whole horizon."""
     import jax
 
+    from lipmjax.backends.point_mass import rollout
+    from lipmjax.core.params import as_arrays
     from lipmjax.methods import Method
-    from lipmjax.params import as_arrays
-    from lipmjax.rollout import rollout
 
     params = as_arrays(cfg.base_params(), dtype)
     dt = float(params.dt)
@@ -264,7 +265,7 @@ def unpushed_cycle(cfg: SweepConfig, method_name: str, dtype) -> dict:
                 cycle = {k: f[k] for k in f.files}
             cycle["dt"] = float(cycle["dt"])
             return cycle
-    if key not in _CYCLE_ROLLOUT:  # compiled once per process (and stored: lipmjax.export_cache)
+    if key not in _CYCLE_ROLLOUT:  # compiled once per process (and stored: lipmjax.runtime.export_cache)
         method = Method[method_name.upper()]
         fn = jax.jit(lambda p: rollout(p, method, n, True))
         _CYCLE_ROLLOUT[key] = export_cache.compile(fn, (params,), name="cycle",
@@ -297,8 +298,8 @@ CYCLES = "lipmjax-cycles"  # folder of stored unpushed cycles, beside lipmjax-ex
 def _cycle_file(params, key: tuple) -> Path | None:
     """Where the unpushed cycle of these base ``params`` (as arrays) and ``key`` (method,
     ticks, dtype, device) is stored while the persistent cache is on
-    (:func:`lipmjax.export_cache.directory`); None when it is off. The name hashes the
-    parameters' values with everything :func:`lipmjax.export_cache.key` holds (lipmjax's own
+    (:func:`lipmjax.runtime.export_cache.directory`); None when it is off. The name hashes the
+    parameters' values with everything :func:`lipmjax.runtime.export_cache.key` holds (lipmjax's own
     files, the versions, the platform and device), so an edit of the code or the config
     computes it afresh."""
     import hashlib
@@ -338,8 +339,8 @@ def cycle_reference(cfg: SweepConfig, method_name: str, dtype, cycle: dict | Non
 
 
 def onset_tick(onset, dt: float) -> np.ndarray:
-    """The tick that holds each onset [s], snapped as :func:`lipmjax.push.in_ticks` does."""
-    from lipmjax.push import SNAP_TICKS
+    """The tick that holds each onset [s], snapped as :func:`lipmjax.core.push.in_ticks` does."""
+    from lipmjax.core.push import SNAP_TICKS
 
     k = np.asarray(onset, np.float64) / dt
     nearest = np.floor(k + 0.5)
@@ -348,9 +349,9 @@ def onset_tick(onset, dt: float) -> np.ndarray:
 
 def capture_by_onset(cfg: SweepConfig, cycle: dict, onsets: np.ndarray) -> dict:
     """The capturability limits of each onset [s] of a toward-swing push, from the pre-push ICP
-    of the unpushed ``cycle`` (:func:`lipmjax.capture.onset_offsets`,
-    :func:`lipmjax.capture.impulse_bounds`): JSON-ready lists, one entry per onset."""
-    from lipmjax import capture
+    of the unpushed ``cycle`` (:func:`lipmjax.core.capture.onset_offsets`,
+    :func:`lipmjax.core.capture.impulse_bounds`): JSON-ready lists, one entry per onset."""
+    from lipmjax.core import capture
 
     k = np.clip(onset_tick(onsets, cycle["dt"]), 0, len(cycle["t"]) - 1)
     offset = capture.onset_offsets(cycle["icp_y"][k], cycle["pivot_y"][k], cycle["swing_y"][k])
@@ -465,8 +466,8 @@ def write_json_atomic(obj, path: Path) -> None:
 
 def check_output(out: Path, cfg: SweepConfig) -> None:
     """Refuse an output folder that holds a different sweep's results, results of the other
-    table mode, or that a running sweep holds (its lock, :mod:`lipmjax.sweep.lock`)."""
-    from lipmjax.sweep import lock
+    table mode, or that a running sweep holds (its lock, :mod:`lipmjax.io.lock`)."""
+    from lipmjax.io import lock
 
     stamp = out / STAMP
     if stamp.exists():
@@ -655,14 +656,14 @@ class ChunkRunner:
 
     def reduce(self, out, impulse, start: int, stop: int):
         """Per-cell (counts, sums) of the chunk of rows ``[start, stop)`` (padded to the
-        chunk size) on the devices (:func:`lipmjax.sweep.cells.reduce_cells`; the chunk-local
+        chunk size) on the devices (:func:`lipmjax.io.cells.reduce_cells`; the chunk-local
         cell index and the padding mask made there from the range): device arrays, not yet
         copied to the host."""
         import jax
         import jax.numpy as jnp
         from jax.sharding import NamedSharding, PartitionSpec
 
-        from lipmjax.sweep import cells
+        from lipmjax.io import cells
 
         if self._reduce is None:
             chunk, reps = self.plan.chunk_size, self.cfg.sweep.replicas
@@ -692,7 +693,7 @@ class GridDecoder:
         import jax.numpy as jnp
         from jax.sharding import NamedSharding, PartitionSpec
 
-        from lipmjax.params import as_arrays, iter_leaves
+        from lipmjax.core.params import as_arrays, iter_leaves
         from lipmjax.sweep import chunks
 
         if grid.n_rows >= 2 ** 31:
@@ -739,7 +740,7 @@ def run_sweep(cfg: SweepConfig, out: Path, device_ids: list[int] | None = None,
     process other than 0 of a multi-process run)."""
     import jax.numpy as jnp
 
-    from lipmjax.sweep import lock
+    from lipmjax.io import lock
 
     dtype = jnp.float64 if cfg.sweep.x64 else jnp.float32
     grid = LazyGrid(cfg)
@@ -906,7 +907,7 @@ def reduced_grid(cfg: SweepConfig, drop_roles: tuple = ()) -> pd.DataFrame:
 
 def _param_leaves(cfg: SweepConfig, df: pd.DataFrame) -> dict[str, np.ndarray]:
     """The swept parameter leaves of rows of the grid, by dotted name (choices as codes)."""
-    from lipmjax.params import encode, field_meta
+    from lipmjax.core.params import encode, field_meta
 
     cols = {}
     for name in cfg.param_axes():
@@ -918,12 +919,12 @@ def _param_leaves(cfg: SweepConfig, df: pd.DataFrame) -> dict[str, np.ndarray]:
 
 
 def acceptance_table(cfg: SweepConfig, dtype) -> pd.DataFrame:
-    """The in-place acceptance (:mod:`lipmjax.acceptance`) of every parameter setting of the
+    """The in-place acceptance (:mod:`lipmjax.backends.acceptance`) of every parameter setting of the
     sweep (each distinct combination of its parameter axes and sensitivity gains), per
     method: one row per (method, setting)."""
     import jax
 
-    from lipmjax import acceptance
+    from lipmjax.backends import acceptance
     from lipmjax.methods import Method
 
     keys = (["varied"] if cfg.sensitivity.gains else []) + cfg.param_axes()
@@ -994,7 +995,7 @@ def _run_method(cfg, method, grid, ref, done, dtype, plan, parts, bar, runner, i
     """Run the chunks of ``method`` that hold a row not done (``done``: the rows' ranges
     that have a part, :func:`_done_rows`) and belong to this process; write each one's part
     as it finishes."""
-    from lipmjax.results import outcome_columns
+    from lipmjax.io.results import outcome_columns
 
     chunk, n = plan.chunk_size, grid.n_rows
     reps = cfg.sweep.replicas
@@ -1076,7 +1077,7 @@ def _run_method(cfg, method, grid, ref, done, dtype, plan, parts, bar, runner, i
 
 
 def _cells():
-    from lipmjax.sweep import cells
+    from lipmjax.io import cells
 
     return cells
 
@@ -1119,10 +1120,10 @@ def merge_parts(cfg: SweepConfig, out: Path, grid: LazyGrid, refs: dict) -> int:
     """Stream the parts into the tables, one part at a time (host memory O(part + cells)):
     ``results.parquet`` (scenarios mode: every row, sorted by method, scenario and replica, so
     resumed == uninterrupted; one row group per piece) and ``cells.parquet`` (both modes: the
-    per-cell counts and means, :func:`lipmjax.results.cells_frame`). Returns the table's rows."""
+    per-cell counts and means, :func:`lipmjax.io.results.cells_frame`). Returns the table's rows."""
     import pyarrow.parquet as pq
 
-    from lipmjax.results import cell_sums_from_rows, cells_arrow
+    from lipmjax.io.results import cell_sums_from_rows, cells_arrow
 
     cells = _cells()
     reps, n = cfg.sweep.replicas, grid.n_rows

@@ -1,5 +1,5 @@
 """What the tuner evaluates: push sets as batched parameters, the smooth objective of
-:mod:`lipmjax.margin` and its gradient in the gains, the hard no-fall fraction of many
+:mod:`lipmjax.backends.margin` and its gradient in the gains, the hard no-fall fraction of many
 candidates at once, and the constraints every candidate must meet (docs/tune.md).
 
 Gains are a vector ``x`` (one entry per dotted name of ``names``); the functions here are pure
@@ -16,10 +16,10 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
-from lipmjax import acceptance, margin
+from lipmjax.backends import acceptance, margin
+from lipmjax.backends.point_mass import rollout
+from lipmjax.core.params import Params, getattr_path, set_by_name
 from lipmjax.methods import get
-from lipmjax.params import Params, set_by_name
-from lipmjax.rollout import rollout
 
 
 @dataclasses.dataclass(frozen=True)
@@ -54,8 +54,8 @@ def push_batch(cfg, method: str, pushes: dict, dtype=jnp.float32) -> PushBatch:
     """The push set ``pushes`` (axes as in a ``[train]`` table) for ``method`` under the tuning
     config's base parameters, built by the sweep's own grid and onset machinery (onset phases
     on the method's unpushed cycle with its default gains)."""
-    from lipmjax.sweep.config import parse_config
-    from lipmjax.sweep.grid import resolve_onsets, scenario_grid
+    from lipmjax.scenarios.config import parse_config
+    from lipmjax.scenarios.grid import resolve_onsets, scenario_grid
     from lipmjax.sweep.runner import batched_params, cycle_reference, swept_leaf_columns
 
     t = cfg.tune
@@ -80,7 +80,7 @@ def with_gains(params: Params, names: tuple[str, ...], x) -> Params:
 
 
 def margins(x, batch_params, in_axes, names, method, n_steps, checkpoint=True) -> margin.Margin:
-    """The :class:`~lipmjax.margin.Margin` of every push of a batch under gains ``x``."""
+    """The :class:`~lipmjax.backends.margin.Margin` of every push of a batch under gains ``x``."""
     p = with_gains(batch_params, names, x.astype(batch_params.dt.dtype))
     return jax.vmap(lambda q: margin.rollout_margin(q, method, n_steps, checkpoint=checkpoint),
                     in_axes=(in_axes,))(p)
@@ -116,20 +116,18 @@ def in_place(xs, base: Params, names, method, n_steps, settle) -> acceptance.Acc
 
 
 def stability_violation(x, names, base: Params, method: str) -> str:
-    """Why the gains ``x`` break the discrete stability limit of the foot-tracking loop
-    (:func:`lipmjax.proposed.stability_limits`), or "" (host side). The previous method's PD
-    loop (backward Euler) has no limit."""
-    if get(method).name != "proposed":
+    """Why the gains ``x`` break a discrete stability limit of the method's loops
+    (``SteppingMethod.stability_limits``, e.g. :func:`lipmjax.methods.proposed.stability_limits`),
+    or "" (host side). A method without limits (the previous method's PD loop, integrated by
+    backward Euler, has none) never breaks one."""
+    limits_of = get(method).stability_limits
+    if limits_of is None:
         return ""
-    from lipmjax.proposed import stability_limits
-
     params = with_gains(base, names, [float(v) for v in x])
-    pp = params.proposed
-    values = {"proposed.k_p": float(pp.k_p), "proposed.a": float(pp.a),
-              "proposed.v_max": float(pp.v_max), "proposed.k_d": float(pp.k_d)}
-    for name, limit in stability_limits(params).items():
-        if not values[name] < limit:
-            return f"{name} = {values[name]:.4g} >= stability limit {limit:.4g}"
+    for name, limit in limits_of(params).items():
+        value = float(getattr_path(params, name))
+        if not value < limit:
+            return f"{name} = {value:.4g} >= stability limit {limit:.4g}"
     return ""
 
 
@@ -139,16 +137,15 @@ STABILITY_BACKOFF = 1e-3
 
 def project_stable(x, names, base: Params, method: str) -> np.ndarray:
     """``x`` with every tuned gain that breaks its stability limit
-    (:func:`lipmjax.proposed.stability_limits`) moved just below it (``STABILITY_BACKOFF``),
+    (``SteppingMethod.stability_limits``) moved just below it (``STABILITY_BACKOFF``),
     the other gains kept: the projection that lets a gradient step slide along the limit
     instead of stopping at it (host side; the limits depend on each other, hence the loop)."""
     x = np.array(x, np.float64)
-    if get(method).name != "proposed":
+    limits_of = get(method).stability_limits
+    if limits_of is None:
         return x
-    from lipmjax.proposed import stability_limits
-
     for _ in range(3):
-        limits = stability_limits(with_gains(base, names, [float(v) for v in x]))
+        limits = limits_of(with_gains(base, names, [float(v) for v in x]))
         moved = False
         for i, name in enumerate(names):
             if name in limits and not x[i] < limits[name]:

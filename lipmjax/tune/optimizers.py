@@ -5,7 +5,7 @@ factor 10 or more), start by evaluating the default gains (clipped into the boun
 ``evaluate`` / ``gradient`` callbacks that run the rollouts, check the constraints and record the
 history; they stop before a step would exceed the budget.
 
-- ``gradient``: Adam (optax) ascending the smooth no-fall fraction of :mod:`lipmjax.margin`,
+- ``gradient``: Adam (optax) ascending the smooth no-fall fraction of :mod:`lipmjax.backends.margin`,
   each step projected back onto the box (the bounds are enforced by clipping) and below the
   tracking loop's stability limits (``objective.project_stable``), so that it slides along them.
   A step to a candidate that fails the in-place acceptance is undone and the step size halved
@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from lipmjax.tune.config import gain_scale
+from lipmjax.scenarios.tune_config import gain_scale
 
 INFEASIBLE = -1.0  # the score of a candidate that fails a constraint (fractions are in [0, 1])
 

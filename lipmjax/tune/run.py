@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from lipmjax.scenarios.tune_config import TuneConfig, method_gains
 from lipmjax.tune import objective as ob
 from lipmjax.tune import optimizers as opt
-from lipmjax.tune.config import TuneConfig, method_gains
 
 
 def _pad(xs: np.ndarray, k: int) -> np.ndarray:
@@ -48,9 +48,9 @@ def tune_method(cfg: TuneConfig, method: str, progress: bool = True, log=print,
     import jax.numpy as jnp
     from tqdm.auto import tqdm
 
-    from lipmjax import acceptance
+    from lipmjax.backends import acceptance
+    from lipmjax.core.params import as_arrays, iter_leaves
     from lipmjax.methods import Method
-    from lipmjax.params import as_arrays, iter_leaves
 
     t0 = time.perf_counter()
     t = cfg.tune
@@ -192,7 +192,7 @@ def params_toml(results: list[dict]) -> str:
 
 
 def write_method(out: Path, res: dict, history: pd.DataFrame) -> None:
-    from lipmjax.tune.plot import convergence
+    from lipmjax.viz.tune_plot import convergence
 
     out.mkdir(parents=True, exist_ok=True)
     (out / "tuned.json").write_text(json.dumps(res, indent=1) + "\n")

@@ -1,0 +1,123 @@
+"""Physics of one tick (:func:`physics` in MJX, :func:`physics_c` in MuJoCo C) and the
+measured ZMP, the centre of pressure of the sole contact forces (:func:`sole_contact`,
+:func:`measured_zmp`) (docs/mjx.md, "One control tick", steps 7-9)."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from lipmjax.backends.mjx.model import geometry
+
+# [N] Contacts carrying less normal force than this in total over a tick leave the measured ZMP
+# undefined; it is then reported at the COM's ground projection. Far below the robot's weight
+# (54 N), far above the solver's residual on separated contacts (exactly 0).
+MIN_NORMAL_FORCE = 1e-3
+
+
+def _solver_contacts(d: mjx.Data):
+    """The contacts of the last step and the constraint forces of the solver:
+    (``d._impl.contact``, ``d._impl.efc_force``). The one place that reads MJX internals.
+
+    Why internals: MJX's public ``mjx.Data`` has no contact or ``efc_force`` fields (they live
+    in the implementation-specific ``d._impl``), and no public MJX function gives the solver's
+    force per contact. ``mujoco.mjx._src.support.contact_force`` (mujoco-mjx 4.1.0) does, but it
+    is private (``_src``, not exported by ``mujoco.mjx``), reads the same ``d._impl`` fields,
+    and decodes one contact per call. The contact layout used here (``efc_address``, ``geom``,
+    ``pos``) is the JAX implementation's (``mjx.put_model(..., impl="jax")``,
+    :func:`~lipmjax.backends.mjx.model.model_for`); if a mujoco-mjx upgrade moves these fields, this
+    helper is what to change (tests/test_mjx.py checks the measured ZMP against the real soles
+    and against MuJoCo C's ``mj_contactForce``).
+    """
+    impl = d._impl
+    return impl.contact, impl.efc_force
+
+
+def sole_contact(m: mjx.Model, d: mjx.Data):
+    """Normal force per sole and the sum of force times contact point, from the solver.
+
+    Pyramidal cone, condim 3: a contact's normal force is the sum of its 4 pyramid-edge forces
+    ``efc_force[adr:adr + 4]`` (MuJoCo's ``mju_decodePyramid``, MJX's
+    ``support.contact_force``). Separated contacts carry zero force. The floor is the plane
+    z = 0 and every contact point lies on it (to within the penetration), so the centre of
+    pressure sum(f_n p) / sum(f_n) is the ZMP. Returns (f_n (2,) [N], sum f_n p_xy (2, 2)).
+    """
+    con, efc_force = _solver_contacts(d)
+    rows = np.asarray(con.efc_address)[:, None] + np.arange(4)[None]
+    f_n = efc_force[rows].sum(-1)
+    left = jnp.isin(con.geom, jnp.asarray(geometry().sole_geoms[0])).any(-1)
+    f = jnp.where(jnp.stack([left, ~left]), f_n[None], 0.0)  # (2, ncon)
+    return f.sum(-1), f @ con.pos[:, :2]
+
+
+def physics(m: mjx.Model, d: mjx.Data, ctrl_seq, force):
+    """One control tick of MJX physics: one ``mjx.step`` per row of ``ctrl_seq``.
+
+    The push ``force`` (2,) [N] acts on the torso's COM (``xfrc_applied``) over the whole tick.
+    Returns (data, f_n (2,) summed over the substeps, sum f_n p_xy (2, 2) summed likewise).
+    """
+    zeros = (jnp.zeros(2, force.dtype), jnp.zeros((2, 2), force.dtype))
+    return _substeps(lambda d, ctrl: _substep(m, d, ctrl), _pushed(d, force), ctrl_seq, zeros)
+
+
+def physics_batch(model_of, params, d: mjx.Data, ctrl_seq, force):
+    """:func:`physics` of a batch: a leading row axis on ``params``, ``d``, ``ctrl_seq`` and
+    ``force``; row i's model is ``model_of(params_i)``. The substeps are one scan over a
+    vmapped ``mjx.step``: the same computation as ``vmap(physics)``, traced faster (vmapping a
+    scan re-batches its body until the batching of its carry is settled)."""
+    n = force.shape[0]
+    zeros = (jnp.zeros((n, 2), force.dtype), jnp.zeros((n, 2, 2), force.dtype))
+    step = jax.vmap(lambda p, d, ctrl: _substep(model_of(p), d, ctrl))
+    return _substeps(lambda d, ctrl: step(params, d, ctrl), jax.vmap(_pushed)(d, force),
+                     jnp.swapaxes(ctrl_seq, 0, 1), zeros)
+
+
+def _pushed(d: mjx.Data, force) -> mjx.Data:
+    return d.replace(xfrc_applied=d.xfrc_applied.at[geometry().torso, :2].set(force))
+
+
+def _substep(m: mjx.Model, d: mjx.Data, ctrl):
+    """One ``mjx.step`` with servo inputs ``ctrl``: (data, f_n (2,), sum f_n p_xy (2, 2))."""
+    d = mjx.step(m, d.replace(ctrl=ctrl))
+    return (d, *sole_contact(m, d))
+
+
+def _substeps(substep, d, ctrl_seq, zeros):
+    """``substep(d, ctrl)`` over the rows of ``ctrl_seq`` (one scan), its contact sums added."""
+
+    def body(carry, ctrl):
+        d, f_sum, m_sum = carry
+        d, f_n, moment = substep(d, ctrl)
+        return (d, f_sum + f_n, m_sum + moment), None
+
+    (d, f_sum, m_sum), _ = jax.lax.scan(body, (d, *zeros), ctrl_seq)
+    return d, f_sum, m_sum
+
+
+def physics_c(m: mujoco.MjModel, d: mujoco.MjData, ctrl_seq, force):
+    """:func:`physics` in MuJoCo C (``mj_step``; ``mj_contactForce``). Modifies ``d``."""
+    geo = geometry()
+    left = set(int(g) for g in geo.sole_geoms[0])
+    d.xfrc_applied[:] = 0.0
+    d.xfrc_applied[geo.torso, :2] = force
+    f_sum, m_sum, wrench = np.zeros(2), np.zeros((2, 2)), np.zeros(6)
+    for ctrl in np.asarray(ctrl_seq, np.float64):
+        d.ctrl[:] = ctrl
+        mujoco.mj_step(m, d)
+        for i in range(d.ncon):
+            mujoco.mj_contactForce(m, d, i, wrench)
+            geom1, geom2 = (int(g) for g in d.contact.geom[i])
+            foot = 0 if (geom1 in left or geom2 in left) else 1
+            f_sum[foot] += wrench[0]
+            m_sum[foot] += wrench[0] * d.contact.pos[i, :2]
+    return f_sum, m_sum
+
+
+def measured_zmp(f_sum, m_sum, fallback):
+    """Centre of pressure of both soles over the tick; ``fallback`` if nothing touches."""
+    total = f_sum[0] + f_sum[1]
+    ok = total > MIN_NORMAL_FORCE
+    return jnp.where(ok, (m_sum[0] + m_sum[1]) / jnp.where(ok, total, 1.0), fallback)
