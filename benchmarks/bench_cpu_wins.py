@@ -7,7 +7,7 @@
 
 Each variant (a checkout ``--repo`` x an ``XLA_FLAGS`` addition ``--flags``) runs in a fresh
 child process (XLA reads its flags when the backend starts) that compiles the runner's own chunk
-function (``lipmjax.sweep.runner.compile_chunk_fn``: the program a sweep runs, its outputs
+function (``lipmjax.sweep.program.compile_chunk_fn``: the program a sweep runs, its outputs
 included) for ``--batch`` scenarios x ``--steps`` ticks on one XLA CPU device per core, and
 times ``--repeats`` calls after a warm-up (median). The variants alternate round by round, so
 that the load of a shared machine falls on all of them alike. Prints per variant and method the
@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from lipmjax.sweep import program
+
 
 def child(args) -> dict:
     from lipmjax.runtime import xla_flags
@@ -35,7 +37,6 @@ def child(args) -> dict:
     import jax
 
     from lipmjax.scenarios.config import load_config
-    from lipmjax.sweep import runner
 
     cfg = load_config("sweeps/default.toml", {"sweep.horizon": args.steps * 0.01})
     rng = np.random.default_rng(0)
@@ -44,12 +45,12 @@ def child(args) -> dict:
               "push.onset": rng.uniform(2.0, 2.85, b), "push.direction": np.full(b, 90.0),
               "push.toward_swing": np.ones(b, bool),
               "initial.com_pos": np.tile(np.asarray(cfg.base_params().initial.com_pos), (b, 1))}
-    params, in_axes = runner.batched_params(cfg, leaves, np.float32)
-    plan = runner.DevicePlan(tuple(jax.local_devices()), b)
+    params, in_axes = program.batched_params(cfg, leaves, np.float32)
+    plan = program.DevicePlan(tuple(jax.local_devices()), b)
     out = {}
     for method in args.methods:
         t0 = time.perf_counter()
-        fn, shardings, _ = runner.compile_chunk_fn(cfg, method, args.steps, in_axes, plan,
+        fn, shardings, _ = program.compile_chunk_fn(cfg, method, args.steps, in_axes, plan,
                                                    params, {})
         compile_s = time.perf_counter() - t0
         p = jax.device_put(params, shardings)

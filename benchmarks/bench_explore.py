@@ -1,5 +1,5 @@
 """Click-to-replay time of ``lipmjax explore``: the server's answer to one click on a map cell
-(both methods replayed through ``lipmjax.app.replay.replay_row`` with a recorded trace, checked
+(both methods replayed through ``lipmjax.sweep.replay.replay_row`` with a recorded trace, checked
 against the stored rows).
 
 Starts ``python -m lipmjax explore DIR --port 0 --no-browser`` (the CLI, as a user would), waits

@@ -34,7 +34,9 @@ import tempfile
 import time
 from pathlib import Path
 
-# The GPU sweep's chunk on an H100: 4,194,304 scenarios (runner.auto_chunk_size)
+from lipmjax.sweep import program, reference, store
+
+# The GPU sweep's chunk on an H100: 4,194,304 scenarios (program.auto_chunk_size)
 GPU_CHUNK = 4_194_304
 WRITER = "part files (writer thread, overlapped)"
 
@@ -70,20 +72,21 @@ def child(args) -> dict:
             return res
         return wrapper
 
-    init = runner.ChunkRunner.__init__
+    init = program.ChunkRunner.__init__
 
     def zero_ticks(self, cfg, method, n_steps, *a, **k):
         init(self, cfg, method, 0, *a, **k)
 
-    runner.ChunkRunner.__init__ = zero_ticks
-    runner.ChunkRunner.__call__ = timed("device", runner.ChunkRunner.__call__, device=True)
-    runner.ChunkRunner.reduce = timed("device", runner.ChunkRunner.reduce, device=True)
-    runner.GridDecoder.__call__ = timed("device", runner.GridDecoder.__call__, device=True)
-    runner.GridDecoder.__init__ = timed("decoder setup (tables, base params)",
-                                        runner.GridDecoder.__init__)
-    runner.method_reference = timed("references (unpushed cycles)", runner.method_reference)
-    runner.write_parquet_atomic = timed(WRITER, runner.write_parquet_atomic)
-    runner.merge_parts = timed("tables (merge, cells.parquet)", runner.merge_parts)
+    program.ChunkRunner.__init__ = zero_ticks
+    program.ChunkRunner.__call__ = timed("device", program.ChunkRunner.__call__, device=True)
+    program.ChunkRunner.reduce = timed("device", program.ChunkRunner.reduce, device=True)
+    program.GridDecoder.__call__ = timed("device", program.GridDecoder.__call__, device=True)
+    program.GridDecoder.__init__ = timed("decoder setup (tables, base params)",
+                                        program.GridDecoder.__init__)
+    # the functions are patched where the runner calls them (it imports them by name)
+    runner.method_reference = timed("references (unpushed cycles)", reference.method_reference)
+    runner.write_parquet_atomic = timed(WRITER, store.write_parquet_atomic)
+    runner.merge_parts = timed("tables (merge, cells.parquet)", store.merge_parts)
     with tempfile.TemporaryDirectory(prefix="lipmjax-host-") as tmp:
         t0 = time.perf_counter()
         manifest = runner.run_sweep(cfg, Path(tmp) / "out", progress=False, log=lambda m: None)

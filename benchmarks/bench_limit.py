@@ -25,7 +25,7 @@ def main() -> int:
 
     from lipmjax.scenarios.config import load_config
     from lipmjax.sweep import limits
-    from lipmjax.sweep.runner import method_reference
+    from lipmjax.sweep.reference import method_reference
 
     imported = time.perf_counter() - T0
     cfg = load_config("sweeps/default.toml")

@@ -15,6 +15,7 @@ import pytest
 
 from lipmjax.app.cli import main as cli_main
 from lipmjax.scenarios import mapinfo
+from lipmjax.viz import figure_pool
 
 # test_sweep.py's small sweep (same horizon, chunk size and swept leaves: the programs its
 # sweep compiled and stored are loaded here, not compiled again)
@@ -145,7 +146,8 @@ def test_gap_says_why_a_map_is_missing(small_sweep, tmp_path, monkeypatch):
 
     monkeypatch.setattr(gap, "load_labels", one_timing)
     lines = []
-    gap.write_gap(small_sweep, small_sweep, tmp_path / "gap", log=lines.append)
+    gap.write_gap(small_sweep, small_sweep, tmp_path / "gap", log=lines.append,
+                  draw=figure_pool.draw)
     assert "gap map onset x impulse: not drawn, the sweeps have one onset (2 s); drawn over " \
         "duration as one column instead" in lines, lines
     assert (tmp_path / "gap" / "gap_duration_impulse.png").stat().st_size > 5000

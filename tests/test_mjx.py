@@ -322,7 +322,7 @@ def test_sweep_limits_key_is_for_the_rigid_body_only(tmp_path):
     cfg = tmp_path / "one.toml"
     cfg.write_text(ONE_PROGRAM_SWEEP)
     assert load_config(cfg, {"sweep.backend": "mjx", "sweep.limits": True}).sweep.limits
-    with pytest.raises(ConfigError, match="limits = true applies to backend 'mjx' only"):
+    with pytest.raises(ConfigError, match="limits = true: backend 'point_mass' models no robot limits"):
         load_config(cfg, {"sweep.limits": True})
 
 

@@ -19,6 +19,8 @@ import pytest
 
 from lipmjax.app.cli import main as cli_main
 from lipmjax.scenarios.config import ConfigError, load_config
+from lipmjax.sweep import program
+from lipmjax.viz import figure_pool
 
 SMALL = """
 [sweep]
@@ -147,7 +149,7 @@ def test_figure_workers_draw_what_the_main_process_draws(small_run, tmp_path, mo
     monkeypatch.setenv("LIPMJAX_FIGURE_WORKERS", "2")
     assert figure_pool.start(len(stems)) == 2
     try:
-        write_report(copy, log=lambda *_: None, formats=["png"])
+        write_report(copy, log=lambda *_: None, formats=["png"], draw=figure_pool.draw)
         assert set(figure_pool.DRAWN_BY) == set(stems)
         # the two maps drawn by the workers (the third figure may be drawn beside them here)
         assert os.getpid() not in [figure_pool.DRAWN_BY[s] for s in stems[:2]]
@@ -159,7 +161,7 @@ def test_figure_workers_draw_what_the_main_process_draws(small_run, tmp_path, mo
         for proc in list(figure_pool._pool._processes.values()):
             proc.kill()
         (copy / f"{stems[0]}.png").unlink()
-        write_report(copy, log=lambda *_: None, formats=["png"])
+        write_report(copy, log=lambda *_: None, formats=["png"], draw=figure_pool.draw)
         assert (copy / f"{stems[0]}.png").exists()
         assert set(figure_pool.DRAWN_BY.values()) == {os.getpid()}
     finally:
@@ -235,7 +237,7 @@ BAD = [
     ("[axes]\nmagntude = [1.0]", "did you mean 'magnitude'"),
     ("engine = 'cuda'", "sweep.engine = 'cuda'"),
     ("engine = 'triton'", "sweep.engine = 'triton': runs on CUDA GPUs only"),  # tests: CPU
-    ("backend = 'mjx'\nengine = 'triton'", "engine 'triton' runs the point-mass backend only"),
+    ("backend = 'mjx'\nengine = 'triton'", "engine 'triton' does not run backend 'mjx'"),
     ("x64 = true\nengine = 'triton'", "engine 'triton' runs float32 only, and x64 = true"),
     ("[plot]\nformats = ['png', 'jpg']", "plot.formats.1 = 'jpg': Input should be 'png', 'pdf' or 'svg'"),
     ("[plot]\nformats = ['png', 'png']", "formats ['png', 'png'] lists a format twice"),
@@ -397,7 +399,8 @@ def test_gap_table_categories_and_agreement(small_run, tmp_path):
     rdir = tmp_path / "rb"
     rdir.mkdir()
     rb.to_parquet(rdir / "results.parquet")
-    summary = write_gap(out, rdir, tmp_path / "gap", log=lambda *_: None)
+    summary = write_gap(out, rdir, tmp_path / "gap", log=lambda *_: None,
+                        draw=figure_pool.draw)
     assert summary["all"]["agree"] == pytest.approx(1 - flip.mean())
     assert (tmp_path / "gap" / "gap_duration_magnitude.png").exists()
 
@@ -410,18 +413,17 @@ def test_runner_kernel_engine_chunk_equals_xla_chunk(tmp_path, monkeypatch):
 
     import lipmjax.backends.point_mass as rollout_mod
     from lipmjax.scenarios.grid import resolve_onsets, scenario_grid
-    from lipmjax.sweep import runner
 
     monkeypatch.setattr(rollout_mod, "batched_rollout",
                         functools.partial(rollout_mod.batched_rollout, interpret=True))
     cfg = load_config(_config(tmp_path), {"sweep.horizon": 2.5})
     table = resolve_onsets(scenario_grid(cfg), 0.0, 0.0, cfg.sweep.horizon)
-    plan = runner.plan_devices(cfg, None, len(table))
-    params, in_axes = runner.batched_params(cfg, runner.swept_leaf_columns(table, cfg), np.float32)
+    plan = program.plan_devices(cfg, None, len(table))
+    params, in_axes = program.batched_params(cfg, program.swept_leaf_columns(table, cfg), np.float32)
     n_steps = int(round(cfg.sweep.horizon / float(cfg.base_params().dt)))
     got = {}
     for engine in ("xla", "triton"):
-        fn, shardings = runner.make_chunk_fn(cfg, "proposed", n_steps, in_axes,
+        fn, shardings = program.make_chunk_fn(cfg, "proposed", n_steps, in_axes,
                                              dataclasses.replace(plan, engine=engine))
         out, impulse = fn(jax.device_put(params, shardings))
         got[engine] = (np.asarray(out.fell), np.asarray(out.steps), np.asarray(impulse))
@@ -435,10 +437,10 @@ def test_auto_engine_falls_back_to_xla_when_the_kernel_does_not_compile(small_ru
     """engine 'auto' resolved to triton where Triton cannot compile (here: a CPU, where Pallas
     only interprets) runs xla, says so on stderr and in the manifest; same table as
     ``small_run``'s (xla)."""
-    from lipmjax.sweep import runner
+    from lipmjax.sweep import program
 
     cfg, ref = small_run
-    monkeypatch.setattr(runner, "resolve_engine", lambda cfg, devices: "triton")
+    monkeypatch.setattr(program, "resolve_engine", lambda cfg, devices: "triton")
     assert _sweep(cfg, tmp_path / "auto", *NO_FIGURES) == 0
     assert "the triton engine did not compile" in capsys.readouterr().err
     manifest = json.loads((tmp_path / "auto" / "manifest.json").read_text())

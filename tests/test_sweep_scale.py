@@ -18,6 +18,7 @@ import pytest
 
 from lipmjax.app.cli import main as cli_main
 from lipmjax.scenarios.config import load_config
+from lipmjax.sweep import program
 
 # A reduced default grid: the default sweep's axes (magnitude x duration x onset phase,
 # toward-swing pushes) with fewer values, replicas with jitter, and chunks of 8 rows, so that
@@ -123,7 +124,6 @@ def test_leaves_from_row_indices_equal_the_table_path():
     import jax
 
     from lipmjax.scenarios.grid import resolve_onsets
-    from lipmjax.sweep import runner
     from lipmjax.sweep.chunks import LazyGrid, chunk_leaves
 
     ref = {"cycle_start": 2.1, "period": 0.7}
@@ -136,21 +136,21 @@ def test_leaves_from_row_indices_equal_the_table_path():
                                                 "axes.magnitude": [0.0, 40.0]})]:
         cfg = load_config(path, sets)
         a, b = LazyGrid(cfg), LazyGrid(cfg)
-        plan = runner.DevicePlan(tuple(jax.local_devices()[:1]), 128)
-        decoder = runner.GridDecoder(cfg, b, ref, np.float32, plan)
+        plan = program.DevicePlan(tuple(jax.local_devices()[:1]), 128)
+        decoder = program.GridDecoder(cfg, b, ref, np.float32, plan)
         for lo, hi in [(0, 100), (100, a.n_rows)]:
             rows = resolve_onsets(a.rows(lo, hi), ref["cycle_start"], ref["period"],
                                   cfg.sweep.horizon)
-            old = runner.swept_leaf_columns(rows, cfg)
+            old = program.swept_leaf_columns(rows, cfg)
             new = chunk_leaves(b, lo, hi, ref["cycle_start"], ref["period"])
             assert old.keys() == new.keys()
-            p_old, axes_old = runner.batched_params(cfg, old, np.float32)
-            p_new, axes_new = runner.batched_params(cfg, new, np.float32)
+            p_old, axes_old = program.batched_params(cfg, old, np.float32)
+            p_new, axes_new = program.batched_params(cfg, new, np.float32)
             assert axes_old == axes_new == decoder.in_axes
             stop = min(hi, lo + 128)
             pad = rows.iloc[: stop - lo]
             pad = pd.concat([pad, pad.iloc[[-1] * (128 - len(pad))]])
-            p_pad, _ = runner.batched_params(cfg, runner.swept_leaf_columns(pad, cfg),
+            p_pad, _ = program.batched_params(cfg, program.swept_leaf_columns(pad, cfg),
                                              np.float32)
             p_dev, bad = decoder(lo, stop)
             assert int(bad) == 0
@@ -251,9 +251,9 @@ def test_merge_pieces_take_the_later_part_where_parts_overlap(tmp_path):
     sorted parts: the later start, then the later stop); a missing row is an
     error that says to run the sweep again."""
     from lipmjax.scenarios.config import ConfigError
-    from lipmjax.sweep.runner import _part_name, _pieces
+    from lipmjax.sweep.store import _pieces, part_name
 
-    files = [tmp_path / _part_name("m", a, b) for a, b in [(0, 4), (4, 8), (2, 6), (8, 10)]]
+    files = [tmp_path / part_name("m", a, b) for a, b in [(0, 4), (4, 8), (2, 6), (8, 10)]]
     got = [(a, b, f.name, off) for a, b, f, off in _pieces(files, 10)]
     assert got == [(0, 2, files[0].name, 0), (2, 4, files[2].name, 0),
                    (4, 8, files[1].name, 0), (8, 10, files[3].name, 0)]

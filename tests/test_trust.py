@@ -21,6 +21,7 @@ from lipmjax.core.outcome import Criterion
 from lipmjax.core.params import Params, as_arrays, set_by_name
 from lipmjax.core.vec import Vec2, Vec3
 from lipmjax.methods import previous
+from lipmjax.sweep import reference
 
 P = Params()
 # mighty, written out here (not read from lipmjax) for the first-principles checks
@@ -183,14 +184,13 @@ def test_onset_offsets_span_the_cycle(unpushed, method):
 
 def test_sweep_capture_by_onset_reads_the_unpushed_cycle(unpushed):
     from lipmjax.scenarios.config import parse_config
-    from lipmjax.sweep import runner
 
     cfg = parse_config({"sweep": {"name": "trust", "methods": ["previous"], "horizon": 4.0,
                                   "output": "unused"},
                         "axes": {"magnitude": [10.0], "duration": [0.1],
                                  "onset": [2.0, 2.5], "direction": ["toward_swing"]}})
     onsets = np.arange(200, 800, 7) * DT
-    got = runner.capture_by_onset(cfg, runner.unpushed_cycle(cfg, "previous", jnp.float32),
+    got = reference.capture_by_onset(cfg, reference.unpushed_cycle(cfg, "previous", jnp.float32),
                                   onsets)
     _, trace = unpushed[Method.PREVIOUS]
     k = np.rint(onsets / DT).astype(int)

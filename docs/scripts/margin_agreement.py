@@ -20,7 +20,8 @@ def main() -> int:
     from lipmjax.methods import Method
     from lipmjax.scenarios.config import load_config
     from lipmjax.scenarios.grid import resolve_onsets, scenario_grid
-    from lipmjax.sweep.runner import batched_params, cycle_reference, swept_leaf_columns
+    from lipmjax.sweep.program import batched_params, swept_leaf_columns
+    from lipmjax.sweep.reference import cycle_reference
 
     out = {"config": "sweeps/paper_lateral.toml (replicas = 1)", "cases": []}
     for landing in ("icp", "regulator_zmp"):

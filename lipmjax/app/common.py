@@ -15,6 +15,8 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
+from lipmjax.runtime.usage import UsageError, read_json, set_text  # noqa: F401 - the CLI's helpers
+
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
     """Help with every option's default (none shown for flags, lists and unset options: their
@@ -24,10 +26,6 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescript
         if action.default in (None, False, []) or isinstance(action, argparse._VersionAction):
             return action.help
         return super()._get_help_string(action)
-
-
-class UsageError(Exception):
-    """Bad command-line input; printed as ``lipmjax: error: ...`` with exit code 2."""
 
 
 def parse_assignments(items: Sequence[str]) -> dict[str, object]:
@@ -50,11 +48,6 @@ def stage(text: str) -> None:
     import sys
 
     print(f"lipmjax: {text}", file=sys.stderr, flush=True)
-
-
-def set_text(key: str, value: object) -> str:
-    """A ``--set`` item as the user may have typed it: ``--set robot.z0=[0.26,0.3]``."""
-    return f"--set {key}={json.dumps(value, separators=(',', ':'))}"
 
 
 def print_notes(notes: Sequence[str]) -> None:
@@ -123,18 +116,6 @@ def check_figure_file(path: str | Path, field: str) -> Path:
     if not os.access(folder, os.W_OK | os.X_OK) or (path.exists() and not os.access(path, os.W_OK)):
         raise UsageError(f"{field} '{path}': not writable")
     return path
-
-
-def read_json(path: str | Path, rebuild: str) -> dict:
-    """A JSON file (a sweep's ``manifest.json``), or a :class:`UsageError` saying it is missing
-    or unreadable and how to rebuild it (``rebuild``, a sentence)."""
-    path = Path(path)
-    if not path.is_file():
-        raise UsageError(f"'{path}' does not exist; {rebuild}")
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise UsageError(f"'{path}' is not readable JSON ({err}); {rebuild}") from None
 
 
 def version_text() -> str:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from lipmjax import backends
 from lipmjax.app.common import (
     UsageError,
     check_output_dir,
@@ -21,7 +22,6 @@ from lipmjax.app.common import (
     stage,
 )
 from lipmjax.io.saved import check_saved_tables, folder_kind  # noqa: F401 - re-exported
-from lipmjax.runtime.xla_flags import avoid_mjx_cpu_deadlock
 from lipmjax.scenarios.config import ConfigError, load_config, parse_config
 
 
@@ -51,7 +51,7 @@ def cmd_sweep(args) -> int:
 
 def _sweep(cfg, out: Path, args) -> int:
     try:
-        from lipmjax.sweep.runner import STAMP, check_output
+        from lipmjax.sweep.store import STAMP, check_output
 
         if (out / STAMP).exists():  # a damaged stamp: a message, not a JSON traceback
             read_json(out / STAMP, f"delete the folder '{out}' or choose another --out")
@@ -65,13 +65,14 @@ def _sweep(cfg, out: Path, args) -> int:
           + ("dry run: compiling and timing a short chunk of each method" if dry
              else "compiling and running" + ("" if args.no_progress else
                                             " (a progress bar follows)")))
-    if cfg.sweep.backend == "mjx":
-        avoid_mjx_cpu_deadlock()
+    backend = backends.get(cfg.sweep.backend)
+    if backend.setup is not None:  # XLA flags the backend needs, before JAX starts
+        backend.setup()
     import jax
 
     from lipmjax.sweep import distributed
 
-    if cfg.sweep.backend == "mjx":  # the persistent cache on by default (docs/mjx.md)
+    if backend.persistent_cache:  # on by default for programs that compile for minutes
         from lipmjax.runtime.export_cache import use_default_cache
 
         use_default_cache()
@@ -80,15 +81,18 @@ def _sweep(cfg, out: Path, args) -> int:
     x64_before = jax.config.jax_enable_x64
     if cfg.sweep.x64:
         jax.config.update("jax_enable_x64", True)
+    from lipmjax.sweep.plan import dry_run
     from lipmjax.sweep.report import ReportError
-    from lipmjax.sweep.runner import dry_run, run_sweep
+    from lipmjax.sweep.runner import run_sweep
+    from lipmjax.viz import figure_pool
 
     try:
         if getattr(args, "dry_run", False):
             print(dry_run(cfg, out, ids))
             return 0
         # rows, tables, boundary mode and the report, each a stage of the progress bar
-        manifest = run_sweep(cfg, out, ids, progress=not args.no_progress, report=True)
+        manifest = run_sweep(cfg, out, ids, progress=not args.no_progress, report=True,
+                             draw=figure_pool.draw)
     except ConfigError as err:
         raise UsageError(str(err)) from None
     except ReportError as err:
@@ -143,7 +147,7 @@ def cmd_plot(args) -> int:
     try:
         cfg = parse_config(manifest["config"], str(out / "manifest.json"))
         figure_pool.start(figure_pool.figure_count(cfg, formats))
-        res = write_report(out, formats=formats)
+        res = write_report(out, formats=formats, draw=figure_pool.draw)
     except (FileNotFoundError, ValueError) as err:  # ConfigError, a slice off the grid
         raise UsageError(str(err)) from None
     finally:
@@ -151,7 +155,7 @@ def cmd_plot(args) -> int:
     if manifest.get("stage") == "report":  # a sweep whose report stage failed: now drawn
         import time
 
-        from lipmjax.sweep.runner import write_json_atomic
+        from lipmjax.sweep.store import write_json_atomic
 
         write_json_atomic(dict(manifest, stage="finished",
                                finished=time.strftime("%Y-%m-%dT%H:%M:%S%z")),
@@ -162,13 +166,14 @@ def cmd_plot(args) -> int:
 
 def cmd_gap(args) -> int:
     from lipmjax.sweep.gap import check_pair, write_gap
+    from lipmjax.viz import figure_pool
 
     manifests = [check_saved_tables(Path(folder))
                  for folder in (args.point_mass_dir, args.rigid_dir)]
     check_output_dir(args.out, "--out")
     try:
         check_pair(Path(args.point_mass_dir), manifests[0], Path(args.rigid_dir), manifests[1])
-        write_gap(args.point_mass_dir, args.rigid_dir, args.out)
+        write_gap(args.point_mass_dir, args.rigid_dir, args.out, draw=figure_pool.draw)
     except (FileNotFoundError, ValueError) as err:
         raise UsageError(str(err)) from None
     return 0

@@ -23,6 +23,7 @@ from collections.abc import Callable
 from types import ModuleType
 
 from lipmjax.core.outcome import Outcome
+from lipmjax.runtime.xla_flags import avoid_mjx_cpu_deadlock
 
 __all__ = ["BACKENDS", "OUTCOME_FIELDS", "Backend", "get", "names"]
 
@@ -53,6 +54,16 @@ class Backend:
         a traced index (:func:`lipmjax.core.stepping.switch`): for a backend whose physics compiles
         for far longer than the methods' stages run (the rigid body: a minute or more per
         program on a CPU), one compilation instead of one per method.
+      label: what the backend models, in words (map titles, reports).
+      fidelity: orders backends for ``lipmjax gap`` (the model gap of a cheaper model against a
+        more faithful one: the lower fidelity first).
+      limits: it models the robot's joint and actuator limits, switched on by ``sweep.limits``
+        (its module's ``sweep_params(sweep)`` returns its own parameters for the rollout's last
+        argument, or None for its defaults).
+      setup: called by the command line before JAX starts, for XLA flags the backend needs
+        (e.g. :func:`lipmjax.runtime.xla_flags.avoid_mjx_cpu_deadlock`), or None.
+      persistent_cache: its sweeps use the persistent compilation cache by default (programs
+        that compile for minutes; docs/sweeps.md).
     """
 
     name: str
@@ -63,6 +74,11 @@ class Backend:
     batched: bool = False
     outcome: type = Outcome
     one_program: bool = False
+    label: str = ""
+    fidelity: int = 0
+    limits: bool = False
+    setup: Callable[[], object] | None = None
+    persistent_cache: bool = False
 
     def load(self) -> ModuleType:
         """The backend's module (imported on the first call)."""
@@ -84,6 +100,11 @@ class Backend:
     def finish(self) -> Callable:
         return self.load().finish
 
+    def sweep_params(self, sweep) -> object | None:
+        """The backend's own parameters for a sweep section (``sweep.limits``), passed as the
+        rollout's last argument; None: the rollout's defaults."""
+        return self.load().sweep_params(sweep) if self.limits else None
+
     @property
     def batched_rollout(self) -> Callable | None:
         """``batched_rollout`` of the module where it has one (:attr:`batched`), else None."""
@@ -96,12 +117,13 @@ BACKENDS: dict[str, Backend] = {
     # progress and resume coarser.
     "point_mass": Backend(name="point_mass", module="lipmjax.backends.point_mass",
                           bytes_per_scenario=4096, cpu_chunk_size=16384,
-                          engines=("xla", "triton"), batched=True),
+                          engines=("xla", "triton"), batched=True, label="point-mass model"),
     # The rigid body in MuJoCo MJX (docs/mjx.md): a scenario carries the whole mjx.Data
     # (contacts, constraint rows), far more. CPU chunks below the batch of 384 at which JAX 0.10
     # can deadlock.
     "mjx": Backend(name="mjx", module="lipmjax.backends.mjx", bytes_per_scenario=256 * 1024,
-                   cpu_chunk_size=256, one_program=True),
+                   cpu_chunk_size=256, one_program=True, label="rigid-body model (MJX)",
+                   fidelity=1, limits=True, setup=avoid_mjx_cpu_deadlock, persistent_cache=True),
 }
 
 

@@ -12,7 +12,8 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from lipmjax.core import dynamics, oscillator, push, support, vec
+from lipmjax.backends import kernel
+from lipmjax.core import dynamics, oscillator, push, stepping, support, vec
 from lipmjax.core import outcome as outcome_lib
 from lipmjax.core.controller import Command, Feet, Method, Stance, control_stance, nominal_stance
 from lipmjax.core.outcome import Outcome
@@ -183,7 +184,6 @@ def rollout_methods(params: Params, methods: tuple, n_steps: int, record: bool =
     :func:`lipmjax.backends.mjx.rollout_methods`. Returns (Outcome, Trace or None) with leading axes
     (method, row); row ``[k, i]`` is ``methods[k]``'s rollout of row ``i``, equal to that
     method's own program up to float rounding (tests/test_methods.py)."""
-    from lipmjax.core import stepping
 
     def run(rows, index):
         return jax.vmap(lambda p, i: rollout(p, stepping.switch(methods, i), n_steps,
@@ -205,7 +205,6 @@ def default_block(engine: str, platform: str) -> int | None:
     """The engine's block size for a device platform ("cpu", "gpu", ...): scenarios per Triton
     program, or per ``lax.map`` step of the XLA engine (None: one vmap over the batch)."""
     if engine == "triton":
-        from lipmjax.backends import kernel
 
         return kernel.DEFAULT_BLOCK
     return XLA_CPU_BLOCK if platform == "cpu" else None
@@ -283,7 +282,6 @@ def batched_rollout(params: Params, in_axes, method: Method, n_steps: int,
                                     params, in_axes, block)
         return map_blocks(lambda p: _scan_vmapped(p, in_axes, method, n_steps), params, in_axes,
                           block)
-    from lipmjax.backends import kernel
 
     state0 = jax.vmap(init, in_axes=(in_axes,))(params)
     final = kernel.scan_blocks(lambda p, s: step(p, s, method)[0], params, in_axes, state0,

@@ -18,9 +18,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from lipmjax.app.common import UsageError
+from lipmjax.io.saved import TableError, check_saved_tables, read_table
+from lipmjax.runtime.usage import UsageError
 from lipmjax.scenarios import axes as push_axes
 from lipmjax.scenarios import mapinfo
+from lipmjax.scenarios.config import ConfigError, parse_config
+from lipmjax.sweep.report import as_cells, map_bounds, map_title
 
 
 def _number(v):
@@ -42,9 +45,6 @@ def _jsonable(obj):
 def load_sweep(folder: Path) -> tuple[dict, object, pd.DataFrame]:
     """(manifest, config, cells table) of the finished sweep in ``folder``; a
     :class:`~lipmjax.app.common.UsageError` (one line) for a folder that holds none."""
-    from lipmjax.io.saved import check_saved_tables
-    from lipmjax.scenarios.config import ConfigError, parse_config
-    from lipmjax.sweep.report import TableError, as_cells, read_table
 
     folder = Path(folder)
     if folder.is_dir() and not (folder / "manifest.json").exists():
@@ -77,7 +77,6 @@ def map_axes(cfg, cells: pd.DataFrame) -> list[str]:
 
 def sweep_payload(folder: Path, label: str | None = None) -> dict:
     """The interactive maps' data of the sweep in ``folder`` (JSON-ready)."""
-    from lipmjax.sweep.report import map_bounds, map_title
 
     folder = Path(folder)
     manifest, cfg, cells = load_sweep(folder)

@@ -7,7 +7,7 @@ import html
 import importlib.util
 from pathlib import Path
 
-from lipmjax.explore.data import to_json
+from lipmjax.explore.data import page_data, to_json
 
 HERE = Path(__file__).parent
 STYLE = """
@@ -63,7 +63,6 @@ max="0" value="0" style="width: 30em"></p>
 def write_html(folder: Path, out: Path | None = None) -> Path:
     """``lipmjax plot DIR --html``: the maps of the sweep in ``folder`` as one self-contained
     HTML file (default ``folder/maps.html``); returns its path."""
-    from lipmjax.explore.data import page_data
 
     folder = Path(folder)
     data = page_data([folder], replay=False)

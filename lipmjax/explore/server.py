@@ -1,6 +1,6 @@
 """``lipmjax explore DIR [DIR ...]``: the maps of one or more sweeps in a local web page
 (Starlette, served by uvicorn); a click on a cell replays its push for every method of the
-sweep through :func:`lipmjax.app.replay.replay_row`, the code path of ``lipmjax replay``, and
+sweep through :func:`lipmjax.sweep.replay.replay_row`, the code path of ``lipmjax replay``, and
 checks the outcome against the stored row bit for bit."""
 
 from __future__ import annotations
@@ -14,8 +14,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from lipmjax.app.common import UsageError
+from lipmjax.core.outcome import Criterion
 from lipmjax.explore.data import load_sweep, page_data
+from lipmjax.explore.page import render
+from lipmjax.io.saved import read_table
+from lipmjax.runtime.usage import UsageError
+from lipmjax.runtime.xla_flags import avoid_mjx_cpu_deadlock
+from lipmjax.sweep.replay import compare, replay_row, scalar
 
 # the trace columns the page draws (lipmjax.io.results.trace_frame)
 FRAME_COLUMNS = ("t", "com_x", "com_y", "zmp_x", "zmp_y", "icp_x", "icp_y", "left_x", "left_y",
@@ -30,12 +35,11 @@ class Sweep:
         self.folder = Path(folder)
         self.manifest, self.cfg, self.cells = load_sweep(self.folder)
         self._rows: pd.DataFrame | None = None
-        self.chunks: dict = {}  # each replayed chunk's outcome (lipmjax.app.replay.replay_row)
+        self.chunks: dict = {}  # each replayed chunk's outcome (lipmjax.sweep.replay.replay_row)
 
     def rows(self) -> pd.DataFrame | None:
         """The result rows (None for a sweep run with ``table = "cells"``)."""
         if self._rows is None and (self.folder / "results.parquet").exists():
-            from lipmjax.sweep.report import read_table
 
             self._rows = read_table(self.folder, "results.parquet", self.manifest)
         return self._rows
@@ -72,7 +76,6 @@ def replay_cell(sweep: Sweep, scenario: int) -> dict:
     "replay_s", ...} (JSON-ready)."""
     import jax
 
-    from lipmjax.app.replay import _scalar, compare, replay_row
 
     cfg = sweep.cfg
     out = {"scenario": int(scenario), "methods": {}}
@@ -85,13 +88,13 @@ def replay_cell(sweep: Sweep, scenario: int) -> dict:
             for method in cfg.sweep.methods:
                 stored, label = sweep.stored(method, scenario)
                 res = replay_row(cfg, sweep.manifest, stored, record=True, cache=sweep.chunks)
-                replayed = {k: _scalar(v) for k, v in res["outcome"].items()}
+                replayed = {k: scalar(v) for k, v in res["outcome"].items()}
                 if label is None and sweep.rows() is not None:
                     diff = compare(stored, replayed)
                     if res["onset_applied"] != float(stored["onset_applied"]):
                         diff["onset_applied"] = (float(stored["onset_applied"]),
                                                  res["onset_applied"])
-                    shown = {c: _scalar(stored[c]) for c in replayed if c in stored.index}
+                    shown = {c: scalar(stored[c]) for c in replayed if c in stored.index}
                 else:  # cells mode: the cell's label, where it holds one push
                     shown = label or {}
                     diff = {c: (v, replayed[c]) for c, v in shown.items() if v != replayed[c]}
@@ -107,7 +110,6 @@ def replay_cell(sweep: Sweep, scenario: int) -> dict:
     out["replay_s"] = time.perf_counter() - t0
     out["equal"] = all(m["equal"] for m in out["methods"].values())
     out["z0"] = float(np.asarray(cfg.base_params().robot.z0))
-    from lipmjax.core.outcome import Criterion
 
     out["criteria"] = ("fall criteria (checked every tick; the first that fires is the one "
                        "named): " + ", ".join(c.name.lower() for c in Criterion if c.value))
@@ -122,7 +124,6 @@ def create_app(folders: list[Path]):
     from starlette.responses import HTMLResponse, JSONResponse
     from starlette.routing import Route
 
-    from lipmjax.explore.page import render
 
     sweeps = [Sweep(f) for f in folders]
     data = page_data(folders, replay=True)
@@ -173,7 +174,6 @@ def cmd_explore(args) -> int:
     if not 0 <= args.port <= 65535:
         raise UsageError(f"--port {args.port}: must be 0..65535 (0: any free port)")
     if any(cfg.sweep.backend == "mjx" for _, cfg, _ in sweeps):
-        from lipmjax.runtime.xla_flags import avoid_mjx_cpu_deadlock
 
         avoid_mjx_cpu_deadlock()  # before JAX starts, as lipmjax replay does
     app = create_app(folders)

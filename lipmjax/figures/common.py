@@ -12,7 +12,7 @@ import jax.numpy as jnp
 import matplotlib.pyplot as plt
 import numpy as np
 
-from lipmjax.core.params import Params
+from lipmjax.core.params import Params, as_arrays
 
 # ------------------------------------------------------------------------ parameters
 # Fig. 2: eq. (9) integrated by RK4 (the continuous system the paper draws; the controller's
@@ -87,7 +87,6 @@ def _zeta(params: Params) -> float:
 
 def _with_push(params: Params, magnitude, duration, onset):
 
-    from lipmjax.core.params import as_arrays
 
     arrays = as_arrays(params)
     dtype = arrays.dt.dtype

@@ -19,7 +19,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from lipmjax.core.params import Params
+from lipmjax.backends.point_mass import rollout
+from lipmjax.core.controller import Method
+from lipmjax.core.params import Params, as_arrays
 from lipmjax.figures.common import (
     ANIM_FPS,
     ANIM_STRIDE,
@@ -34,6 +36,8 @@ from lipmjax.figures.common import (
     Figure,
     _with_push,
 )
+from lipmjax.io.results import trace_frame
+from lipmjax.runtime import export_cache
 from lipmjax.viz import plotting
 
 # ======================================================================= data (JAX)
@@ -41,7 +45,6 @@ from lipmjax.viz import plotting
 
 def _scan_pushes(params, magnitudes, durations, onset, method, n_steps):
     """(fell, steps, peak_width, regained) of a toward-swing push per (magnitude, duration)."""
-    from lipmjax.backends.point_mass import rollout
 
     def one(m, d):
         _, out, _ = rollout(_with_push(params, m, d, onset), method, n_steps)
@@ -54,7 +57,6 @@ def _scan_pushes(params, magnitudes, durations, onset, method, n_steps):
 def _push_scan():
     """:func:`_scan_pushes` jitted once per process (its trace kept across runs:
     :mod:`lipmjax.runtime.export_cache`)."""
-    from lipmjax.runtime import export_cache
 
     return export_cache.jit(_scan_pushes, static_argnums=(4, 5))
 
@@ -67,8 +69,6 @@ def contrast_push_scan(params: Params, magnitudes=LOCI_MAGNITUDES, onset: float 
 
     Returns one row per (method, magnitude, duration): fell, steps, peak_width, regained.
     """
-    from lipmjax.core.controller import Method
-    from lipmjax.core.params import as_arrays
 
     n_steps = int(round(horizon / float(params.dt)))
     mags, durs = np.meshgrid(np.asarray(magnitudes, float), [duration, duration + longer],
@@ -112,8 +112,6 @@ def choose_contrast_push(scan: pd.DataFrame, duration: float = LOCI_DURATION) ->
 def _recorded_rollout():
     """The jitted point-mass rollout of the loci figures (one per process; its trace kept
     across runs by :mod:`lipmjax.runtime.export_cache`)."""
-    from lipmjax.backends.point_mass import rollout
-    from lipmjax.runtime import export_cache
 
     return export_cache.jit(rollout, static_argnums=(1, 2, 3))
 
@@ -122,8 +120,6 @@ def loci_frames(params: Params, magnitude: float, duration: float, onset: float 
                 horizon: float = LOCI_HORIZON) -> dict[str, pd.DataFrame]:
     """Recorded rollouts of both methods under one toward-swing push, as trace frames
     (:func:`lipmjax.io.results.trace_frame`) with the swing foot's landing target added."""
-    from lipmjax.core.controller import Method
-    from lipmjax.io.results import trace_frame
 
     n_steps = int(round(horizon / float(params.dt)))
     run = _recorded_rollout()

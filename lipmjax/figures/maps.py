@@ -13,7 +13,10 @@ import pandas as pd
 
 from lipmjax.core.params import Params
 from lipmjax.figures.common import MAP_FULL, MAP_HORIZON, MAP_QUICK, Figure
+from lipmjax.scenarios.config import parse_config
 from lipmjax.scenarios.slices import select
+from lipmjax.sweep import report
+from lipmjax.sweep.runner import run_sweep
 from lipmjax.viz import plotting
 
 
@@ -30,8 +33,6 @@ def push_map_config(quick: bool, out_name: str = "figures_push_maps") -> dict:
 
 def run_push_map(cfg_dict: dict, out_dir: Path) -> pd.DataFrame:
     """Run the sweep ``cfg_dict`` into ``out_dir`` (lipmjax.sweep) and return its table."""
-    from lipmjax.scenarios.config import parse_config
-    from lipmjax.sweep.runner import run_sweep
 
     cfg = parse_config(cfg_dict, "figures")
     run_sweep(cfg, Path(out_dir), progress=False, log=lambda *_: None)
@@ -40,7 +41,6 @@ def run_push_map(cfg_dict: dict, out_dir: Path) -> pd.DataFrame:
 
 def push_maps(params: Params, quick: bool, work: Path) -> tuple[list[Figure], pd.DataFrame]:
     """Push-recovery maps of both methods from a small sweep (lipmjax.sweep)."""
-    from lipmjax.sweep import report
 
     cfg = push_map_config(quick)
     t0 = time.perf_counter()

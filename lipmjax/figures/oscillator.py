@@ -16,6 +16,7 @@ import jax.numpy as jnp
 import matplotlib.pyplot as plt
 import numpy as np
 
+from lipmjax.core import dynamics, oscillator
 from lipmjax.core.params import Params
 from lipmjax.figures.common import (
     FIG2_DT,
@@ -68,7 +69,6 @@ def eq9_trajectories(params: Params, rho: float, starts, t_end: float = FIG2_T_E
 def _eq9_rk4(starts, rho, dy, zeta0, q, k, r, mass, y_min, y_max, dt, n):
     """RK4 of eq. (9) from each start, vmapped; ``rho`` and the gains are traced (one
     compilation serves every panel)."""
-    from lipmjax.core import dynamics, oscillator
 
     def zmp_of(y, yd):
         zmp_des = oscillator.desired_zmp(y, yd, dy, zeta0, q, rho, k, r)
@@ -99,7 +99,6 @@ def _eq9_rk4(starts, rho, dy, zeta0, q, k, r, mass, y_min, y_max, dt, n):
 def eq9_desired_zmp(params: Params, rho: float, dev, v_zeta) -> np.ndarray:
     """The desired ZMP of eq. (6) [m] on a grid of (y - d_y, ydot / zeta); eq. (5) is in case
     S1 where it exceeds y_Zmax, S3 where it is below y_Zmin, S2 between."""
-    from lipmjax.core import oscillator
 
     o = _osc_y(params, rho)
     zeta0 = _zeta(params)
@@ -111,7 +110,6 @@ def eq9_desired_zmp(params: Params, rho: float, dev, v_zeta) -> np.ndarray:
 def cycle_radius(params: Params, rho: float, traj: dict, index: int) -> dict:
     """gamma (eq. 8) of trajectory ``index`` over its last limit-cycle period: mean, min, max
     [m], against the analytic radius of :func:`lipmjax.core.oscillator.limit_cycle_radius`."""
-    from lipmjax.core import oscillator
 
     o = _osc_y(params, rho)
     zeta0 = _zeta(params)
@@ -128,7 +126,6 @@ def cycle_period(params: Params, traj: dict, index: int) -> dict:
     upward zero crossings of y - d_y (linearly interpolated), against
     :func:`lipmjax.core.oscillator.limit_cycle_period` (on the cycle f = 0, so eq. (9) is the
     harmonic oscillator of period 2 pi / (zeta sqrt(q)) for every rho)."""
-    from lipmjax.core import oscillator
 
     t, y = traj["t"], traj["dev"][index]
     half = t >= t[-1] / 2
@@ -204,7 +201,6 @@ def plot_phase_portrait(panels: list[dict], title: str = ""):
 
 def fig2(params: Params) -> Figure:
     """Fig. 2: phase portrait of eq. (9)."""
-    from lipmjax.core import oscillator
 
     w = FIG2_WINDOW
     g = np.linspace(-w, w, 241)

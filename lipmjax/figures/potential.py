@@ -17,6 +17,7 @@ import matplotlib.pyplot as plt
 import matplotlib.ticker
 import numpy as np
 
+from lipmjax.core import dynamics
 from lipmjax.core.params import Params
 from lipmjax.core.vec import Vec2
 from lipmjax.figures.common import (
@@ -44,7 +45,6 @@ def potential_grid(zeta0: float, z0: float, y_t, yd_t) -> np.ndarray:
     """eq. (29) on a grid of the dimensionless state y~ = (y - y_Z-bar) / z0 and
     dy~/dt~ = ydot / (zeta z0), through :func:`lipmjax.core.dynamics.potential` (eq. 30 with
     x = x_Z-bar)."""
-    from lipmjax.core import dynamics
 
     y_t, yd_t = np.broadcast_arrays(np.asarray(y_t, float), np.asarray(yd_t, float))
     zero = jnp.zeros(y_t.shape)
@@ -56,7 +56,6 @@ def potential_grid(zeta0: float, z0: float, y_t, yd_t) -> np.ndarray:
 
 def lipm_flow(zeta0: float, z0: float, y_t, yd_t) -> tuple[np.ndarray, np.ndarray]:
     """The dimensionless LIPM flow (dy~/dt~, d2y~/dt~2) of eq. (24) via eq. (2)."""
-    from lipmjax.core import dynamics
 
     acc = np.asarray(dynamics.com_accel(np.asarray(y_t) * z0, 0.0, 0.0, 1.0, zeta0))
     return np.asarray(yd_t, float), acc / (zeta0**2 * z0)
@@ -70,7 +69,6 @@ def potential_trajectories(com0=FIG5_COM0, z0: float = FIG5_Z0, speed: float = F
 
     Returns ``t`` (T,), ``pos`` / ``vel`` (n, T, 2), ``phi`` (n, T), ``directions`` (n,).
     """
-    from lipmjax.core import dynamics
 
     zeta0 = math.sqrt(g / z0)
     zmp = jnp.zeros(2)

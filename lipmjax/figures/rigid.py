@@ -15,6 +15,9 @@ from pathlib import Path
 import jax
 import numpy as np
 
+from lipmjax.backends import mjx as mb
+from lipmjax.core.controller import Method
+from lipmjax.core.outcome import Criterion
 from lipmjax.core.params import Params
 from lipmjax.figures.common import (
     ANIM_FPS,
@@ -58,8 +61,6 @@ def rigid_traces(params: Params, magnitude: float, duration: float, onset: float
                  horizon: float) -> dict:
     """MJX rollouts (``lipmjax.backends.mjx``) of both methods under one toward-swing push:
     per method the physics state ``qpos`` (T, nq), time, fell, and the outcome."""
-    from lipmjax.backends import mjx as mb
-    from lipmjax.core.controller import Method
 
     n_steps = int(round(horizon / float(params.dt)))
     run = jax.jit(mb.rollout, static_argnums=(1, 2, 3))
@@ -84,7 +85,6 @@ def render_rigid_gif(npz_path: str, gif_path: str) -> None:
     import mujoco
     from PIL import Image, ImageDraw  # Pillow (a declared dependency) writes the GIF
 
-    from lipmjax.backends import mjx as mb
 
     data = np.load(npz_path)
     methods = [k[:-5] for k in data.files if k.endswith("_qpos")]
@@ -146,7 +146,6 @@ def rigid_animation(params: Params, magnitude: float, duration: float, outdir: P
             last = (res.stderr.strip().splitlines() or ["no message"])[-1][:300]
             raise RuntimeError(f"MuJoCo's renderer (MUJOCO_GL={backend}) failed: {last}")
     title = "Rigid body (MJX backend) under the Figs. 10-11 push, rendered by MuJoCo"
-    from lipmjax.core.outcome import Criterion
 
     def status(tr):
         if not tr["fell_final"]:

@@ -15,6 +15,7 @@ import pandas as pd
 
 from lipmjax.core.params import Params
 from lipmjax.figures.common import PAPER_FIG7, PAPER_FIG8, Figure
+from lipmjax.methods import proposed
 from lipmjax.viz import plotting
 
 # ======================================================================= data
@@ -22,7 +23,6 @@ from lipmjax.viz import plotting
 
 def vertical_velocity_field(z_minus_h, phi, a: float, v_max: float, h: float = 0.025):
     """eq. (31) d_v_z(z_F - h, Phi) on a grid, by :func:`lipmjax.methods.proposed.vertical_velocity`."""
-    from lipmjax.methods import proposed
 
     return np.asarray(proposed.vertical_velocity(np.asarray(z_minus_h) + h, np.asarray(phi), h,
                                                  a, v_max))
@@ -37,7 +37,6 @@ def horizontal_velocity_field(x_minus_dest, phi, b: float, c: float, k_p: float,
     alpha(+b Phi), i.e. the same function with the sign of b flipped back. Properties 6-7
     (not in the printed equation) are not part of this field.
     """
-    from lipmjax.methods import proposed
 
     gain = proposed.horizontal_gain(np.asarray(phi), -b if printed else b, c, k_p)
     return np.asarray(gain) * -np.asarray(x_minus_dest)

@@ -12,6 +12,9 @@ from __future__ import annotations
 
 import dataclasses
 
+from lipmjax.core.params import ParameterError, field_meta
+from lipmjax.core.params import describe as allowed
+
 
 @dataclasses.dataclass(frozen=True)
 class Column:
@@ -145,8 +148,6 @@ def describe(name: str) -> Column:
     dotted name) from its field in :mod:`lipmjax.core.params`. KeyError for anything else."""
     if name in COLUMNS:
         return COLUMNS[name]
-    from lipmjax.core.params import ParameterError, field_meta
-    from lipmjax.core.params import describe as allowed
 
     try:
         meta = field_meta(name)

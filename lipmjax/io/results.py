@@ -9,6 +9,7 @@ import numpy as np
 import pandas as pd
 
 from lipmjax.core.outcome import Criterion
+from lipmjax.io.cells import COUNTS, SUMS
 
 
 def trace_frame(trace) -> pd.DataFrame:
@@ -70,7 +71,6 @@ def cell_sums_from_rows(cols: dict, cell: np.ndarray, n_cells: int):
     """The counts and sums of :func:`lipmjax.io.cells.reduce_cells` from result rows on the
     host (a scenarios-mode table's columns ``cols``; ``cell`` the row's cell index in
     0..n_cells-1): (counts (n_cells, len(COUNTS)) int64, sums (n_cells, len(SUMS)) float64)."""
-    from lipmjax.io.cells import COUNTS, SUMS
 
     fell = np.asarray(cols["fell"], bool)
     crit = np.asarray(cols["criterion"])
@@ -88,7 +88,6 @@ def cell_sums_from_rows(cols: dict, cell: np.ndarray, n_cells: int):
 
 def cell_columns(identity: pd.DataFrame, counts: np.ndarray, sums: np.ndarray) -> dict:
     """The per-cell columns of :func:`cells_frame` after the identity columns, as NumPy."""
-    from lipmjax.io.cells import COUNTS, SUMS
 
     cols = {k: counts[:, i] for i, k in enumerate(COUNTS)}
     n = counts[:, 0].astype(np.float64)

@@ -10,6 +10,8 @@ from __future__ import annotations
 import os
 import sys
 
+from lipmjax.runtime.envvars import read
+
 # JAX < 0.11 deadlocks on CPU running vmapped MJX at batch >= 384 (all threads idle in
 # block_until_ready; docs/mjx.md). This XLA flag avoids it, about 25 % slower; CPU only.
 MJX_CPU_DEADLOCK_FLAG = "--xla_cpu_enable_concurrency_optimized_scheduler=false"
@@ -59,7 +61,6 @@ def use_all_cpu_cores() -> None:
     flags = os.environ.get("XLA_FLAGS", "")
     if "xla_force_host_platform_device_count" in flags or backends_initialized():
         return
-    from lipmjax.runtime.envvars import read  # pure Python: raises EnvError for a bad value
 
     count = read("LIPMJAX_CPU_DEVICES") or os.cpu_count() or 1
     os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={count}".strip()

@@ -19,7 +19,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from lipmjax.app.common import set_text
+from lipmjax import backends
 from lipmjax.core.params import (
     ParameterError,
     Params,
@@ -30,10 +30,13 @@ from lipmjax.core.params import (
     field_meta,
     field_shape,
     getattr_path,
+    iter_leaves,
     leaf_names,
     set_by_name,
     validate,
 )
+from lipmjax.methods import names
+from lipmjax.runtime.usage import set_text
 from lipmjax.scenarios import axes as axes_table
 from lipmjax.scenarios.slices import SLICE_RTOL
 
@@ -75,7 +78,8 @@ class SweepSection(_Strict):
     name: str = Field(min_length=1)
     methods: list[str] = Field(min_length=1, description="stepping methods by registered name "
                                "(lipmjax.methods: previous, proposed, ...)")
-    backend: Literal["point_mass", "mjx"] = "point_mass"
+    backend: str = Field("point_mass", description="simulation backend by registered name "
+                         "(lipmjax.backends: point_mass, mjx, ...)")
     engine: Literal["auto", "xla", "triton"] = Field(
         "auto", description="point-mass rollout engine (lipmjax.backends.point_mass.batched_rollout): "
         "'xla' vmap(lax.scan) anywhere, 'triton' one kernel per chunk on CUDA GPUs (float32), "
@@ -96,14 +100,13 @@ class SweepSection(_Strict):
         True, description="refuse a sweep whose estimated host memory or output size exceeds "
         "what the machine has, before any work (false: run anyway)")
     limits: bool = Field(
-        False, description="backend 'mjx' only: the robot's limits on (joint ranges, effort "
-        "limits and the LEG_COLLISION criterion, lipmjax.backends.mjx.MjxParams.with_limits(); "
-        "docs/mjx.md)")
+        False, description="backends that model them only (mjx): the robot's limits on (joint "
+        "ranges, effort limits and the LEG_COLLISION criterion, "
+        "lipmjax.backends.mjx.MjxParams.with_limits(); docs/mjx.md)")
 
     @field_validator("methods")
     @classmethod
     def _unique(cls, v):
-        from lipmjax.methods import names
 
         for name in v:
             if name not in names():
@@ -115,14 +118,23 @@ class SweepSection(_Strict):
             raise ValueError(f"methods {v} lists a method twice")
         return v
 
+    @field_validator("backend")
+    @classmethod
+    def _backend(cls, v):
+        if v not in backends.names():
+            raise ValueError(f"unknown backend {v!r}; allowed: "
+                             f"{', '.join(repr(n) for n in backends.names())}")
+        return v
+
     @model_validator(mode="after")
     def _engine(self):
-        if self.engine == "triton" and self.backend != "point_mass":
-            raise ValueError(f"engine 'triton' runs the point-mass backend only, not backend "
-                             f"'{self.backend}' (use engine 'auto' or 'xla')")
-        if self.limits and self.backend != "mjx":
-            raise ValueError(f"limits = true applies to backend 'mjx' only, not backend "
-                             f"'{self.backend}' (set sweep.limits = false)")
+        spec = backends.get(self.backend)
+        if self.engine not in ("auto", *spec.engines):
+            raise ValueError(f"engine '{self.engine}' does not run backend '{self.backend}' "
+                             f"(its engines: {', '.join(spec.engines)}; or 'auto')")
+        if self.limits and not spec.limits:
+            raise ValueError(f"limits = true: backend '{self.backend}' models no robot limits "
+                             "(set sweep.limits = false)")
         if self.engine == "triton" and self.x64:
             raise ValueError("engine 'triton' runs float32 only, and x64 = true (use engine "
                              "'auto' or 'xla'; 'auto' runs float64 sweeps with xla)")
@@ -405,7 +417,6 @@ def slice_values(cfg: SweepConfig, key: str) -> list:
     elif key == "varied":
         values = [name for name, _ in cfg.settings()]
     elif key in cfg.sensitivity.gains:
-        from lipmjax.core.params import iter_leaves
 
         base = float(dict(iter_leaves(cfg.base_params()))[key])
         values = [base, *cfg.sensitivity.gains[key]]

@@ -13,7 +13,9 @@ import itertools
 import numpy as np
 import pandas as pd
 
-from lipmjax.scenarios.config import SweepConfig
+from lipmjax.core.params import iter_leaves
+from lipmjax.scenarios.config import PUSH_FIT_TOL, SweepConfig
+from lipmjax.scenarios.jitter import JITTER_STREAMS, jitter_values
 
 
 def scenario_grid(cfg: SweepConfig) -> pd.DataFrame:
@@ -26,7 +28,6 @@ def scenario_grid(cfg: SweepConfig) -> pd.DataFrame:
     rows = list(itertools.product(*values))
     df = pd.DataFrame(rows, columns=names)
     if cfg.sensitivity.gains:
-        from lipmjax.core.params import iter_leaves
 
         base = dict(iter_leaves(cfg.base_params()))
         parts = []
@@ -44,7 +45,6 @@ def scenario_grid(cfg: SweepConfig) -> pd.DataFrame:
     df["replica"] = np.tile(np.arange(reps, dtype=np.int64), len(df) // reps)
     # replica 0 is the nominal scenario; the others carry the seeded, counter-based jitter
     # (lipmjax.scenarios.jitter.standard_normal: a pure function of seed, value and row)
-    from lipmjax.scenarios.jitter import JITTER_STREAMS, jitter_values
 
     jit = df["replica"].to_numpy() > 0
     rows = np.arange(len(df), dtype=np.int64)
@@ -63,7 +63,6 @@ def resolve_onsets(df: pd.DataFrame, cycle_start: float, period: float, horizon:
     would count the whole impulse as recovered (the config checks nominal absolute onsets
     before any work; phases and jitter are known only here).
     """
-    from lipmjax.scenarios.config import PUSH_FIT_TOL
 
     df = df.copy()
     if "onset_phase" in df:

@@ -19,9 +19,11 @@ from lipmjax.core.params import (
     check_model,
     describe,
     field_meta,
+    iter_fields,
     set_by_name,
     validate,
 )
+from lipmjax.methods import get, names
 from lipmjax.scenarios import axes as axes_table
 from lipmjax.scenarios.config import (
     AxisValues,
@@ -64,7 +66,6 @@ class TuneSection(_Strict):
     @field_validator("methods")
     @classmethod
     def _methods(cls, v):
-        from lipmjax.methods import names
 
         for name in v:
             if name not in names():
@@ -134,7 +135,6 @@ class TuneConfig(_Strict):
 def method_gains(cfg: TuneConfig, method: str) -> dict[str, list[float]]:
     """The ``[gains]`` that act on ``method``: all but those of another method's own section
     (``previous.*`` does nothing to the proposed method), so one config may tune both."""
-    from lipmjax.methods import get, names
 
     own = get(method).params_section
     others = {get(n).params_section for n in names()} - {own, None}
@@ -179,7 +179,6 @@ def tunable_names() -> list[str]:
     initial state's."""
     import numpy as np
 
-    from lipmjax.core.params import iter_fields
 
     return [n for n, value, meta in iter_fields(_params_with("{}"))
             if meta["kind"] == "real" and np.ndim(value) == 0

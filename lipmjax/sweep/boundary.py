@@ -18,15 +18,9 @@ import pandas as pd
 from lipmjax.scenarios import axes as axes_table
 from lipmjax.scenarios.config import SweepConfig
 from lipmjax.scenarios.grid import resolve_onsets
-from lipmjax.sweep.runner import (
-    ChunkRunner,
-    batched_params,
-    method_reference,
-    plan_devices,
-    reduced_grid,
-    swept_leaf_columns,
-    write_parquet_atomic,
-)
+from lipmjax.sweep.program import ChunkRunner, batched_params, plan_devices, swept_leaf_columns
+from lipmjax.sweep.reference import method_reference, reduced_grid
+from lipmjax.sweep.store import write_parquet_atomic
 
 
 def boundary_cells(cfg: SweepConfig) -> pd.DataFrame:

@@ -18,7 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from lipmjax.scenarios.config import Range, SweepConfig
+from lipmjax.core.params import encode, field_meta, iter_leaves
+from lipmjax.scenarios.config import PUSH_FIT_TOL, Range, SweepConfig
 from lipmjax.scenarios.grid import push_columns
 from lipmjax.scenarios.jitter import (  # noqa: F401 - re-exported (the device's grid decode)
     JITTER_STREAMS,
@@ -62,7 +63,6 @@ class LazyGrid:
         # a gather of each axis' values (its array's own take: strings stay Arrow strings)
         df = pd.DataFrame({n: col.array.take(i) for n, col, i in zip(self.names, self.columns, idx)})
         if self.settings:
-            from lipmjax.core.params import iter_leaves
 
             base = dict(iter_leaves(self.cfg.base_params()))
             which = s // self.n_product
@@ -140,8 +140,6 @@ def grid_tables(grid: LazyGrid, cycle_start: float, period: float) -> GridTables
     """The :class:`GridTables` of ``grid`` for a method with this cycle reference. Raises
     ValueError where a nominal push ends after the horizon (as
     :func:`~lipmjax.scenarios.grid.resolve_onsets`)."""
-    from lipmjax.core.params import encode, field_meta
-    from lipmjax.scenarios.config import PUSH_FIT_TOL
 
     cfg = grid.cfg
     first = 1 if grid.settings else 0
@@ -183,7 +181,6 @@ def grid_tables(grid: LazyGrid, cycle_start: float, period: float) -> GridTables
     leaves["initial.com_pos"] = (np.asarray(cfg.base_params().initial.com_pos,
                                             np.float64)[None, :], ())
     if grid.settings:
-        from lipmjax.core.params import iter_leaves
 
         base = dict(iter_leaves(cfg.base_params()))
     for name in cfg.param_axes():
@@ -201,7 +198,6 @@ def grid_tables(grid: LazyGrid, cycle_start: float, period: float) -> GridTables
 def cast_tables(tables: GridTables, dtype, xp=np) -> dict:
     """Each leaf's table in the dtype the rollout receives it in (reals in ``dtype``, flags
     bool, choices int32: :func:`lipmjax.core.params.as_arrays`), as ``xp`` arrays."""
-    from lipmjax.core.params import field_meta
 
     out = {}
     for name, (table, _) in tables.leaves.items():
@@ -214,7 +210,7 @@ def decode_rows(tables: GridTables, cast: dict, r, xp=np, dtype=np.float32):
     """The swept leaves of global rows ``r`` (int32 for JAX; any int for NumPy) and the count
     of rows whose jittered push leaves [0, horizon): pure, for NumPy or JAX (``xp``), the
     device's grid. ``cast``: :func:`cast_tables` in the same ``xp`` and ``dtype``. The same
-    bits as the row table's leaves (:func:`~lipmjax.sweep.runner.swept_leaf_columns`)."""
+    bits as the row table's leaves (:func:`~lipmjax.sweep.program.swept_leaf_columns`)."""
     reps = tables.replicas
     s = r // reps
     digits = {}

@@ -9,6 +9,8 @@ the shared output folder; process 0 merges them and writes the tables and figure
 
 from __future__ import annotations
 
+from lipmjax.runtime import envvars
+
 
 def maybe_initialize() -> bool:
     """Initialise jax.distributed if the environment asks for it; returns whether it did.
@@ -19,7 +21,6 @@ def maybe_initialize() -> bool:
     process compiles for itself."""
     import jax
 
-    from lipmjax.runtime import envvars
 
     envvars.check_all()  # EnvError (naming the variable, its value, what is allowed)
     coord = envvars.read("LIPMJAX_COORDINATOR")

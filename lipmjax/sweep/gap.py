@@ -14,7 +14,10 @@ from pathlib import Path
 
 import pandas as pd
 
+from lipmjax.io.jobs import Drawer, Figure
+from lipmjax.io.saved import read_table
 from lipmjax.scenarios import axes as axes_table
+from lipmjax.sweep.report import cells_as_rows
 
 IDENTITY = ["method", "scenario", "replica"]
 CATEGORIES = {0: "both fall", 1: "only rigid body recovers", 2: "only point mass recovers",
@@ -105,7 +108,6 @@ def gap_table(point_mass: pd.DataFrame, rigid: pd.DataFrame) -> pd.DataFrame:
 def load_labels(folder: Path) -> pd.DataFrame:
     """A sweep's labels for the gap: its result rows (scenarios mode) or, in cells mode, one
     row per cell (:func:`lipmjax.sweep.report.cells_as_rows`: fell where any replica fell)."""
-    from lipmjax.sweep.report import cells_as_rows, read_table
 
     folder = Path(folder)
     if (folder / "results.parquet").exists() or not (folder / "cells.parquet").exists():
@@ -113,8 +115,13 @@ def load_labels(folder: Path) -> pd.DataFrame:
     return cells_as_rows(read_table(folder, "cells.parquet"))
 
 
-def write_gap(point_mass_dir: Path, rigid_dir: Path, out: Path, log=print) -> dict:
-    from lipmjax.viz import plotting
+def write_gap(point_mass_dir: Path, rigid_dir: Path, out: Path, log=print,
+              draw: Drawer | None = None) -> dict:
+    """The model gap of two sweeps of the same config on two backends: ``gap.parquet`` (every
+    row's two labels), ``gap_summary.json`` (agreement per method) and the gap maps, as
+    :class:`~lipmjax.io.jobs.Figure` jobs drawn by ``draw`` (PNG and PDF; the command line
+    passes :func:`lipmjax.viz.figure_pool.draw`; without a drawer the maps are not drawn).
+    Returns the summary."""
 
     pm = load_labels(point_mass_dir)
     rb = load_labels(rigid_dir)
@@ -137,11 +144,13 @@ def write_gap(point_mass_dir: Path, rigid_dir: Path, out: Path, log=print) -> di
             log(f"gap map {x} x {strength}: not drawn, the sweeps have one {x} "
                 f"({df[x].iloc[0]:g} {axes_table.AXES[x].unit})"
                 + ("" if xs else "; drawn over duration as one column instead"))
-    for x in xs or ["duration"]:
-        fig = plotting.plot_gap(df, x, strength, sorted(df["method"].unique()), CATEGORIES)
-        for ext in ("png", "pdf"):
-            fig.savefig(out / f"gap_{x}_{strength}.{ext}", dpi=130)
-        plotting.plt.close(fig)
+    jobs = [Figure("plot_gap", (df, x, strength, sorted(df["method"].unique()), CATEGORIES), {},
+                   f"gap_{x}_{strength}") for x in xs or ["duration"]]
+    if draw is not None:
+        draw(jobs, out, ["png", "pdf"])
+    else:
+        log(f"{len(jobs)} gap maps not drawn: no drawer passed (the command line passes "
+            "lipmjax.viz.figure_pool.draw)")
     log(f"point mass: {point_mass_dir}; rigid body: {rigid_dir}")
     for m, s in summary.items():
         log(f"{m:>9}: point-mass and rigid-body labels agree on {s['agree']:.1%} of {s['n']}")

@@ -16,7 +16,13 @@ import math
 import numpy as np
 import pandas as pd
 
+from lipmjax.backends.point_mass import rollout
+from lipmjax.core import limit
+from lipmjax.core.params import as_arrays, set_by_name
 from lipmjax.core.push import SNAP_TICKS
+from lipmjax.core.vec import Vec2
+from lipmjax.methods import Method
+from lipmjax.runtime import export_cache
 
 LIMIT_COLUMNS = ("limit_impulse", "limit_impulse_1step", "limit_steps")
 # a seed for the limit's random search (recorded in the manifest); the search is converged
@@ -83,9 +89,6 @@ def cell_limits(params, trace: dict, onset, duration, direction, n_ticks: int | 
     import jax
     import jax.numpy as jnp
 
-    from lipmjax.core import limit
-    from lipmjax.core.vec import Vec2
-    from lipmjax.runtime import export_cache
 
     dt = float(params.dt)
     onset = np.asarray(onset, np.float64)
@@ -130,10 +133,6 @@ def recorded_cycle(params, method: str, n_ticks: int) -> dict:
     tick): ``feet`` (T, 2, 3) [m] (left, right), ``pivot`` (T,), ``icp`` (T, 2) [m]."""
     import jax
 
-    from lipmjax.backends.point_mass import rollout
-    from lipmjax.core.params import as_arrays
-    from lipmjax.methods import Method
-    from lipmjax.runtime import export_cache
 
     key = ("cycle", method, n_ticks)
     if key not in _COMPILED:
@@ -158,7 +157,6 @@ def limits_frame(cfg, table: pd.DataFrame, cycles: dict | None = None) -> pd.Dat
     (:data:`LIMIT_COLUMNS`). Each setting's gait is its own unpushed rollout; ``cycles``
     ({method: :func:`trace_arrays` of the base setting's unpushed rollout}, e.g. the sweep
     runner's) saves rerunning the base one."""
-    from lipmjax.core.params import set_by_name
 
     params_cols = [c for c in cfg.param_axes() if c in table]
     keys = ["method", *params_cols, "duration", "onset", "direction"]
@@ -202,7 +200,6 @@ def attach(table: pd.DataFrame, lim: pd.DataFrame) -> pd.DataFrame:
 
 def assumptions(params) -> dict:
     """The plant bounds a sweep's limits assume (for the manifest)."""
-    from lipmjax.core import limit
 
     return {"t_min": float(params.swing.t_min), "v_max": float(params.swing.v_max),
             "width_min": float(params.reach.width_min),

@@ -14,69 +14,22 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from lipmjax.core import stepping
+from lipmjax import backends
+from lipmjax.core import capture, stepping
 from lipmjax.core.params import iter_leaves
+from lipmjax.io.cells import FALL_COUNTS
+from lipmjax.io.jobs import Drawer, Figure
+from lipmjax.io.saved import TableError, check_table, read_table, rebuild_hint
 from lipmjax.scenarios import axes as axes_table
 from lipmjax.scenarios import mapinfo
 from lipmjax.scenarios.axes import default_maps
 from lipmjax.scenarios.config import SweepConfig, parse_config
 from lipmjax.scenarios.slices import select
-from lipmjax.viz import figure_pool
-
-
-class TableError(FileNotFoundError):
-    """A sweep's table is missing or unreadable; the message says how to rebuild it."""
 
 
 class ReportError(RuntimeError):
     """The report stage of a sweep failed after its tables were written; the message says how
     to redraw (``lipmjax plot DIR``)."""
-
-
-def rebuild_hint(out: Path, manifest: dict | None = None) -> str:
-    """How to rebuild a sweep's tables (the sweep command of its manifest where it has one),
-    for messages about a missing or unreadable table."""
-    argv = (manifest or {}).get("argv") or []
-    sweep_cmd = len(argv) > 2 and argv[1] == "sweep"  # run from the CLI (not in-process)
-    config = argv[2] if sweep_cmd else "CONFIG"
-    return (f"rebuild it with `lipmjax sweep {config} --out {out}` (the finished chunks in "
-            f"{out}/parts are reused; only missing or unreadable ones run again)")
-
-
-def read_table(out: Path, name: str, manifest: dict | None = None,
-               columns: list[str] | None = None) -> pd.DataFrame:
-    """``out/name`` as a DataFrame (only ``columns`` of it, those it has, if given), or a
-    :class:`TableError` saying how to rebuild it."""
-    path = Path(out) / name
-    if not path.exists():
-        raise TableError(f"'{path}' does not exist: {rebuild_hint(out, manifest)}")
-    try:
-        if columns is not None:
-            import pyarrow.parquet as pq
-
-            have = pq.read_schema(path).names
-            columns = [c for c in dict.fromkeys(columns) if c in have]
-        return pd.read_parquet(path, columns=columns)
-    except Exception as err:  # noqa: BLE001 - pyarrow raises several types for a bad file
-        raise TableError(f"'{path}' is unreadable ({type(err).__name__}: "
-                         f"{str(err).splitlines()[0][:200]}): {rebuild_hint(out, manifest)}"
-                         ) from None
-
-
-def check_table(out: Path, name: str, manifest: dict | None = None) -> None:
-    """A :class:`TableError` saying how to rebuild ``out/name`` unless its Parquet footer reads
-    back (a cheap check: the footer is the last thing written, so a truncated file fails it)."""
-    import pyarrow.parquet as pq
-
-    path = Path(out) / name
-    if not path.exists():
-        raise TableError(f"'{path}' does not exist: {rebuild_hint(out, manifest)}")
-    try:
-        pq.read_metadata(path)
-    except Exception as err:  # noqa: BLE001 - pyarrow raises several types for a bad file
-        raise TableError(f"'{path}' is unreadable ({type(err).__name__}: "
-                         f"{str(err).splitlines()[0][:200]}): {rebuild_hint(out, manifest)}"
-                         ) from None
 
 
 def as_cells(df: pd.DataFrame) -> pd.DataFrame:
@@ -173,7 +126,6 @@ def map_bounds(manifest: dict, df: pd.DataFrame) -> dict | None:
     """The capture bounds drawn on a sweep's maps (:func:`lipmjax.core.capture.capture_bounds`):
     the most permissive lateral bound and each method's bound per onset (the manifest's
     ``capture``). None unless every push is lateral toward the swing foot."""
-    from lipmjax.core import capture
 
     if set(df["direction"].unique()) != {"toward_swing"}:
         return None  # the lateral bound applies to lateral (toward-swing) pushes only
@@ -189,8 +141,7 @@ def map_bounds(manifest: dict, df: pd.DataFrame) -> dict | None:
 
 def map_title(cfg: SweepConfig) -> str:
     """A map's short plain title (the details are in its caption and notes)."""
-    backend = {"point_mass": "point-mass model", "mjx": "rigid-body model (MJX)"}.get(
-        cfg.sweep.backend, cfg.sweep.backend)
+    backend = backends.get(cfg.sweep.backend).label or cfg.sweep.backend
     return f"Which pushes does each controller survive? (sweep '{cfg.sweep.name}', {backend})"
 
 
@@ -242,10 +193,13 @@ def sensitivity_table(df: pd.DataFrame, cfg: SweepConfig,
     return table
 
 
-def write_report(out: Path, log=print, formats: list[str] | None = None) -> dict:
+def write_report(out: Path, log=print, formats: list[str] | None = None,
+                 draw: Drawer | None = None) -> dict:
     """Redraw every figure and the summary of the sweep saved in ``out``, in ``formats``
-    (default: the config's ``[plot] formats``; none: the tables only, without importing
-    matplotlib)."""
+    (default: the config's ``[plot] formats``; none: the tables only). The figures are
+    :class:`~lipmjax.io.jobs.Figure` jobs handed to ``draw`` (the command line passes
+    :func:`lipmjax.viz.figure_pool.draw`); without a drawer they are not drawn, and the result's
+    ``"figures"`` lists them for the caller to draw."""
     out = Path(out)
     manifest_path = out / "manifest.json"
     if not manifest_path.exists():
@@ -293,7 +247,7 @@ def write_report(out: Path, log=print, formats: list[str] | None = None) -> dict
         if limit["reason"]:
             log(f"map {x} x {y}: {limit['reason']}")
         stem = f"map_{x}_{y}" + "".join(f"_{k}{v}" for k, v in spec["where"].items())
-        figures.append(figure_pool.Figure(
+        figures.append(Figure(
             "plot_fall_grids", (grids, x, y, methods, map_title(cfg), bound),
             {"duration": _fixed_duration(spec["where"], sub),
              "caption": mapinfo.averaged_text(sub, x, y, spec["where"], list(cfg.axes)),
@@ -305,7 +259,7 @@ def write_report(out: Path, log=print, formats: list[str] | None = None) -> dict
         onset = axes_table.axis_for(axes_table.TIMING, summary.columns)
         cell_rows = summary[summary["scope"] == "cell"]
         if cell_rows["limit_share"].notna().any():
-            figures.append(figure_pool.Figure(
+            figures.append(Figure(
                 "plot_limit_share", (cell_rows, onset, methods,
                                      f"{cfg.sweep.name}: share of each cell's ideal-controller "
                                      "limit recovered (largest recovered impulse / limit)"), {},
@@ -324,26 +278,30 @@ def write_report(out: Path, log=print, formats: list[str] | None = None) -> dict
         base = {name: float(np.asarray(value)) for name, value in
                 ((n, dict(iter_leaves(cfg.base_params()))[n]) for n in cfg.sensitivity.gains)}
         for metric in ("no_fall_fraction", "mean_recoverable_impulse") if formats else ():
-            figures.append(figure_pool.Figure(
+            figures.append(Figure(
                 "plot_sensitivity", (sens, metric, methods, base, limits,
                                      f"{cfg.sweep.name}: {metric.replace('_', ' ')}"), {},
                 f"sensitivity_{metric}"))
     if formats and (out / "boundary.parquet").exists():
         bdf = read_table(out, "boundary.parquet", manifest)
         x = axes_table.axis_for(axes_table.TIMING, bdf.columns)
-        figures.append(figure_pool.Figure(
+        figures.append(Figure(
             "plot_boundary", (bdf, x, methods, f"{cfg.sweep.name}: boundary mode"), {},
             f"boundary_{x}"))
-    written += figure_pool.draw(figures, out, formats)
+    if draw is not None and figures:
+        written += draw(figures, out, formats)
+    elif figures:
+        log(f"{len(figures)} figures not drawn: no drawer passed (the command line passes "
+            "lipmjax.viz.figure_pool.draw); the result's 'figures' lists them")
     log(overall_text(summary, methods))
-    return {"written": written, "summary": summary, "stage": stage}
+    return {"written": written, "summary": summary, "stage": stage,
+            "figures": [] if draw is not None else figures}
 
 
 def cells_as_rows(cells: pd.DataFrame) -> pd.DataFrame:
     """A cells table as one row per cell for the row-based tables (sensitivity, model gap):
     ``replica`` 0 and ``fell`` where any replica of the cell fell (with one replica: the
     scenario's own label)."""
-    from lipmjax.io.cells import FALL_COUNTS
 
     # a table written before a criterion was added (LEG_COLLISION) lacks its count: none fell by it
     counts = cells.reindex(columns=list(FALL_COUNTS), fill_value=0).to_numpy()

@@ -20,6 +20,10 @@ from lipmjax.backends import acceptance, margin
 from lipmjax.backends.point_mass import rollout
 from lipmjax.core.params import Params, getattr_path, set_by_name
 from lipmjax.methods import get
+from lipmjax.scenarios.config import parse_config
+from lipmjax.scenarios.grid import resolve_onsets, scenario_grid
+from lipmjax.sweep.program import batched_params, swept_leaf_columns
+from lipmjax.sweep.reference import cycle_reference
 
 
 @dataclasses.dataclass(frozen=True)
@@ -54,9 +58,6 @@ def push_batch(cfg, method: str, pushes: dict, dtype=jnp.float32) -> PushBatch:
     """The push set ``pushes`` (axes as in a ``[train]`` table) for ``method`` under the tuning
     config's base parameters, built by the sweep's own grid and onset machinery (onset phases
     on the method's unpushed cycle with its default gains)."""
-    from lipmjax.scenarios.config import parse_config
-    from lipmjax.scenarios.grid import resolve_onsets, scenario_grid
-    from lipmjax.sweep.runner import batched_params, cycle_reference, swept_leaf_columns
 
     t = cfg.tune
     sweep = parse_config({

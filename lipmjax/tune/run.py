@@ -16,9 +16,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from lipmjax.backends import acceptance
+from lipmjax.core.params import as_arrays, iter_leaves
+from lipmjax.methods import Method
 from lipmjax.scenarios.tune_config import TuneConfig, method_gains
 from lipmjax.tune import objective as ob
 from lipmjax.tune import optimizers as opt
+from lipmjax.tune.checkpoint import Journal
+from lipmjax.viz.tune_plot import convergence
 
 
 def _pad(xs: np.ndarray, k: int) -> np.ndarray:
@@ -48,9 +53,6 @@ def tune_method(cfg: TuneConfig, method: str, progress: bool = True, log=print,
     import jax.numpy as jnp
     from tqdm.auto import tqdm
 
-    from lipmjax.backends import acceptance
-    from lipmjax.core.params import as_arrays, iter_leaves
-    from lipmjax.methods import Method
 
     t0 = time.perf_counter()
     t = cfg.tune
@@ -192,7 +194,6 @@ def params_toml(results: list[dict]) -> str:
 
 
 def write_method(out: Path, res: dict, history: pd.DataFrame) -> None:
-    from lipmjax.viz.tune_plot import convergence
 
     out.mkdir(parents=True, exist_ok=True)
     (out / "tuned.json").write_text(json.dumps(res, indent=1) + "\n")
@@ -210,7 +211,6 @@ def run_tune(cfg: TuneConfig, out: Path, progress: bool = True, log=print,
     resumes (raises :class:`~lipmjax.tune.checkpoint.CheckpointError` before any work for a
     folder that holds another run's checkpoint). The journals are removed once every method's
     files are written."""
-    from lipmjax.tune.checkpoint import Journal
 
     folders = {m: out if len(cfg.tune.methods) == 1 else out / m for m in cfg.tune.methods}
     journals = ({m: Journal(folders[m], {"config": cfg.as_dict(), "method": m})

@@ -8,7 +8,7 @@ saved as PNG and PDF, took 5-6 s of a 15 s run on 2 cores, while the second core
 scenarios, and the report (:func:`draw`) hands them the figures (the main process then never
 imports matplotlib).
 
-A figure is a :class:`Figure` job: the name of a :mod:`lipmjax.viz.plotting` function, its
+A figure is a :class:`lipmjax.io.jobs.Figure` job: the name of a :mod:`lipmjax.viz.plotting` function, its
 arguments (small: a map receives each method's no-fall grid as arrays, never the rows) and
 the files to save. Every file is the one the main process would draw (same code, same
 matplotlib defaults): the PNGs are the same pixel for pixel with or without workers
@@ -24,11 +24,12 @@ a Python session (tests, notebooks) start none unless they call :func:`start`, s
 
 from __future__ import annotations
 
-import dataclasses
 import os
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
+
+from lipmjax.io.jobs import Figure
 
 # more would each cost an import of matplotlib and about 130 MB of memory for no gain on a
 # report of a few figures
@@ -39,17 +40,6 @@ _pool: ProcessPoolExecutor | None = None
 _workers = 0
 # figure stem -> the process id that drew it, for the last draw() (tests, diagnostics)
 DRAWN_BY: dict[str, int] = {}
-
-
-@dataclasses.dataclass(frozen=True)
-class Figure:
-    """One figure of a report: ``lipmjax.viz.plotting.<plot>(*args, **kwargs)`` saved as
-    ``<stem>.<ext>`` for each format."""
-
-    plot: str
-    args: tuple
-    kwargs: dict
-    stem: str
 
 
 def cores() -> int:

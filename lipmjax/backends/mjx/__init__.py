@@ -84,10 +84,11 @@ from lipmjax.backends.mjx.rollout import (
     rollout_methods,
     start_state,
     step,
+    sweep_params,
 )
 
 __all__ = [
-    "MIN_NORMAL_FORCE", "MODEL_FILE", "Geometry", "Measured", "MjxParams", "MjxState",
+    "MIN_NORMAL_FORCE", "MODEL_FILE", "Geometry", "Measured", "MjxParams", "MjxState", "sweep_params",
     "MjxTrace", "Plan", "c_model_for", "complete_tick", "controller_input", "desired_com",
     "fall_check", "finish", "geometry", "init", "joint_targets", "leg_ik", "load_model",
     "measure", "measure_c", "measured_zmp", "model_for", "observe_com", "physics", "physics_c",

@@ -5,8 +5,6 @@ sees (:func:`controller_input`) and the desired COM of a tick (:func:`desired_co
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import jax.numpy as jnp
 import mujoco
 import numpy as np
@@ -14,39 +12,9 @@ from mujoco import mjx
 
 from lipmjax.backends.mjx.legs import leg_gap
 from lipmjax.backends.mjx.model import Geometry, MjxParams, geometry
+from lipmjax.backends.mjx.state import Measured, MjxState
 from lipmjax.core import dynamics
 from lipmjax.core.params import Params
-from lipmjax.core.struct import pytree_dataclass
-
-if TYPE_CHECKING:
-    from lipmjax.backends.mjx.rollout import MjxState
-
-
-@pytree_dataclass
-class Measured:
-    """What is measured from a physics state (positions and velocities only).
-
-    Attributes:
-      com_pos: (3,) [m] world, COM of the whole robot (``subtree_com`` of the torso).
-      com_vel: (3,) [m/s] world, its velocity: the mass-weighted body COM velocities from
-        ``cvel`` (exact at the instant; no finite difference).
-      torso_pos: (3,) [m] world, the pelvis point (torso body frame origin).
-      tilt: () [rad] angle between the torso's z axis and the vertical.
-      sole_pos: (2, 3) [m] world, the real sole centres (left, right), on the sole plane.
-      sole_low: (2,) [m] height of the lowest sole corner of each foot (sphere bottoms).
-      body_low: () [m] lowest point of every non-sole geom (pelvis, chest, thighs, shanks).
-      leg_gap: () [m] smallest signed gap between the two legs' geoms, negative where they
-        interpenetrate (:func:`lipmjax.backends.mjx.legs.leg_gap`).
-    """
-
-    com_pos: jnp.ndarray
-    com_vel: jnp.ndarray
-    torso_pos: jnp.ndarray
-    tilt: jnp.ndarray
-    sole_pos: jnp.ndarray
-    sole_low: jnp.ndarray
-    body_low: jnp.ndarray
-    leg_gap: jnp.ndarray
 
 
 def _lowest_point(geo: Geometry, xpos, xmat, xp=jnp):

@@ -7,7 +7,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from lipmjax.backends.mjx.model import MjxParams
-from lipmjax.backends.mjx.observer import Measured
+from lipmjax.backends.mjx.state import Measured
 from lipmjax.core import support
 from lipmjax.core.outcome import Criterion
 from lipmjax.core.vec import Vec2

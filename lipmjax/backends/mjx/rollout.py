@@ -17,7 +17,6 @@ from lipmjax import methods as methods_lib
 from lipmjax.backends.mjx.ik import joint_targets, pose_com, pose_qpos, servo_inputs, torso_target
 from lipmjax.backends.mjx.model import MjxParams, c_model_for, geometry, model_for
 from lipmjax.backends.mjx.observer import (
-    Measured,
     controller_input,
     desired_com,
     measure,
@@ -25,6 +24,7 @@ from lipmjax.backends.mjx.observer import (
 )
 from lipmjax.backends.mjx.outcome import fall_check
 from lipmjax.backends.mjx.physics import measured_zmp, physics, physics_batch, physics_c
+from lipmjax.backends.mjx.state import Measured, MjxState
 from lipmjax.backends.point_mass import Trace
 from lipmjax.core import dynamics, oscillator, push, stepping, support
 from lipmjax.core import outcome as outcome_lib
@@ -42,37 +42,6 @@ _INIT_ITERS = 8
 # 1 mm of pelvis motion per m/s, small against the IK's curvature (the joint angles are smooth
 # over centimetres) and large against float32 rounding of the joint angles (1e-7 rad).
 _INIT_VEL_EPS = 1e-3
-
-
-@pytree_dataclass
-class MjxState:
-    """Rigid-body biped state between control ticks.
-
-    Attributes:
-      data: the ``mjx.Data`` (qpos, qvel, warm start, ...) at the end of the last tick.
-      meas: :class:`Measured` of ``data``.
-      com_des: (2,) [m] world, state of the COM-ZMP reference model (the desired COM).
-      vel_des: (2,) [m/s] world, its velocity.
-      ctrl: (10,) [rad] joint references at the end of the last tick.
-      com_offset: (3,) [m] COM minus pelvis in the desired configuration of the last tick.
-      feet: the controller's :class:`~lipmjax.core.controller.Feet` (the foot references).
-      zmp: (2,) [m] world, measured ZMP over the last tick (force-weighted over substeps).
-      push_dir: (2,) [-] world, unit direction of the push (fixed at its onset).
-      tick: () int32, number of ticks done; time is tick * dt.
-      outcome: the :class:`~lipmjax.core.outcome.Outcome` accumulated so far.
-    """
-
-    data: mjx.Data
-    meas: Measured
-    com_des: jnp.ndarray
-    vel_des: jnp.ndarray
-    ctrl: jnp.ndarray
-    com_offset: jnp.ndarray
-    feet: Feet
-    zmp: jnp.ndarray
-    push_dir: jnp.ndarray
-    tick: jnp.ndarray
-    outcome: Outcome
 
 
 @pytree_dataclass
@@ -446,3 +415,10 @@ def rollout_c(params: Params, method: Method, n_steps: int, mparams: MjxParams =
     trace = jax.tree_util.tree_map(lambda *x: np.stack([np.asarray(v) for v in x]), *traces)
     state, out = j_finish(params, state, mparams)
     return state, out, trace
+
+
+def sweep_params(sweep) -> MjxParams | None:
+    """The rigid body's own parameters for a sweep section (the registry's hook,
+    :meth:`lipmjax.backends.Backend.sweep_params`): the robot's limits on with ``sweep.limits``
+    (:meth:`MjxParams.with_limits`), else None (the defaults, :class:`MjxParams`)."""
+    return MjxParams().with_limits() if sweep.limits else None
