@@ -108,11 +108,10 @@ def step(params: Params, state: State, method: Method, record: bool = False):
     # push (its direction rule sees the soles at the tick's start, labelled by this tick's
     # pivot), then the exact integration of eqs. (1)-(2) with the ZMP and force held
     old = state.stance
-    switched = stance.pivot != old.pivot
-    push_dir = push.direction_at(params.push, state.push_dir,
-                                 vec.where(switched, old.swing_pos.xy, old.pivot_xy),
-                                 vec.where(switched, old.pivot_xy, old.swing_pos.xy), tick, dt)
-    f = push.force(params.push, push_dir, tick, dt)
+    old_left = old.pivot == support.LEFT
+    push_dir, f = push.tick_push(params.push, state.push_dir, stance.pivot == support.LEFT,
+                                 vec.where(old_left, old.pivot_xy, old.swing_pos.xy),
+                                 vec.where(old_left, old.swing_pos.xy, old.pivot_xy), tick, dt)
     com_pos, com_vel = vec.materialize(
         dynamics.lipm_step(state.com_pos, state.com_vel, cmd.zmp, f, robot.mass, zeta0, dt))
 

@@ -56,6 +56,17 @@ def direction_at(push, held_dir: Vec2, pivot_xy: Vec2, swing_xy: Vec2, tick, dt)
     return vec.where(at_onset, new, held_dir)
 
 
+def tick_push(push, held_dir: Vec2, pivot_is_left, left_xy: Vec2, right_xy: Vec2, tick,
+              dt) -> tuple[Vec2, Vec2]:
+    """The push of tick ``tick`` in every backend: its direction (:func:`direction_at`, with the
+    soles as they are at the tick's start, ``left_xy`` / ``right_xy``, labelled pivot and swing
+    by this tick's pivot, ``pivot_is_left``) and its average force (:func:`force`)."""
+    pivot_xy = vec.where(pivot_is_left, left_xy, right_xy)
+    swing_xy = vec.where(pivot_is_left, right_xy, left_xy)
+    direction = direction_at(push, held_dir, pivot_xy, swing_xy, tick, dt)
+    return direction, force(push, direction, tick, dt)
+
+
 def force(push, direction: Vec2, tick, dt) -> Vec2:
     """Average force [N] world of tick ``tick``."""
     return push.magnitude * overlap_fraction(push, tick, dt) * direction

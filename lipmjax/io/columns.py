@@ -14,6 +14,7 @@ import dataclasses
 
 from lipmjax.core.params import ParameterError, field_meta
 from lipmjax.core.params import describe as allowed
+from lipmjax.scenarios import axes as push_axes
 
 
 @dataclasses.dataclass(frozen=True)
@@ -36,6 +37,12 @@ class Column:
 _R, _S, _B, _G, _O, _C, _L = ("results", "summary", "boundary", "gap", "rollout", "cells",
                               "limits")
 
+def _push_columns() -> tuple[Column, ...]:
+    """The registered push axes' columns, from their rows (:mod:`lipmjax.scenarios.axes`):
+    the one place that says an axis's unit and meaning."""
+    return tuple(Column(a.name, a.unit, a.meaning, a.tables) for a in push_axes.AXES.values())
+
+
 COLUMNS: dict[str, Column] = {c.name: c for c in (
     # identity and the push
     Column("method", "name", "stepping method (lipmjax.methods)", (_R, _S, _B, _G, _O)),
@@ -44,17 +51,7 @@ COLUMNS: dict[str, Column] = {c.name: c for c in (
            "before replicas); with the method and replica it identifies a row", (_R, _B, _G)),
     Column("replica", "index", "replica of the scenario: 0 nominal, > 0 with the seeded "
            "jitter ([jitter], sweep.seed)", (_R, _B, _G)),
-    Column("magnitude", "N", "push force magnitude", (_R, _G, _O)),
-    Column("duration", "s", "push duration", (_R, _S, _B, _G, _O)),
-    Column("onset", "s", "push onset, nominal (without jitter): the axis value, or "
-           "cycle_start + onset_phase * period", (_R, _S, _B, _G, _O)),
-    Column("onset_phase", "-", "push onset as a phase in [0, 1) of the unpushed stepping cycle "
-           "(docs/sweeps.md, 'Onsets as a phase')", (_R, _S, _B, _G)),
-    Column("direction", "deg", "push direction, degrees from +x toward +y, or 'toward_swing' "
-           "(lateral, from the pivot foot toward the swing foot at the onset)",
-           (_R, _B, _G, _O)),
-    Column("impulse", "N s", "push impulse magnitude * duration (the grid value; see "
-           "impulse_delivered)", (_R, _G, _O)),
+    *_push_columns(),
     Column("varied", "name", "sensitivity sweeps: the gain varied in this row, 'base' for the "
            "base setting", (_R,)),
     Column("onset_applied", "s", "push onset as simulated: onset plus the replica's jitter",
@@ -146,6 +143,9 @@ COLUMNS: dict[str, Column] = {c.name: c for c in (
 def describe(name: str) -> Column:
     """The :class:`Column` of ``name``: from :data:`COLUMNS`, or a swept parameter's (its
     dotted name) from its field in :mod:`lipmjax.core.params`. KeyError for anything else."""
+    if name in push_axes.AXES:  # the live registry: an axis registered after import too
+        a = push_axes.AXES[name]
+        return Column(a.name, a.unit, a.meaning, a.tables)
     if name in COLUMNS:
         return COLUMNS[name]
 

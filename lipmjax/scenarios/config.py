@@ -40,8 +40,6 @@ from lipmjax.runtime.usage import set_text
 from lipmjax.scenarios import axes as axes_table
 from lipmjax.scenarios.slices import SLICE_RTOL
 
-PUSH_AXES = axes_table.PUSH_AXES
-
 
 class ConfigError(ValueError):
     """A sweep config (file, key or --set override) is invalid."""
@@ -210,7 +208,7 @@ class SweepConfig(_Strict):
 
     def param_axes(self) -> list[str]:
         """The parameters a sweep batches: its parameter axes and its sensitivity gains."""
-        return [a for a in self.axes if a not in PUSH_AXES] + list(self.sensitivity.gains)
+        return [a for a in self.axes if a not in axes_table.AXES] + list(self.sensitivity.gains)
 
     def settings(self) -> list[tuple[str, dict]]:
         """The sensitivity settings: ("base", {}) and (name, {name: value}) per value."""
@@ -249,31 +247,26 @@ def _params_with(overrides: str) -> Params:
 
 def _check_axes(cfg: SweepConfig) -> None:
     names = set(cfg.axes)
-    known = set(PUSH_AXES) | {n for n in leaf_names() if not n.startswith("push.")}
+    known = set(axes_table.names()) | {n for n in leaf_names() if not n.startswith("push.")}
     for name in names:
         if name not in known:
             raise ValueError(_unknown("axes", name, sorted(known)))
-    for role, required in axes_table.ROLES.items():  # one axis per role of the push
-        given = [n for n in axes_table.of_role(role) if n in names]
-        options = " or ".join(f"'{n}' [{axes_table.AXES[n].unit}]"
-                              for n in axes_table.of_role(role))
-        if len(given) > 1 or (required and not given):
-            raise ValueError(f"axes: give exactly one {role} axis: {options}")
     for name in names:
-        values = cfg.axis_values(name)
-        if not values:
+        if not cfg.axis_values(name):
             raise ValueError(f"axes.{name} = []: must hold at least one value")
-        if name in axes_table.AXES:
-            spec = axes_table.AXES[name]
-            if isinstance(cfg.axes[name], Range):  # finite floats: only the first out of bounds
-                bad = spec.first_out_of_bounds(np.asarray(values))
-                values = [] if bad is None else [values[bad]]
-            for v in values:
-                why = spec.check(v)
-                if why:
-                    shown = f"{v:g}" if isinstance(v, float) else repr(v)
-                    raise ValueError(f"axes.{name} value {shown}: {why}")
-            continue
+
+    def push_values(name):
+        values = cfg.axis_values(name)
+        if isinstance(cfg.axes[name], Range):  # finite floats: only the first out of bounds
+            bad = axes_table.AXES[name].first_out_of_bounds(np.asarray(values))
+            values = [values[0]] if bad is None else [values[bad]]
+        return values
+
+    push = [n for n in cfg.axes if n in axes_table.AXES]
+    axes_table.check_push_axes("axes", {n: push_values(n) for n in push}, cfg.sweep.horizon,
+                               "sweep.horizon")
+    for name in names - set(push):
+        values = cfg.axis_values(name)
         meta = field_meta(name)
         if field_shape(name) != ():
             raise ValueError(f"axes.{name}: parameter '{name}' holds "
@@ -292,11 +285,6 @@ def _check_axes(cfg: SweepConfig) -> None:
     for name in names:
         _check_distinct(f"axes.{name}", name, cfg.axis_values(name))
     # rules between axes and the horizon
-    if "impulse" in names and min(cfg.axis_values("duration")) <= 0:
-        raise ValueError("axes.duration: must be > 0 when the axes are in impulse")
-    if "onset" in names and max(cfg.axis_values("onset")) >= cfg.sweep.horizon:
-        raise ValueError(f"axes.onset value {max(cfg.axis_values('onset')):g}: must be before "
-                         f"sweep.horizon = {cfg.sweep.horizon:g} s")
     if "onset" in names:  # the axes form a product: the latest onset meets the longest push
         onset, duration = max(cfg.axis_values("onset")), max(cfg.axis_values("duration"))
         if onset + duration > cfg.sweep.horizon + PUSH_FIT_TOL:

@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 
 from lipmjax.core.params import iter_leaves
+from lipmjax.scenarios import axes as axes_table
 from lipmjax.scenarios.config import PUSH_FIT_TOL, SweepConfig
 from lipmjax.scenarios.jitter import JITTER_STREAMS, jitter_values
 
@@ -38,7 +39,7 @@ def scenario_grid(cfg: SweepConfig) -> pd.DataFrame:
                 part[name] = float(change.get(name, base[name]))
             parts.append(part)
         df = pd.concat(parts, ignore_index=True)
-    push_columns(df)
+    push_columns(df, cfg.base_params())
     df.insert(0, "scenario", np.arange(len(df), dtype=np.int64))
     reps = cfg.sweep.replicas
     df = df.loc[df.index.repeat(reps)].reset_index(drop=True)
@@ -65,8 +66,12 @@ def resolve_onsets(df: pd.DataFrame, cycle_start: float, period: float, horizon:
     """
 
     df = df.copy()
-    if "onset_phase" in df:
-        df["onset"] = cycle_start + df["onset_phase"] * period
+    # a timing axis resolved per method (onset_phase): its row gives the absolute onset
+    for name in [n for n in axes_table.of_role(axes_table.TIMING)
+                 if n in df and axes_table.AXES[n].per_method][:1]:
+        axis = axes_table.AXES[name]
+        df["onset"] = axis.leaves(axes_table.LeafContext(None, cycle_start, period), df[name],
+                                  *(df[u] for u in axis.uses))["push.onset"]
     onset = df["onset"].to_numpy() + df["jitter_onset"].to_numpy()
     if (onset < 0).any() or (onset >= horizon).any():
         raise ValueError("jittered onsets leave [0, horizon): reduce jitter.onset")
@@ -86,21 +91,28 @@ def resolve_onsets(df: pd.DataFrame, cycle_start: float, period: float, horizon:
 
 
 def swept_columns(cfg: SweepConfig) -> list[str]:
-    """Columns of the result table that identify a scenario."""
+    """Columns of the result table that identify a scenario: the built-in push columns (every
+    table has them), any other registered push axis the sweep has (its row in
+    :mod:`lipmjax.scenarios.axes`), then the sensitivity and parameter columns."""
     extra = (["varied"] if cfg.sensitivity.gains else []) + cfg.param_axes()
     phase = ["onset_phase"] if "onset_phase" in cfg.axes else []
+    plugged = [n for n in cfg.axes if n in axes_table.AXES and n not in axes_table.PUSH_AXES]
     return ["method", "scenario", "replica", "magnitude", "duration", "onset", *phase,
-            "direction", "impulse", *extra]
+            "direction", "impulse", *plugged, *extra]
 
 
-def push_columns(df: pd.DataFrame) -> None:
+def push_columns(df: pd.DataFrame, base) -> None:
     """Complete a grid's push columns in place: ``direction`` as text (``toward_swing`` where
-    the grid has no direction axis), and whichever of ``magnitude`` [N] / ``impulse`` [N s] the
-    grid does not sweep, from the other and ``duration``."""
+    the grid has no direction axis), ``magnitude`` [N] from the strength axis's row (itself,
+    or derived: impulse / duration, or a registered axis's rule, with the base parameters
+    ``base``), and ``impulse`` [N s] = magnitude * duration where it is not the axis."""
     if "direction" not in df:
         df["direction"] = "toward_swing"
     df["direction"] = df["direction"].astype(str)
-    if "impulse" in df:
-        df["magnitude"] = df["impulse"] / df["duration"]
-    else:
+    strength = axes_table.AXES[axes_table.axis_for(axes_table.STRENGTH, df.columns)]
+    if strength.name != "magnitude":
+        leaves = strength.leaves(axes_table.LeafContext(base), df[strength.name],
+                                 *(df[u] for u in strength.uses))
+        df["magnitude"] = leaves["push.magnitude"]
+    if "impulse" not in df:
         df["impulse"] = df["magnitude"] * df["duration"]

@@ -89,7 +89,7 @@ def averaged_text(df: pd.DataFrame, x: str, y: str, where: dict | None = None,
                   axes: list[str] | None = None) -> str:
     """What one cell of the (x, y) map of ``df`` holds, in words: the axes it averages over
     (their values), the replicas, and the slice (``where``)."""
-    axes = [a for a in (axes or [a for a in push_axes.PUSH_AXES if a in df.columns])
+    axes = [a for a in (axes or [a for a in push_axes.names() if a in df.columns])
             if a in df.columns and a not in (x, y)]
     # impulse and magnitude are one axis seen two ways: only the swept one is averaged
     if "impulse" in (x, y) or "magnitude" in (x, y):

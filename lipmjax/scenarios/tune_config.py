@@ -186,26 +186,9 @@ def tunable_names() -> list[str]:
 
 
 def _check_pushes(where: str, axes: dict, tune: TuneSection) -> None:
-    for role in (axes_table.STRENGTH, axes_table.DURATION, axes_table.TIMING):
-        given = [n for n in axes_table.of_role(role) if n in axes]
-        options = " or ".join(f"'{n}' [{axes_table.AXES[n].unit}]"
-                              for n in axes_table.of_role(role))
-        if len(given) != 1:
-            raise ValueError(f"{where}: give exactly one {role} axis: {options}")
+    axes_table.check_push_axes(where, axes, tune.horizon, "tune.horizon")
     for name, values in axes.items():
-        if not values:
-            raise ValueError(f"{where}.{name} = []: must hold at least one value")
-        for v in values:
-            why = axes_table.AXES[name].check(v)
-            if why:
-                shown = f"{v:g}" if isinstance(v, float) else repr(v)
-                raise ValueError(f"{where}.{name} value {shown}: {why}")
         _check_distinct(f"{where}.{name}", name, values)
-    if "impulse" in axes and min(axes["duration"]) <= 0:
-        raise ValueError(f"{where}.duration: must be > 0 when the pushes are given in impulse")
-    if "onset" in axes and max(axes["onset"]) >= tune.horizon:
-        raise ValueError(f"{where}.onset value {max(axes['onset']):g}: must be before "
-                         f"tune.horizon = {tune.horizon:g} s")
     if "onset_phase" in axes and tune.settle + 1.5 >= tune.horizon:
         raise ValueError(f"tune.horizon = {tune.horizon:g}: must exceed tune.settle + 1.5 s "
                          "when onsets are given as phases")

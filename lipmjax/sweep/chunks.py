@@ -19,6 +19,7 @@ import numpy as np
 import pandas as pd
 
 from lipmjax.core.params import encode, field_meta, iter_leaves
+from lipmjax.scenarios import axes as axes_table
 from lipmjax.scenarios.config import PUSH_FIT_TOL, Range, SweepConfig
 from lipmjax.scenarios.grid import push_columns
 from lipmjax.scenarios.jitter import (  # noqa: F401 - re-exported (the device's grid decode)
@@ -71,7 +72,7 @@ class LazyGrid:
             for name in self.cfg.sensitivity.gains:
                 vals = np.array([float(change.get(name, base[name])) for _, change in self.settings])
                 df[name] = vals[which]
-        push_columns(df)
+        push_columns(df, self.cfg.base_params())
         df.insert(0, "scenario", s)
         return df
 
@@ -153,31 +154,33 @@ def grid_tables(grid: LazyGrid, cycle_start: float, period: float) -> GridTables
             return col.astype(bool)
         return col.astype(np.float64)
 
-    duration = values("duration")
-    leaves = {"push.duration": (duration, (pos["duration"],))}
-    if "impulse" in grid.names:
-        leaves["push.magnitude"] = ((values("impulse")[:, None] / duration[None, :]).ravel(),
-                                    (pos["impulse"], pos["duration"]))
-    else:
-        leaves["push.magnitude"] = (values("magnitude"), (pos["magnitude"],))
-    key = "onset_phase" if "onset_phase" in grid.names else "onset"
-    onset = (cycle_start + values("onset_phase") * period if key == "onset_phase"
-             else values("onset"))
-    leaves["push.onset"] = (onset, (pos[key],))
+    # the push leaves from the push axes' rows (lipmjax.scenarios.axes), role by role: each
+    # leaf a table over the grid positions of the axes it depends on (impulse: impulse and
+    # duration, their outer product), the absent roles' defaults a table of one value
+    ctx = axes_table.LeafContext(cfg.base_params(), cycle_start, period)
+    leaves = {}
+    for role in (axes_table.DURATION, axes_table.STRENGTH, axes_table.TIMING,
+                 axes_table.DIRECTION):
+        given = [n for n in axes_table.of_role(role) if n in grid.names]
+        if not given:
+            absent = next((a.absent for a in axes_table.AXES.values()
+                           if a.role == role and a.absent is not None), {})
+            leaves |= {leaf: (np.array([v]), ()) for leaf, v in absent.items()}
+            continue
+        axis = axes_table.AXES[given[0]]
+        used = (axis.name, *axis.uses)
+        cols = [grid.columns[grid.names.index(n)].to_numpy() for n in used]
+        cols = [c if axes_table.AXES[n].role == axes_table.DIRECTION else c.astype(np.float64)
+                for n, c in zip(used, cols)]
+        mesh = np.meshgrid(*cols, indexing="ij") if len(cols) > 1 else cols
+        for leaf, table in axis.leaves(ctx, *(m.ravel() for m in mesh)).items():
+            leaves[leaf] = (np.asarray(table), tuple(pos[n] for n in used))
+    onset, duration = leaves["push.onset"][0], leaves["push.duration"][0]
     end = onset[:, None] + duration[None, :]
     if (end > cfg.sweep.horizon + PUSH_FIT_TOL).any():
         raise ValueError(f"a push ends after sweep.horizon = {cfg.sweep.horizon:g} s: onset "
                          f"{onset.max():g} s + duration {duration.max():g} s; raise "
                          "sweep.horizon (or drop late onsets / long durations)")
-    if "direction" in grid.names:
-        col = grid.columns[grid.names.index("direction")].to_numpy().astype(str)
-        toward = col == "toward_swing"
-        deg = np.array([90.0 if t else float(v) for v, t in zip(col, toward)])
-        leaves["push.direction"] = (deg, (pos["direction"],))
-        leaves["push.toward_swing"] = (toward, (pos["direction"],))
-    else:
-        leaves["push.direction"] = (np.array([90.0]), ())
-        leaves["push.toward_swing"] = (np.array([True]), ())
     leaves["initial.com_pos"] = (np.asarray(cfg.base_params().initial.com_pos,
                                             np.float64)[None, :], ())
     if grid.settings:

@@ -72,7 +72,7 @@ def gap_table(point_mass: pd.DataFrame, rigid: pd.DataFrame) -> pd.DataFrame:
     (within :data:`PUSH_RTOL`); else ValueError naming the first differing row."""
     import numpy as np
 
-    keep = [name for name in (*axes_table.PUSH_AXES, "toward_swing") if name in point_mass]
+    keep = [name for name in (*axes_table.names(), "toward_swing") if name in point_mass]
     missing = [c for c in keep if c not in rigid]
     if missing:
         raise ValueError(f"the sweeps hold different pushes: the point-mass table has the push "

@@ -20,6 +20,7 @@ from lipmjax.core.params import as_arrays, encode, field_meta, iter_leaves, set_
 from lipmjax.io import cells
 from lipmjax.methods import Method
 from lipmjax.runtime import export_cache
+from lipmjax.scenarios import axes as axes_table
 from lipmjax.scenarios.config import ConfigError, SweepConfig
 from lipmjax.sweep import chunks
 from lipmjax.sweep.chunks import LazyGrid, jitter_dtype
@@ -105,17 +106,18 @@ def swept_leaf_columns(df: pd.DataFrame, cfg: SweepConfig) -> dict[str, np.ndarr
     com0 = np.asarray(base.initial.com_pos, dt)
     onset = (df["onset"].to_numpy(dt) + df["jitter_onset"].to_numpy(dt) if "jitter_onset" in df
              else df["onset_applied"].to_numpy(dt))
-    direction = df["direction"].to_numpy()
-    toward = direction == "toward_swing"
-    # degrees per distinct direction (a handful), not per row
-    codes, uniques = pd.factorize(direction)
-    degrees = np.array([90.0 if u == "toward_swing" else float(u) for u in uniques], np.float64)
+    # the push leaves from the push axes' rows (lipmjax.scenarios.axes): the grid completed the
+    # magnitude from the strength axis (lipmjax.scenarios.grid.push_columns) and the onsets
+    # per method (resolve_onsets), so the rows' columns here are magnitude, duration and
+    # direction; the onset is the resolved one with its jitter
+    push = axes_table.leaves_of(axes_table.LeafContext(base), {
+        n: df[n].to_numpy() for n in ("magnitude", "duration", "direction")})
     cols = {
-        "push.magnitude": df["magnitude"].to_numpy(np.float64),
-        "push.duration": df["duration"].to_numpy(np.float64),
+        "push.magnitude": push["push.magnitude"].astype(np.float64),
+        "push.duration": push["push.duration"].astype(np.float64),
         "push.onset": onset.astype(np.float64),
-        "push.direction": degrees[codes],
-        "push.toward_swing": toward,
+        "push.direction": push["push.direction"],
+        "push.toward_swing": push["push.toward_swing"],
         "initial.com_pos": (com0 + df[["jitter_com_x", "jitter_com_y"]].to_numpy(dt)
                             ).astype(np.float64),
     }

@@ -172,12 +172,10 @@ def plan(params: Params, state: MjxState, method: Method, mparams: MjxParams = M
 
     # the push: the point-mass backend's profile and direction rule
     tick = state.tick.astype(jnp.result_type(dt))
-    left_pivot = feet.pivot == support.LEFT
     old = state.feet.foot_pos
-    push_dir = push.direction_at(params.push, Vec2.of(state.push_dir),
-                                 Vec2.of(jnp.where(left_pivot, old[0, :2], old[1, :2])),
-                                 Vec2.of(jnp.where(left_pivot, old[1, :2], old[0, :2])), tick, dt)
-    force = push.force(params.push, push_dir, tick, dt)
+    push_dir, force = push.tick_push(params.push, Vec2.of(state.push_dir),
+                                     feet.pivot == support.LEFT, Vec2.of(old[0, :2]),
+                                     Vec2.of(old[1, :2]), tick, dt)
     push_dir, force = push_dir.array(), force.array()
     return Plan(feet=feet, command=cmd, com_des=com_des, vel_des=vel_des, com_offset=com_offset,
                 ctrl=ctrl, ctrl_seq=ctrl_seq, push_dir=push_dir, force=force)
