@@ -270,7 +270,8 @@ def folders(tmp_path_factory):
 def recorder(monkeypatch):
     """Replace the work by a check of what reaches it, and the figure processes by nothing."""
     import lipmjax.app.cli as cli
-    import lipmjax.app.replay as replay
+    import lipmjax.sweep.plan as plan
+    import lipmjax.sweep.replay as replay
     import lipmjax.sweep.runner as runner
     import lipmjax.tune.run as tune_run
     from lipmjax.viz import figure_pool
@@ -300,7 +301,7 @@ def recorder(monkeypatch):
         raise Accepted("replay")
 
     monkeypatch.setattr(runner, "run_sweep", run_sweep)
-    monkeypatch.setattr(runner, "dry_run", dry_run)
+    monkeypatch.setattr(plan, "dry_run", dry_run)
     monkeypatch.setattr(tune_run, "run_tune", run_tune)
     monkeypatch.setattr(cli, "_rollout_params", rollout_params)
     monkeypatch.setattr(replay, "replay_row", replay_row)

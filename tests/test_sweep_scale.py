@@ -333,7 +333,7 @@ def test_a_sweep_too_large_for_host_memory_is_refused_before_work(tmp_path, caps
 def test_manifest_stages_and_plot_of_an_unfinished_sweep(tmp_path, monkeypatch, capsys):
     """The manifest says 'boundary' while boundary mode runs (not 'finished'); a sweep
     interrupted there is drawn with a note saying it is unfinished."""
-    from lipmjax.sweep import boundary
+    from lipmjax.sweep import runner
 
     # one method (the stages are the same for every method), no replicas
     body = REDUCED_DEFAULT.replace("replicas = 3", "replicas = 1").replace(
@@ -351,7 +351,7 @@ def test_manifest_stages_and_plot_of_an_unfinished_sweep(tmp_path, monkeypatch, 
         seen.append(json.loads((Path(out) / "manifest.json").read_text())["stage"])
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(boundary, "run_boundary", interrupted)
+    monkeypatch.setattr(runner, "run_boundary", interrupted)  # (the runner calls it)
     assert _sweep(cfg, out) == 130
     assert seen == ["boundary"]
     manifest = json.loads((out / "manifest.json").read_text())

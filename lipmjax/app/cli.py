@@ -219,9 +219,6 @@ def _row_index(text: str) -> int:
     return value
 
 
-# [s] a push may end this far after the horizon and still count as inside it: far above the
-# float64 rounding of onset + duration (1e-15 s), far below a control period (0.01 s)
-PUSH_FIT_TOL = 1e-9
 
 
 # the push options of `rollout` and the parameter each sets (their defaults: an unpushed
@@ -292,6 +289,8 @@ def _rollout_params(args):
     if onset >= horizon:
         raise UsageError(f"{src}{on} = {onset:g}: must be before the horizon, {horizon:g} s "
                          "(--horizon)")
+    from lipmjax.core.push import PUSH_FIT_TOL
+
     if float(params.push.magnitude) > 0 and onset + duration > horizon + PUSH_FIT_TOL:
         raise UsageError(f"{src}{on} + {du} = {onset:g} + {duration:g} = "
                          f"{onset + duration:g} s: the push must end within the horizon, "

@@ -16,6 +16,10 @@ import jax.numpy as jnp
 from lipmjax.core import vec
 from lipmjax.core.vec import Vec2
 
+# [s] a push may end this far after the horizon and still count as inside it: far above the
+# float64 rounding of onset + duration (1e-15 s), far below a control period (0.01 s)
+PUSH_FIT_TOL = 1e-9
+
 # [ticks] times this close to a tick boundary are on it: above the float32 rounding of
 # t / dt for t up to ~100 s (1e-7 relative), far below any physical push timing (1e-5 s).
 SNAP_TICKS = 1e-3

@@ -163,6 +163,13 @@ ENTRY_POINT_GROUP = "lipmjax.methods"
 
 _REGISTRY: dict[str, SteppingMethod] = {}
 _loaded = False
+_generation = 0  # counts the changes of the registry (caches of Params() key on it)
+
+
+def generation() -> int:
+    """A number that changes whenever a method is registered or removed: what a cache of
+    ``Params()`` (whose gain sections follow the registry) must include in its key."""
+    return _generation
 
 
 def _load_entry_points() -> None:
@@ -201,14 +208,18 @@ def register(method: SteppingMethod, replace: bool = False) -> SteppingMethod:
                          f"not {method.gains!r}")
     if method.name in _REGISTRY and not replace and _REGISTRY[method.name] is not method:
         raise ValueError(f"a stepping method named {method.name!r} is already registered")
+    global _generation
     _REGISTRY[method.name] = method
+    _generation += 1
     return method
 
 
 def unregister(name: str) -> None:
     """Remove a registered method (built-ins included; for tests and plug-ins)."""
+    global _generation
     _load_entry_points()
-    _REGISTRY.pop(name.lower(), None)
+    if _REGISTRY.pop(name.lower(), None) is not None:
+        _generation += 1
 
 
 def names() -> tuple[str, ...]:

@@ -20,6 +20,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from lipmjax import backends
+from lipmjax.core import stepping
 from lipmjax.core.params import (
     ParameterError,
     Params,
@@ -35,6 +36,7 @@ from lipmjax.core.params import (
     set_by_name,
     validate,
 )
+from lipmjax.core.push import PUSH_FIT_TOL
 from lipmjax.methods import names
 from lipmjax.runtime.usage import set_text
 from lipmjax.scenarios import axes as axes_table
@@ -220,7 +222,7 @@ class SweepConfig(_Strict):
     def base_params(self) -> Params:
         """The sweep's parameters before any axis: the defaults with ``[params]`` applied
         (built once per distinct ``[params]``; a frozen pytree, shared by every caller)."""
-        return _params_with(json.dumps(self.params, sort_keys=True))
+        return _params_with(json.dumps(self.params, sort_keys=True), stepping.generation())
 
     def as_dict(self) -> dict:
         return self.model_dump(mode="json")
@@ -237,8 +239,10 @@ class SweepConfig(_Strict):
 
 
 @functools.lru_cache(maxsize=64)
-def _params_with(overrides: str) -> Params:
-    """Params() with the JSON object ``overrides`` (dotted name -> value) applied."""
+def _params_with(overrides: str, registry: int) -> Params:
+    """Params() with the JSON object ``overrides`` (dotted name -> value) applied; ``registry``:
+    the method registry's :func:`~lipmjax.core.stepping.generation` (``Params()`` holds a gain
+    section per registered method)."""
     params = Params()
     for key, value in json.loads(overrides).items():
         params = set_by_name(params, key, value)
@@ -390,9 +394,6 @@ def _list_text(values: list) -> str:
     return "[" + ", ".join(f"{v:g}" if isinstance(v, float) else repr(v) for v in values) + "]"
 
 
-# [s] a push may end this far after the horizon and still fit: above the float64 rounding of
-# onset + duration, far below a control period
-PUSH_FIT_TOL = 1e-9
 
 
 def slice_values(cfg: SweepConfig, key: str) -> list:

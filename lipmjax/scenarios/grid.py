@@ -14,8 +14,9 @@ import numpy as np
 import pandas as pd
 
 from lipmjax.core.params import iter_leaves
+from lipmjax.core.push import PUSH_FIT_TOL
 from lipmjax.scenarios import axes as axes_table
-from lipmjax.scenarios.config import PUSH_FIT_TOL, SweepConfig
+from lipmjax.scenarios.config import SweepConfig
 from lipmjax.scenarios.jitter import JITTER_STREAMS, jitter_values
 
 

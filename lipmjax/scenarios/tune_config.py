@@ -13,6 +13,7 @@ from typing import Any, Literal
 
 from pydantic import Field, ValidationError, field_validator, model_validator
 
+from lipmjax.core import stepping
 from lipmjax.core.params import (
     LandingTarget,
     ParameterError,
@@ -76,21 +77,27 @@ class TuneSection(_Strict):
 
 
 class PushSet(_Strict):
-    """A push set: the product of its axes, lateral toward the swing foot."""
+    """A push set: the product of its axes, lateral toward the swing foot. Its keys are push
+    axes of :mod:`lipmjax.scenarios.axes` (any registered one but the direction: the pushes
+    are lateral), read by the same rows as a sweep's ``[axes]``."""
 
-    magnitude: AxisValues | None = None
-    impulse: AxisValues | None = None
-    duration: AxisValues
-    onset: AxisValues | None = None
-    onset_phase: AxisValues | None = None
+    values: dict[str, AxisValues]
+
+    @model_validator(mode="before")
+    @classmethod
+    def _names(cls, raw):
+        if not isinstance(raw, dict):
+            return raw
+        allowed = [n for n in axes_table.names()
+                   if axes_table.AXES[n].role != axes_table.DIRECTION]
+        for name in raw:
+            if name not in allowed:
+                raise ValueError(f"unknown name {name!r}; allowed: {', '.join(sorted(allowed))}")
+        return {"values": raw}
 
     def axes(self) -> dict[str, list]:
-        out = {}
-        for name in ("magnitude", "impulse", "duration", "onset", "onset_phase"):
-            spec = getattr(self, name)
-            if spec is not None:
-                out[name] = spec.values() if isinstance(spec, Range) else list(spec)
-        return out
+        return {name: spec.values() if isinstance(spec, Range) else list(spec)
+                for name, spec in self.values.items()}
 
 
 class TuneConfig(_Strict):
@@ -159,12 +166,12 @@ def _check_gains(cfg: TuneConfig) -> None:
         meta = field_meta(name)
         for v in (low, high):
             try:
-                validate(set_by_name(_params_with("{}"), name, v))
+                validate(set_by_name(_params_with("{}", stepping.generation()), name, v))
             except ParameterError:
                 raise ValueError(f"gains.{name} = {bounds}: bound {v:g} outside the "
                                  f"parameter's range ({describe(meta)})") from None
             try:
-                check_model(set_by_name(_params_with("{}"), name, v), cfg.tune.horizon,
+                check_model(set_by_name(_params_with("{}", stepping.generation()), name, v), cfg.tune.horizon,
                             "tune.horizon")
             except ParameterError as err:
                 raise ValueError(f"gains.{name} = {bounds}: bound {v:g}: {err}") from None
@@ -180,7 +187,7 @@ def tunable_names() -> list[str]:
     import numpy as np
 
 
-    return [n for n, value, meta in iter_fields(_params_with("{}"))
+    return [n for n, value, meta in iter_fields(_params_with("{}", stepping.generation()))
             if meta["kind"] == "real" and np.ndim(value) == 0
             and not n.startswith(("push.", "initial."))]
 
@@ -218,7 +225,9 @@ def parse_tune_config(raw: dict, source: str = "<config>",
     try:
         cfg = TuneConfig.model_validate(raw)
     except ValidationError as err:
-        msg = format_validation(err, TuneConfig)
+        # a push set's axes are its own keys (PushSet.values holds them)
+        msg = format_validation(err, TuneConfig).replace("train.values.", "train.").replace(
+            "heldout.values.", "heldout.")
         raise ConfigError(f"{_origin_of(msg, origins or {}, source)}: {msg}") from None
     check_params(cfg.params, cfg.tune.horizon, "tune.horizon", source, origins or {})
     try:

@@ -19,8 +19,9 @@ import numpy as np
 import pandas as pd
 
 from lipmjax.core.params import encode, field_meta, iter_leaves
+from lipmjax.core.push import PUSH_FIT_TOL
 from lipmjax.scenarios import axes as axes_table
-from lipmjax.scenarios.config import PUSH_FIT_TOL, Range, SweepConfig
+from lipmjax.scenarios.config import Range, SweepConfig
 from lipmjax.scenarios.grid import push_columns
 from lipmjax.scenarios.jitter import (  # noqa: F401 - re-exported (the device's grid decode)
     JITTER_STREAMS,
