@@ -15,7 +15,7 @@ from lipmjax import methods
 from lipmjax.backends.point_mass import rollout
 from lipmjax.core.params import Leaf, ParameterError, Params, as_arrays, leaf_names, real, validate
 from lipmjax.core.stepping import SteppingMethod, SwingInput
-from lipmjax.core.struct import pytree_dataclass
+from lipmjax.core.struct import Struct, pytree_dataclass
 from lipmjax.core.vec import Vec3
 from lipmjax.io.columns import describe
 from lipmjax.scenarios import axes
@@ -30,7 +30,7 @@ from lipmjax.tune.run import run_tune
 
 
 @pytree_dataclass
-class FirstOrderGains:
+class FirstOrderGains(Struct):
     """Gains of the first-order method (``params.first_order``).
 
     Attributes:

@@ -13,12 +13,12 @@ from benchmarks import check_engines
 from lipmjax.backends import kernel
 from lipmjax.backends.point_mass import batched_rollout, rollout
 from lipmjax.core.controller import Method
-from lipmjax.core.struct import pytree_dataclass
+from lipmjax.core.struct import Struct, pytree_dataclass
 from lipmjax.core.vec import Vec2
 
 
 @pytree_dataclass
-class _P:
+class _P(Struct):
     a: jnp.ndarray      # per scenario
     b: jnp.ndarray      # shared
     v: jnp.ndarray      # (2,) shared vector
@@ -26,7 +26,7 @@ class _P:
 
 
 @pytree_dataclass
-class _S:
+class _S(Struct):
     x: Vec2
     k: jnp.ndarray      # int32 counter
     hit: jnp.ndarray    # bool latch

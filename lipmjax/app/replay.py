@@ -62,7 +62,7 @@ def cmd_replay(args) -> int:
         setup()
     import jax
 
-    x64_before = jax.config.jax_enable_x64
+    x64_before = jax.config.jax_enable_x64  # type: ignore[attr-defined]  # (flags are not in jax's stubs)
     if cfg.sweep.x64:
         jax.config.update("jax_enable_x64", True)
     try:

@@ -78,7 +78,7 @@ def _sweep(cfg, out: Path, args) -> int:
         use_default_cache()
 
     distributed.maybe_initialize()
-    x64_before = jax.config.jax_enable_x64
+    x64_before = jax.config.jax_enable_x64  # type: ignore[attr-defined]  # (flags are not in jax's stubs)
     if cfg.sweep.x64:
         jax.config.update("jax_enable_x64", True)
     from lipmjax.sweep.plan import dry_run

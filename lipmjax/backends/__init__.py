@@ -21,6 +21,7 @@ import dataclasses
 import importlib
 from collections.abc import Callable
 from types import ModuleType
+from typing import Any
 
 from lipmjax.core.outcome import Outcome
 from lipmjax.runtime.xla_flags import avoid_mjx_cpu_deadlock
@@ -100,7 +101,7 @@ class Backend:
     def finish(self) -> Callable:
         return self.load().finish
 
-    def sweep_params(self, sweep) -> object | None:
+    def sweep_params(self, sweep) -> Any:
         """The backend's own parameters for a sweep section (``sweep.limits``), passed as the
         rollout's last argument; None: the rollout's defaults."""
         return self.load().sweep_params(sweep) if self.limits else None

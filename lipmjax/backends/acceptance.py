@@ -16,7 +16,7 @@ import jax.numpy as jnp
 from lipmjax.backends.point_mass import init, step
 from lipmjax.core.params import Params
 from lipmjax.core.stepping import SteppingMethod
-from lipmjax.core.struct import pytree_dataclass
+from lipmjax.core.struct import Struct, pytree_dataclass
 from lipmjax.methods import get
 
 HORIZON = 20.0  # [s] unpushed stepping
@@ -27,7 +27,7 @@ PEAK_LOW, PEAK_HIGH = 0.8, 1.05  # the lift reaches about h (docs/tuning.md)
 
 
 @pytree_dataclass
-class Acceptance:
+class Acceptance(Struct):
     """The in-place checks of one setting.
 
     Attributes:

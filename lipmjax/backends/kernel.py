@@ -126,7 +126,7 @@ def scan_blocks(step: Callable, params, in_axes, state0, n_steps: int, *,
                          "step is float32 only (jaxlib 0.10's clamp mixes f32 constants into "
                          "f64 code): use the xla engine for float64")
     p_leaves, p_tree = jax.tree_util.tree_flatten(params)
-    p_axes = p_tree.flatten_up_to(in_axes)
+    p_axes = p_tree.flatten_up_to(in_axes)  # type: ignore[attr-defined]  # (not in jax's stubs)
     s_leaves, s_tree = jax.tree_util.tree_flatten(state0)
     n = int(s_leaves[0].shape[0])
     p_layout = _layout(p_leaves, p_axes)

@@ -36,7 +36,7 @@ import jax.numpy as jnp
 from lipmjax.backends.point_mass import init, step
 from lipmjax.core import support
 from lipmjax.core.params import Params
-from lipmjax.core.struct import pytree_dataclass
+from lipmjax.core.struct import Struct, pytree_dataclass
 from lipmjax.methods import get
 
 # [m] temperature of the soft minimum over ticks. Survivors' minima that matter (near the
@@ -54,7 +54,7 @@ SCORE_SCALE = 0.05
 
 
 @pytree_dataclass
-class Margin:
+class Margin(Struct):
     """The smooth margin of one rollout and the hard label it stands for.
 
     Attributes:

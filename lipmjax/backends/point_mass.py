@@ -18,7 +18,8 @@ from lipmjax.core import outcome as outcome_lib
 from lipmjax.core.controller import Command, Feet, Method, Stance, control_stance, nominal_stance
 from lipmjax.core.outcome import Outcome
 from lipmjax.core.params import Params
-from lipmjax.core.struct import pytree_dataclass
+from lipmjax.core.stepping import MethodLike
+from lipmjax.core.struct import Struct, pytree_dataclass
 from lipmjax.core.vec import Vec2
 
 __all__ = ["ENGINES", "XLA_CPU_BLOCK", "Command", "Feet", "Method", "Stance", "State", "Trace",
@@ -27,7 +28,7 @@ __all__ = ["ENGINES", "XLA_CPU_BLOCK", "Command", "Feet", "Method", "Stance", "S
 
 
 @pytree_dataclass
-class State:
+class State(Struct):
     """Point-mass biped state between control ticks: one scalar leaf per component (under
     ``vmap`` every leaf is a (batch,) array, so a tick fuses into few loops:
     docs/performance.md).
@@ -56,7 +57,7 @@ class State:
 
 
 @pytree_dataclass
-class Trace:
+class Trace(Struct):
     """Per-tick record of a rollout (``record=True``); the leading axis is time.
 
     Attributes:
@@ -94,7 +95,7 @@ def init(params: Params) -> State:
     )
 
 
-def step(params: Params, state: State, method: Method, record: bool = False):
+def step(params: Params, state: State, method: MethodLike, record: bool = False):
     """One control tick: controller -> push -> exact LIPM step -> outcome.
 
     Returns (State, Trace or None); the trace (``record``) is built only when asked for.
@@ -139,7 +140,7 @@ def step(params: Params, state: State, method: Method, record: bool = False):
     return new, trace
 
 
-def rollout(params: Params, method: Method, n_steps: int, record: bool = False,
+def rollout(params: Params, method: MethodLike, n_steps: int, record: bool = False,
             unroll: int = 1):
     """Run ``n_steps`` control ticks from :func:`init` with one ``lax.scan``.
 
@@ -169,7 +170,7 @@ def finish(params: Params, state: State):
     return state.replace(outcome=out), out
 
 
-def rollout_batch(params: Params, method: Method, n_steps: int, record: bool = False):
+def rollout_batch(params: Params, method: MethodLike, n_steps: int, record: bool = False):
     """:func:`rollout` of a batch: every leaf of ``params`` carries a leading batch axis
     (:func:`lipmjax.core.params.stack`). Returns (Outcome, Trace or None), batched: the mirror of
     :func:`lipmjax.backends.mjx.rollout_batch` (the final states are dropped). ``method``, ``n_steps``
@@ -216,7 +217,7 @@ def map_blocks(fn, params, in_axes, block: int | None):
     then cut (fewer than 16 padded scenarios per block).
     ``block`` None, or a batch of at most ``block``: ``fn(params)``."""
     leaves, treedef = jax.tree_util.tree_flatten(params)
-    axes = treedef.flatten_up_to(in_axes)
+    axes = treedef.flatten_up_to(in_axes)  # type: ignore[attr-defined]  # (not in jax's stubs)
     batched = [leaf for leaf, a in zip(leaves, axes) if a == 0]
     if not batched:
         raise ValueError("map_blocks: no leaf is batched (in_axes has no 0)")
@@ -242,7 +243,7 @@ def map_blocks(fn, params, in_axes, block: int | None):
     return jax.tree_util.tree_map(lambda o: o.reshape((n_blocks * block,) + o.shape[2:])[:n], out)
 
 
-def _scan_vmapped(params: Params, in_axes, method: Method, n_steps: int):
+def _scan_vmapped(params: Params, in_axes, method: MethodLike, n_steps: int):
     """``vmap(rollout)`` without a trace, as one scan over a vmapped :func:`step`: the same
     operations, traced faster (vmapping a scan batches its body again until the batching of
     the carry is settled). Returns (final State, Outcome), batched."""
@@ -252,7 +253,7 @@ def _scan_vmapped(params: Params, in_axes, method: Method, n_steps: int):
     return jax.vmap(finish, in_axes=(in_axes, 0))(params, state)
 
 
-def batched_rollout(params: Params, in_axes, method: Method, n_steps: int,
+def batched_rollout(params: Params, in_axes, method: MethodLike, n_steps: int,
                     engine: str = "xla", interpret: bool = False, block: int | str | None = "auto",
                     num_warps: int | None = None, final_state: bool = True):
     """:func:`rollout` of every scenario of ``params`` (batched where ``in_axes`` is 0, as for
@@ -275,6 +276,7 @@ def batched_rollout(params: Params, in_axes, method: Method, n_steps: int,
         raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
     if block == "auto":
         block = default_block(engine, jax.default_backend())
+    assert not isinstance(block, str), block
     if engine == "xla":
         if not final_state:
             return None, map_blocks(lambda p: _scan_vmapped(p, in_axes, method, n_steps)[1],

@@ -22,13 +22,19 @@ import jax.numpy as jnp
 
 from lipmjax.core import dynamics, landing, leg, oscillator, support, vec
 from lipmjax.core.params import Params
-from lipmjax.core.stepping import Method, SteppingMethod, SwingInput, get  # noqa: F401 - Method re-exported (the registry)
-from lipmjax.core.struct import pytree_dataclass
+from lipmjax.core.stepping import (  # noqa: F401 - Method re-exported (the registry)
+    Method,
+    MethodLike,
+    SteppingMethod,
+    SwingInput,
+    get,
+)
+from lipmjax.core.struct import Struct, pytree_dataclass
 from lipmjax.core.vec import Vec2, Vec3
 
 
 @pytree_dataclass
-class Feet:
+class Feet(Struct):
     """The controller's feet as (left, right) arrays.
 
     Attributes:
@@ -47,7 +53,7 @@ class Feet:
 
 
 @pytree_dataclass
-class Stance:
+class Stance(Struct):
     """The controller's feet as it works with them: the pivot foot and the swing foot.
 
     The pivot foot is always grounded and at rest (it changes only in double support, to the
@@ -96,7 +102,7 @@ class Stance:
 
 
 @pytree_dataclass
-class Command:
+class Command(Struct):
     """What one control tick decided, for the plant, the outcome stage and the trace.
 
     Attributes:
@@ -168,7 +174,7 @@ def floor_contact(old_pos: Vec3, new_pos: Vec3, new_vel: Vec3, was_grounded, may
     return pos, vel
 
 
-def control_stance(params: Params, method: SteppingMethod, com_pos: Vec2, com_vel: Vec2,
+def control_stance(params: Params, method: MethodLike, com_pos: Vec2, com_vel: Vec2,
                    stance: Stance) -> tuple[Stance, Command]:
     """One control tick: from the observed COM state and the stance to the ZMP to realise and
     the stance at the end of the tick."""
@@ -229,7 +235,7 @@ def control_stance(params: Params, method: SteppingMethod, com_pos: Vec2, com_ve
     return new, cmd
 
 
-def control(params: Params, method: SteppingMethod, com_pos: Vec2, com_vel: Vec2,
+def control(params: Params, method: MethodLike, com_pos: Vec2, com_vel: Vec2,
             feet: Feet) -> tuple[Feet, Command]:
     """:func:`control_stance` on (left, right) feet (the MJX backend's inverse kinematics
     needs them so)."""

@@ -34,7 +34,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from lipmjax.core.struct import pytree_dataclass
+from lipmjax.core.struct import Struct, pytree_dataclass
 from lipmjax.core.vec import Vec2
 
 # steps considered after the onset: 7 covers three or four outward steps of either leg order
@@ -54,7 +54,7 @@ AXIS_EPS = 1e-6
 
 
 @pytree_dataclass
-class OnsetState:
+class OnsetState(Struct):
     """The robot at the start of the tick in which the push begins (one cell).
 
     Attributes:
@@ -74,7 +74,7 @@ class OnsetState:
 
 
 @pytree_dataclass
-class PushProfile:
+class PushProfile(Struct):
     """The push of one cell, per unit impulse.
 
     Attributes:
@@ -90,7 +90,7 @@ class PushProfile:
 
 
 @pytree_dataclass
-class Bounds:
+class Bounds(Struct):
     """What the plant allows (host values of the parameters, or traced).
 
     Attributes:
@@ -247,7 +247,7 @@ def cell_limit(onset: OnsetState, profile: PushProfile, b: Bounds, key,
         ks = schedule_limit(onset, profile, b, start, *_decode(x, b))
         return jnp.where(one_step, jnp.max(ks[:2]), jnp.max(ks)), ks
 
-    def search(start, one_step, key):
+    def one_search(start, one_step, key):
         k_rand, k_es = jax.random.split(key)
         dim = 3 * N_STEPS
         xs = jnp.concatenate([_canonical(profile), jax.random.uniform(k_rand, (n_random, dim))])
@@ -271,7 +271,7 @@ def cell_limit(onset: OnsetState, profile: PushProfile, b: Bounds, key,
     # both leg orders, each for the any-step and the one-step limit: four searches
     start = jnp.array([0, 1, 0, 1])
     one_step = jnp.array([False, False, True, True])
-    v, ks = jax.vmap(search)(start, one_step, jax.random.split(key, 4))
+    v, ks = jax.vmap(one_search)(start, one_step, jax.random.split(key, 4))
     best = jnp.argmax(v[:2])
     return {"impulse": jnp.maximum(jnp.max(v), 0.0),
             "impulse_1step": jnp.maximum(jnp.max(v[2:]), 0.0),

@@ -14,7 +14,7 @@ import jax.numpy as jnp
 
 from lipmjax.core import support, vec
 from lipmjax.core.oscillator import cycle_radius, gamma_sq
-from lipmjax.core.struct import pytree_dataclass
+from lipmjax.core.struct import Struct, pytree_dataclass
 from lipmjax.core.vec import Vec2, Vec3
 
 if TYPE_CHECKING:
@@ -40,7 +40,7 @@ class Criterion(enum.IntEnum):
 
 
 @pytree_dataclass
-class Outcome:
+class Outcome(Struct):
     """Per-scenario result, accumulated during the rollout.
 
     Attributes:

@@ -26,7 +26,7 @@ import jax
 import numpy as np
 
 from lipmjax.core import stepping
-from lipmjax.core.struct import pytree_dataclass
+from lipmjax.core.struct import Struct, pytree_dataclass
 from lipmjax.runtime import export_cache
 
 _INF = math.inf
@@ -69,7 +69,7 @@ class LandingTarget(enum.IntEnum):
 
 
 @pytree_dataclass
-class Robot:
+class Robot(Struct):
     """The point-mass robot (mighty's numbers, docs/paper.md).
 
     Attributes:
@@ -92,7 +92,7 @@ class Robot:
 
 
 @pytree_dataclass
-class Oscillator:
+class Oscillator(Struct):
     """COM-ZMP oscillator of eqs. (5)-(8), one set of gains per horizontal axis (x, y).
 
     Attributes:
@@ -113,7 +113,7 @@ class Oscillator:
 
 
 @pytree_dataclass
-class Reference:
+class Reference(Struct):
     """How the oscillator's referential COM (d_x, d_y) of eq. (6) is set.
 
     Attributes:
@@ -126,7 +126,7 @@ class Reference:
 
 
 @pytree_dataclass
-class Reach:
+class Reach(Struct):
     """Reachable range F_R of the swing foot (eq. 18), relative to the pivot foot.
 
     Attributes:
@@ -144,7 +144,7 @@ class Reach:
 
 
 @pytree_dataclass
-class Swing:
+class Swing(Struct):
     """What the legs allow a swing foot, whatever the controller asks (docs/paper.md, "Limits
     no controller can beat"): the plant enforces these bounds on the controller's foot
     references, and the ideal-controller limit (:mod:`lipmjax.core.limit`) assumes the same ones.
@@ -166,7 +166,7 @@ class Swing:
 
 
 @pytree_dataclass
-class Landing:
+class Landing(Struct):
     """The landing rule of the swing foot, both methods (docs/model.md, step 6).
 
     Attributes:
@@ -181,7 +181,7 @@ class Landing:
 
 
 @pytree_dataclass
-class Push:
+class Push(Struct):
     """An external horizontal force on the COM.
 
     Attributes:
@@ -205,7 +205,7 @@ class Push:
 
 
 @pytree_dataclass
-class Initial:
+class Initial(Struct):
     """Initial COM state (feet start grounded at their nominal positions).
 
     Attributes:
@@ -218,7 +218,7 @@ class Initial:
 
 
 @pytree_dataclass
-class FallCriteria:
+class FallCriteria(Struct):
     """Thresholds of the outcome stage (docs/falls.md).
 
     Attributes:
@@ -247,6 +247,7 @@ class Gains(Mapping):
     ``params.proposed`` is ``params.gains["proposed"]``."""
 
     __slots__ = ("_sections",)
+    _sections: dict[str, Any]
 
     def __init__(self, sections: Mapping[str, Any] | None = None):
         object.__setattr__(self, "_sections", dict(
@@ -291,7 +292,7 @@ export_cache.register(Gains)
 
 
 @pytree_dataclass
-class Params:
+class Params(Struct):
     """Everything one rollout needs; any numeric leaf may carry a batch axis.
 
     Attributes:

@@ -24,12 +24,12 @@ from typing import Any, Protocol
 
 import jax.numpy as jnp
 
-from lipmjax.core.struct import pytree_dataclass
+from lipmjax.core.struct import Struct, pytree_dataclass
 from lipmjax.core.vec import Vec2, Vec3
 
 
 @pytree_dataclass
-class SwingInput:
+class SwingInput(Struct):
     """What the swing stage of a method sees in one tick (after pivot switching).
 
     Attributes:
@@ -143,6 +143,10 @@ def over_methods(run, params, methods):
 def _common_phase(out, like):
     pos, vel, phase = out
     return pos, vel, jnp.asarray(phase, like.dtype) * jnp.ones_like(like)
+
+
+# what the rollouts take as a method: a registered name or the method itself (:func:`get`)
+MethodLike = str | SteppingMethod
 
 
 class Stepping(Protocol):

@@ -15,7 +15,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from lipmjax.core import vec
-from lipmjax.core.struct import pytree_dataclass
+from lipmjax.core.struct import Struct, pytree_dataclass
 from lipmjax.core.vec import Vec2
 
 LEFT, RIGHT = 0, 1
@@ -28,7 +28,7 @@ EDGE_EPS = 1e-6
 
 
 @pytree_dataclass
-class SupportRegion:
+class SupportRegion(Struct):
     """Convex hull of the grounded soles.
 
     Attributes:
@@ -116,6 +116,7 @@ def _nearest_on_boundary(region: SupportRegion, point: Vec2):
         if best is None:
             best, best_d2 = q, d2
         else:
+            assert best_d2 is not None
             closer = d2 < best_d2
             best = vec.where(closer, q, best)
             best_d2 = jnp.minimum(d2, best_d2)

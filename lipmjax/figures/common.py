@@ -7,6 +7,7 @@ import dataclasses
 import math
 import textwrap
 from pathlib import Path
+from typing import Any
 
 import jax.numpy as jnp
 import matplotlib.pyplot as plt
@@ -76,7 +77,7 @@ class Figure:
     """A figure with its caption (the first line is the title) and the numbers it shows."""
 
     name: str
-    fig: object
+    fig: Any
     caption: str
     data: dict = dataclasses.field(default_factory=dict)
 
@@ -89,7 +90,7 @@ def _with_push(params: Params, magnitude, duration, onset):
 
 
     arrays = as_arrays(params)
-    dtype = arrays.dt.dtype
+    dtype = jnp.asarray(arrays.dt).dtype
     push = arrays.push.replace(magnitude=jnp.asarray(magnitude, dtype),
                                duration=jnp.asarray(duration, dtype),
                                onset=jnp.asarray(onset, dtype), toward_swing=jnp.array(True))

@@ -74,7 +74,7 @@ def contrast_push_scan(params: Params, magnitudes=LOCI_MAGNITUDES, onset: float 
     mags, durs = np.meshgrid(np.asarray(magnitudes, float), [duration, duration + longer],
                              indexing="ij")
     arrays = as_arrays(params)
-    dtype = arrays.dt.dtype
+    dtype = jnp.asarray(arrays.dt).dtype
     rows = []
     for method in (Method.PREVIOUS, Method.PROPOSED):
         fell, steps, width, regained = _push_scan()(

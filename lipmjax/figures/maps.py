@@ -48,6 +48,7 @@ def push_maps(params: Params, quick: bool, work: Path) -> tuple[list[Figure], pd
     elapsed = time.perf_counter() - t0
     manifest = json.loads((work / "push_map_sweep" / "manifest.json").read_text())
     bound = report.map_bounds(manifest, df)
+    assert bound is not None  # (the map figure is a lateral sweep: it has its bounds)
     methods = cfg["sweep"]["methods"]
     axes = cfg["axes"]
     n = manifest["scenarios_per_method"]

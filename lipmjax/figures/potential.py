@@ -110,7 +110,7 @@ def plot_potential_phase_space(y_t, yd_t, phi, flow, title: str = ""):
             label=r"$\tilde w_2 = 0$: unstable mode only (DCM axis, diverges)")
     ax.plot(x, -x, color="tab:blue", lw=2.2,
             label=r"$\tilde w_1 = 0$: stable mode only (CCM axis, converges)")
-    ax.set_xlim(x)
+    ax.set_xlim(float(x[0]), float(x[-1]))
     ax.set_ylim(yd_t.min(), yd_t.max())
     ax.set_aspect("equal")
     ax.set_xlabel(r"$\tilde y = (y - \bar y_Z) / z_0$")

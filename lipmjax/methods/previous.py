@@ -12,12 +12,12 @@ import jax.numpy as jnp
 from lipmjax.core import fastmath, vec
 from lipmjax.core.params import Leaf, real
 from lipmjax.core.stepping import SteppingMethod, SwingInput
-from lipmjax.core.struct import pytree_dataclass
+from lipmjax.core.struct import Struct, pytree_dataclass
 from lipmjax.core.vec import Vec2, Vec3
 
 
 @pytree_dataclass
-class PreviousGains:
+class PreviousGains(Struct):
     """The previous method's gains (``params.previous``): ZMP-phase lift (eqs. 11-17) and PD foot tracking (eq. 21).
 
     Attributes:

@@ -10,12 +10,12 @@ import jax.numpy as jnp
 
 from lipmjax.core.params import Leaf, real
 from lipmjax.core.stepping import SteppingMethod, SwingInput
-from lipmjax.core.struct import pytree_dataclass
+from lipmjax.core.struct import Struct, pytree_dataclass
 from lipmjax.core.vec import Vec2, Vec3
 
 
 @pytree_dataclass
-class ProposedGains:
+class ProposedGains(Struct):
     """The proposed method's gains (``params.proposed``): LIPM-potential reference foot velocity (eqs. 31-35), tracking (36).
 
     Values tuned for a clean in-place cycle on mighty (docs/tuning.md); the paper gives none.

@@ -50,8 +50,8 @@ def use_default_cache() -> str | None:
 
     if CACHE_ENV in os.environ:
         return os.environ[CACHE_ENV] or None
-    if jax.config.jax_compilation_cache_dir:
-        return jax.config.jax_compilation_cache_dir
+    if jax.config.jax_compilation_cache_dir:  # type: ignore[attr-defined]  # (flags are not in jax's stubs)
+        return jax.config.jax_compilation_cache_dir  # type: ignore[attr-defined]  # (flags are not in jax's stubs)
     path = default_cache_dir()
     jax.config.update("jax_compilation_cache_dir", str(path))
     return str(path)
@@ -62,9 +62,9 @@ def directory() -> Path | None:
     directory while that cache is on; None otherwise (nothing is stored)."""
     import jax
 
-    if not jax.config.jax_enable_compilation_cache:
+    if not jax.config.jax_enable_compilation_cache:  # type: ignore[attr-defined]  # (flags are not in jax's stubs)
         return None
-    root = jax.config.jax_compilation_cache_dir
+    root = jax.config.jax_compilation_cache_dir  # type: ignore[attr-defined]  # (flags are not in jax's stubs)
     return Path(root).expanduser() / FOLDER if root else None
 
 
@@ -83,7 +83,7 @@ def source_hash() -> str:
 def _versions() -> tuple:
     from importlib import metadata
 
-    out = []
+    out: list[tuple[str, str | None]] = []
     for name in ("jax", "jaxlib", "numpy", "mujoco", "mujoco-mjx"):
         try:
             out.append((name, metadata.version(name)))
@@ -108,7 +108,7 @@ def key(name: str, static: Any, args: tuple, devices) -> str:
     leaves, tree = jax.tree_util.tree_flatten(args)
     parts = (name, repr(static), str(tree), avals(leaves), source_hash(), _versions(),
              tuple((d.platform, d.device_kind, d.id) for d in devices), jax.process_count(),
-             bool(jax.config.jax_enable_x64), str(jax.config.jax_default_matmul_precision),
+             bool(jax.config.jax_enable_x64), str(jax.config.jax_default_matmul_precision),  # type: ignore[attr-defined]  # (flags are not in jax's stubs)
              sys.version_info[:2])
     return hashlib.sha256(repr(parts).encode()).hexdigest()[:32]
 
@@ -192,7 +192,7 @@ def compile(fn, args: tuple, *, name: str, static: Any, devices, in_shardings=No
         except Exception:  # noqa: BLE001 - not serializable: compile as usual, store nothing
             STATS.skipped += 1
             return fn.lower(*args).compile()
-        STATS.stored += _store(path, blob)
+        STATS.stored += _store(path, bytes(blob))
     else:
         STATS.hits += 1
     kw = {}

@@ -26,6 +26,7 @@ import numpy as np
 STRENGTH, DURATION, TIMING, DIRECTION = "strength", "duration", "timing", "direction"
 # role -> (required, what a sweep must give)
 ROLES = {STRENGTH: True, DURATION: True, TIMING: True, DIRECTION: False}
+REQUIRED = tuple(role for role, required in ROLES.items() if required)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -88,6 +89,7 @@ class PushAxis:
         """The Params leaves of ``values`` of this axis (and of the axes it :attr:`uses`)."""
         if self.derive is not None:
             return self.derive(ctx, values, *used)
+        assert self.leaf is not None  # (register: an axis without derive has a leaf)
         return {self.leaf: values}
 
     def check(self, value) -> str | None:
@@ -206,8 +208,7 @@ def leaves_of(ctx: LeafContext, columns: dict[str, Any]) -> dict[str, np.ndarray
 
 
 def check_push_axes(where: str, axes: dict[str, list], horizon: float, horizon_name: str,
-                    required: tuple[str, ...] = tuple(r for r, req in ROLES.items() if req)
-                    ) -> None:
+                    required: tuple[str, ...] = REQUIRED) -> None:
     """The checks every set of pushes gets (a sweep's ``[axes]``, a tuning config's ``[train]``
     / ``[heldout]``): exactly one axis of each required role (at most one of the others),
     values in each axis's interval, the rules between axes (:attr:`PushAxis.positive`) and

@@ -14,7 +14,7 @@ import json
 import math
 import tomllib
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
@@ -154,12 +154,13 @@ class MapSpec(_Strict):
     where: dict[str, float | str] = {}
 
 
-FIGURE_FORMATS = ("png", "pdf", "svg")
+FigureFormat = Literal["png", "pdf", "svg"]
+FIGURE_FORMATS = get_args(FigureFormat)
 
 
 class Plot(_Strict):
     maps: list[MapSpec] = []
-    formats: list[Literal[FIGURE_FORMATS]] = Field(
+    formats: list[FigureFormat] = Field(
         ["png"], description="file formats of every figure of the report (PDF opt-in: it "
         "doubled the report's time); [] writes the tables and summary.csv only (draw later with "
         "`lipmjax plot DIR --formats png,pdf`)")
@@ -622,8 +623,8 @@ def _lookup(raw: dict, key: str) -> Any:
     it), or ``_MISSING``."""
     head, _, rest = key.partition(".")
     if head in TABLE_KEYS and rest:
-        node = raw.get(head)
-        return node.get(rest, _MISSING) if isinstance(node, dict) else _MISSING
+        table = raw.get(head)
+        return table.get(rest, _MISSING) if isinstance(table, dict) else _MISSING
     node: Any = raw
     for part in key.split("."):
         if not isinstance(node, dict) or part not in node:

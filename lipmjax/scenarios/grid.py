@@ -49,10 +49,10 @@ def scenario_grid(cfg: SweepConfig) -> pd.DataFrame:
     # (lipmjax.scenarios.jitter.standard_normal: a pure function of seed, value and row)
 
     jit = df["replica"].to_numpy() > 0
-    rows = np.arange(len(df), dtype=np.int64)
+    row_index = np.arange(len(df), dtype=np.int64)
     sds = (cfg.jitter.com_pos, cfg.jitter.com_pos, cfg.jitter.onset)
     for stream, (name, sd) in enumerate(zip(JITTER_STREAMS, sds)):
-        df[name] = (np.where(jit, jitter_values(cfg, stream, sd, rows), 0.0) if sd and reps > 1
+        df[name] = (np.where(jit, jitter_values(cfg, stream, sd, row_index), 0.0) if sd and reps > 1
                     else np.zeros(len(df)))
     return df
 

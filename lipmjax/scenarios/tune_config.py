@@ -9,7 +9,7 @@ from __future__ import annotations
 import copy
 import math
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 from pydantic import Field, ValidationError, field_validator, model_validator
 
@@ -41,8 +41,12 @@ from lipmjax.scenarios.config import (
     override_all,
 )
 
-OPTIMIZERS = ("gradient", "cmaes", "random")
-LANDINGS = tuple(t.name.lower() for t in LandingTarget)
+Optimizer = Literal["gradient", "cmaes", "random"]
+OPTIMIZERS = get_args(Optimizer)
+Landing = Literal["icp", "regulator_zmp"]  # the members of LandingTarget, lower case
+LANDINGS = get_args(Landing)
+if LANDINGS != tuple(t.name.lower() for t in LandingTarget):
+    raise ImportError(f"tune landings {LANDINGS} != LandingTarget's members")
 # a gain whose bounds span this ratio or more (both > 0) is searched on a log scale
 LOG_RATIO = 10.0
 
@@ -50,8 +54,8 @@ LOG_RATIO = 10.0
 class TuneSection(_Strict):
     name: str = Field(min_length=1)
     methods: list[str] = Field(min_length=1, description="stepping methods to tune, each alone")
-    landing: Literal[LANDINGS] = Field("icp", description="landing.target of every rollout")
-    optimizer: Literal[OPTIMIZERS] = "gradient"
+    landing: Landing = Field("icp", description="landing.target of every rollout")
+    optimizer: Optimizer = "gradient"
     budget: int = Field(ge=1, le=10**9, description="training rollouts per method (one push "
                         "under one candidate's gains, forward or forward+backward)")
     seed: int = Field(0, ge=0)

@@ -159,7 +159,7 @@ def grid_tables(grid: LazyGrid, cycle_start: float, period: float) -> GridTables
     # leaf a table over the grid positions of the axes it depends on (impulse: impulse and
     # duration, their outer product), the absent roles' defaults a table of one value
     ctx = axes_table.LeafContext(cfg.base_params(), cycle_start, period)
-    leaves = {}
+    leaves: dict[str, tuple[np.ndarray, tuple[int, ...]]] = {}
     for role in (axes_table.DURATION, axes_table.STRENGTH, axes_table.TIMING,
                  axes_table.DIRECTION):
         given = [n for n in axes_table.of_role(role) if n in grid.names]
@@ -184,8 +184,8 @@ def grid_tables(grid: LazyGrid, cycle_start: float, period: float) -> GridTables
                          "sweep.horizon (or drop late onsets / long durations)")
     leaves["initial.com_pos"] = (np.asarray(cfg.base_params().initial.com_pos,
                                             np.float64)[None, :], ())
-    if grid.settings:
-
+    settings = grid.settings or []
+    if settings:
         base = dict(iter_leaves(cfg.base_params()))
     for name in cfg.param_axes():
         kind = field_meta(name)["kind"]
@@ -193,7 +193,7 @@ def grid_tables(grid: LazyGrid, cycle_start: float, period: float) -> GridTables
             leaves[name] = (values(name, kind), (pos[name],))
         else:  # a sensitivity gain: its value in each setting
             leaves[name] = (np.array([float(change.get(name, base[name]))
-                                      for _, change in grid.settings]), (0,))
+                                      for _, change in settings]), (0,))
     radices = ((len(grid.settings),) if grid.settings else ()) + tuple(grid.shape)
     return GridTables(radices, grid.replicas, leaves, tuple(grid.jitter), cfg.sweep.seed,
                       cfg.sweep.horizon)
@@ -235,7 +235,7 @@ def decode_rows(tables: GridTables, cast: dict, r, xp=np, dtype=np.float32):
                         xp.broadcast_to(table[0], r.shape + table.shape[1:]))
     jittered = (r % reps) > 0
     rows = r.astype(xp.uint32)
-    jit = []
+    jit: list = []
     for spec in tables.jitter:
         if spec is None:
             jit.append(None)

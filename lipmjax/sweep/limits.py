@@ -120,9 +120,9 @@ def cell_limits(params, trace: dict, onset, duration, direction, n_ticks: int | 
     bounds = jax.tree_util.tree_map(lambda a: jnp.asarray(a, f), limit.Bounds.of(params))
     if "limits" not in _COMPILED:
         _COMPILED["limits"] = export_cache.jit(limit.limits, static_argnums=(4,))
-    search = tuple(search or (limit.N_RANDOM, limit.N_ROUNDS, limit.N_OFFSPRING))
+    searched = tuple(search or (limit.N_RANDOM, limit.N_ROUNDS, limit.N_OFFSPRING))
     res = jax.device_get(_COMPILED["limits"](onsets, profiles, bounds, jax.random.PRNGKey(seed),
-                                             search))
+                                             searched))
     return {"limit_impulse": np.asarray(res["impulse"], np.float64)[:n],
             "limit_impulse_1step": np.asarray(res["impulse_1step"], np.float64)[:n],
             "limit_steps": np.asarray(res["steps"], np.int64)[:n]}

@@ -168,7 +168,7 @@ def dry_run(cfg: SweepConfig, out: Path, device_ids: list[int] | None = None) ->
     t0 = time.perf_counter()
     ref, _ = method_reference(cfg, method, dtype)
     cycle_s = time.perf_counter() - t0
-    info = {}
+    info: dict = {}
     runner = ChunkRunner(cfg, method, n_steps, dataclasses.replace(plan, chunk_size=k), info)
     # the probe's rows without jitter: the jitter changes no timing
     nominal = LazyGrid(cfg.model_copy(update={"jitter": type(cfg.jitter)()}))

@@ -182,8 +182,10 @@ def make_chunk_fn(cfg: SweepConfig, method_name: str, n_steps: int, in_axes, pla
     shardings = jax.tree_util.tree_map(lambda a: replicated if a is None else batched, in_axes,
                                        is_leaf=lambda x: x is None)
     if spec.one_program:
-        fn = jax.vmap(one, in_axes=(in_axes, None))
-        return jax.jit(fn, in_shardings=(shardings, replicated), out_shardings=batched), shardings
+        per_method = jax.vmap(one, in_axes=(in_axes, None))
+        return (jax.jit(per_method, in_shardings=(shardings, replicated), out_shardings=batched),
+                shardings)
+    fn: Callable
     if not spec.batched:
         fn = jax.vmap(one, in_axes=(in_axes,))
     else:

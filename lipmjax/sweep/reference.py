@@ -184,7 +184,7 @@ def acceptance_table(cfg: SweepConfig, dtype) -> pd.DataFrame:
 
 
     keys = (["varied"] if cfg.sensitivity.gains else []) + cfg.param_axes()
-    settings = reduced_grid(cfg, None)[keys].drop_duplicates().reset_index(drop=True)
+    settings = reduced_grid(cfg)[keys].drop_duplicates().reset_index(drop=True)
     params, in_axes = batched_params(cfg, param_leaves(cfg, settings), dtype)
     n_steps, settle = acceptance.ticks(float(cfg.base_params().dt))
     parts = []
@@ -200,11 +200,15 @@ def acceptance_table(cfg: SweepConfig, dtype) -> pd.DataFrame:
     return pd.concat(parts, ignore_index=True)
 
 
-def capture_table(cfg: SweepConfig, cycle: dict, ref: dict) -> dict:
+def capture_table(cfg: SweepConfig, cycle: dict | None, ref: dict) -> dict:
     """:func:`capture_by_onset` at the grid's nominal onsets (no jitter), keyed by the onset
     axis' values (``onset_phase`` or ``onset``)."""
+    assert cycle is not None  # (a lateral sweep runs its unpushed cycle: method_reference)
     key = axes_table.axis_for(axes_table.TIMING, cfg.axes)
     values = np.unique(np.asarray(cfg.axis_values(key), np.float64))
-    onsets = ref["cycle_start"] + values * ref["period"] if key == "onset_phase" else values
+    axis = axes_table.AXES[key]
+    onsets = (axis.leaves(axes_table.LeafContext(cfg.base_params(), ref["cycle_start"],
+                                                 ref["period"]), values)["push.onset"]
+              if axis.per_method else values)
     return {"axis": key, key: values.tolist(), **capture_by_onset(cfg, cycle, onsets)}
 

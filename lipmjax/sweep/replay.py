@@ -54,7 +54,7 @@ def _values_text(values) -> str:
 
 
 def _parse_where(df: pd.DataFrame, items: list[str]) -> dict:
-    conds = {}
+    conds: dict[str, bool | float | str] = {}
     for item in items:
         key, sep, text = item.partition("=")
         key = key.strip()

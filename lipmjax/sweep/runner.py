@@ -165,7 +165,12 @@ def _run_locked(run: SweepRun, report: bool) -> dict:
     horizon = cfg.sweep.horizon
     dt = float(cfg.base_params().dt)
     n_steps = int(round(horizon / dt))
-    cycles, refs, timing, capture, runners, traces = {}, {}, {}, {}, {}, {}
+    cycles: dict = {}
+    refs: dict = {}
+    timing: dict = {}
+    capture: dict = {}
+    runners: dict = {}
+    traces: dict = {}
     done_before = 0
     traced0 = export_cache.Stats(**vars(export_cache.STATS))  # this sweep's programs only
     lateral = is_lateral(cfg)
@@ -214,7 +219,7 @@ def _run_locked(run: SweepRun, report: bool) -> dict:
         manifest = manifest_stage(out, manifest, "report")
 
         t0 = time.perf_counter()
-        lines = []
+        lines: list[str] = []
         try:
             res = write_report(out, log=lines.append, draw=run.draw)
         except (KeyboardInterrupt, ReportError):

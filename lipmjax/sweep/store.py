@@ -221,6 +221,7 @@ def merge_parts(cfg: SweepConfig, out: Path, grid: LazyGrid, refs: dict) -> int:
                 if writer is None:
                     schema = t.schema
                     writer = pq.ParquetWriter(tmp, schema)
+                assert schema is not None
                 writer.write_table(t.cast(schema).replace_schema_metadata(schema.metadata))
                 rows_out += t.num_rows
                 cols = {k: t.column(k).to_numpy(zero_copy_only=False)

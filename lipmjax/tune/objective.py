@@ -48,7 +48,7 @@ class PushBatch:
     def subset(self, rows: np.ndarray) -> PushBatch:
         """The pushes ``rows`` (host indexing of the batched leaves)."""
         leaves, treedef = jax.tree_util.tree_flatten(self.params)
-        axes = treedef.flatten_up_to(self.in_axes)
+        axes = treedef.flatten_up_to(self.in_axes)  # type: ignore[attr-defined]  # (not in jax's stubs)
         picked = [leaf[rows] if a == 0 else leaf for leaf, a in zip(leaves, axes)]
         return PushBatch(jax.tree_util.tree_unflatten(treedef, picked), self.in_axes,
                          self.table.iloc[rows].reset_index(drop=True), self.n_steps)
@@ -113,7 +113,7 @@ def hard_scores(xs, batch_params, in_axes, names, method, n_steps):
 def in_place(xs, base: Params, names, method, n_steps, settle) -> acceptance.Acceptance:
     """The in-place acceptance (docs/tuning.md) of each candidate of ``xs`` (K, d)."""
     return jax.vmap(lambda x: acceptance.in_place(
-        with_gains(base, names, x.astype(base.dt.dtype)), get(method), n_steps, settle))(xs)
+        with_gains(base, names, x.astype(jnp.asarray(base.dt).dtype)), get(method), n_steps, settle))(xs)
 
 
 def stability_violation(x, names, base: Params, method: str) -> str:

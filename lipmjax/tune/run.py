@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -92,7 +93,7 @@ def tune_method(cfg: TuneConfig, method: str, progress: bool = True, log=print,
     vg = jax.jit(jax.value_and_grad(smooth, has_aux=True))
 
     rows: list[dict] = []
-    best = {"score": -np.inf, "x": x_default, "feasible": False}
+    best: dict[str, Any] = {"score": -np.inf, "x": x_default, "feasible": False}
     bar = tqdm(total=t.budget, unit="rollout", disable=not progress, desc=f"{t.name} {method}")
 
     def constraints(xs: np.ndarray) -> list[str]:
@@ -223,10 +224,10 @@ def run_tune(cfg: TuneConfig, out: Path, progress: bool = True, log=print,
     results = []
     try:
         for method in cfg.tune.methods:
-            journal = journals.get(method)
-            one = tune_method(cfg, method, progress, log, journal)
-            if journal is not None:
-                journal.save()  # a method done: its results stay until the whole run is written
+            method_journal = journals.get(method)
+            one = tune_method(cfg, method, progress, log, method_journal)
+            if method_journal is not None:
+                method_journal.save()  # a method done: its results stay until the whole run is written
             res = one["result"]
             write_method(folders[method], res, one["history"])
             results.append(res)

@@ -258,6 +258,7 @@ def _map_colors(kind: str, count: int | None, methods: list[str] | None = None):
     if count == 1 and kind == "fraction":
         labels = ["falls", "recovers"]
     elif count == 1:
+        assert methods is not None  # (a difference map names its two methods)
         labels = [f"only {methods[0]}\nrecovers", "both or\nneither", f"only {methods[1]}\nrecovers"]
     else:
         labels = [f"{v:+.2g}" if kind == "difference" else f"{round(v * count)}/{count}"
@@ -362,12 +363,12 @@ def plot_fall_grids(grids: dict, x: str, y: str, methods: list[str], title: str 
         handles.insert(0, Line2D([], [], color="k", lw=1.5))
         labels.insert(0, BOUNDARY_LABEL)
     reference = any(lab.startswith(REFERENCE) for lab in labels)
-    notes = [limit.get("reason", ""), mapinfo.reference_text(bound) if reference else ""]
+    frame_notes = [limit.get("reason", ""), mapinfo.reference_text(bound) if reference else ""]
     if bound and not reference:
-        notes.append("Reference capture limits (closed form, impulsive push): not drawn, they need an impulse "
+        frame_notes.append("Reference capture limits (closed form, impulsive push): not drawn, they need an impulse "
                      "axis, or a force axis at one duration")
     _frame(fig, list(zip(axes, caxes)), title, caption, handles, labels,
-           [t for t in notes if t])
+           [t for t in frame_notes if t])
     return fig
 
 

@@ -16,7 +16,7 @@ import numpy as np
 from mujoco import mjx
 
 from lipmjax.core.params import Params
-from lipmjax.core.struct import pytree_dataclass, static_field
+from lipmjax.core.struct import Struct, pytree_dataclass, static_field
 
 MODEL_FILE = "mighty.xml"
 
@@ -26,7 +26,7 @@ def _vec(*values: float):
 
 
 @pytree_dataclass
-class MjxParams:
+class MjxParams(Struct):
     """Parameters of the rigid-body model that the point-mass model does not have.
 
     Defaults and the reasons for them: docs/mjx.md ("Settings").

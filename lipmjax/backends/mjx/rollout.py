@@ -28,10 +28,11 @@ from lipmjax.backends.mjx.state import Measured, MjxState
 from lipmjax.backends.point_mass import Trace
 from lipmjax.core import dynamics, oscillator, push, stepping, support
 from lipmjax.core import outcome as outcome_lib
-from lipmjax.core.controller import Command, Feet, Method, control, nominal_feet
+from lipmjax.core.controller import Command, Feet, control, nominal_feet
 from lipmjax.core.outcome import Outcome
 from lipmjax.core.params import Params
-from lipmjax.core.struct import pytree_dataclass
+from lipmjax.core.stepping import MethodLike
+from lipmjax.core.struct import Struct, pytree_dataclass
 from lipmjax.core.vec import Vec2
 
 # Fixed-point corrections of the initial pelvis position (the COM error shrinks about 3x per
@@ -45,7 +46,7 @@ _INIT_VEL_EPS = 1e-3
 
 
 @pytree_dataclass
-class Plan:
+class Plan(Struct):
     """Everything one tick decides before the physics (:func:`plan`).
 
     Attributes:
@@ -70,7 +71,7 @@ class Plan:
 
 
 @pytree_dataclass
-class MjxTrace:
+class MjxTrace(Struct):
     """Per-tick record (``record=True``); leading axis time. The point-mass backend's
     :class:`lipmjax.backends.point_mass.Trace` of the tick (``base``; its COM is the measured COM, its feet
     the controller's foot references) plus what only the rigid model has.
@@ -151,7 +152,7 @@ def start_state(params: Params, data: mjx.Data, meas: Measured) -> MjxState:
         outcome=outcome_lib.init_outcome(dtype))
 
 
-def plan(params: Params, state: MjxState, method: Method, mparams: MjxParams = MjxParams()) -> Plan:
+def plan(params: Params, state: MjxState, method: MethodLike, mparams: MjxParams = MjxParams()) -> Plan:
     """Everything a tick decides before the physics: observe -> controller -> desired COM ->
     pelvis target -> IK -> servo inputs; and the push. Uses only ``state.meas`` of the
     physics state (``state.data`` serves as scratch space for the kinematics of the desired
@@ -232,7 +233,7 @@ def _finite(*arrays, xp=jnp):
     return ok
 
 
-def step(params: Params, state: MjxState, method: Method, record: bool = False,
+def step(params: Params, state: MjxState, method: MethodLike, record: bool = False,
          mparams: MjxParams = MjxParams()) -> tuple[MjxState, MjxTrace | None]:
     """One control tick: :func:`plan` -> :func:`physics` -> :func:`measure` ->
     :func:`complete_tick`. Same signature as :func:`lipmjax.backends.point_mass.step` (plus ``mparams``):
@@ -260,7 +261,7 @@ def _step_batch(params, state, method_of, extra, record, mparams):
         params, state, pl, data, f_sum, m_sum)
 
 
-def rollout(params: Params, method: Method, n_steps: int, record: bool = False,
+def rollout(params: Params, method: MethodLike, n_steps: int, record: bool = False,
             mparams: MjxParams = MjxParams()):
     """Run ``n_steps`` control ticks from :func:`init` with one ``lax.scan``.
 
@@ -277,7 +278,7 @@ def rollout(params: Params, method: Method, n_steps: int, record: bool = False,
     return state, out, trace
 
 
-def rollout_batch(params: Params, method: Method, n_steps: int, record: bool = False,
+def rollout_batch(params: Params, method: MethodLike, n_steps: int, record: bool = False,
                   mparams: MjxParams = MjxParams()):
     """:func:`rollout` of a batch: every leaf of ``params`` carries a leading batch axis
     (:func:`lipmjax.core.params.stack`), ``mparams`` is shared. Returns (Outcome, MjxTrace or None),
@@ -363,7 +364,7 @@ def _start_from(params: Params, qpos, qvel, meas: Measured, mparams: MjxParams) 
     return start_state(params, data.replace(qpos=qpos, qvel=qvel, ctrl=qpos[7:]), meas)
 
 
-def rollout_c(params: Params, method: Method, n_steps: int, mparams: MjxParams = MjxParams(),
+def rollout_c(params: Params, method: MethodLike, n_steps: int, mparams: MjxParams = MjxParams(),
               start=None):
     """:func:`rollout` (``record=True``) with MuJoCo C (``mj_step``, float64) as the physics.
 

@@ -8,11 +8,11 @@ from mujoco import mjx
 
 from lipmjax.core.controller import Feet
 from lipmjax.core.outcome import Outcome
-from lipmjax.core.struct import pytree_dataclass
+from lipmjax.core.struct import Struct, pytree_dataclass
 
 
 @pytree_dataclass
-class Measured:
+class Measured(Struct):
     """What is measured from a physics state (positions and velocities only).
 
     Attributes:
@@ -39,7 +39,7 @@ class Measured:
 
 
 @pytree_dataclass
-class MjxState:
+class MjxState(Struct):
     """Rigid-body biped state between control ticks.
 
     Attributes:
