@@ -21,15 +21,34 @@ import dataclasses
 import importlib
 from collections.abc import Callable
 from types import ModuleType
-from typing import Any
+from typing import Any, Protocol
 
 from lipmjax.core.outcome import Outcome
+from lipmjax.core.params import Params
+from lipmjax.core.stepping import MethodLike
 from lipmjax.runtime.xla_flags import avoid_mjx_cpu_deadlock
 
-__all__ = ["BACKENDS", "OUTCOME_FIELDS", "Backend", "get", "names"]
+__all__ = ["BACKENDS", "OUTCOME_FIELDS", "Backend", "BackendModule", "get", "names", "register"]
 
 # The outcome schema every backend's rollout / finish returns (lipmjax/core/outcome.py).
 OUTCOME_FIELDS = tuple(f.name for f in dataclasses.fields(Outcome))
+
+
+class BackendModule(Protocol):
+    """What a backend's module provides (the point mass, :mod:`lipmjax.backends.point_mass`, and
+    the rigid body, :mod:`lipmjax.backends.mjx`): one signature, as MJX's ``step(m, d) -> d``.
+    A backend's own parameters (``mparams`` of the rigid body) are an optional last argument
+    of each; ``method``, ``n_steps`` and ``record`` are static."""
+
+    def init(self, params: Params, /, *own: Any) -> Any: ...
+
+    def step(self, params: Params, state: Any, method: MethodLike, record: bool = False,
+             /, *own: Any) -> tuple[Any, Any]: ...
+
+    def rollout(self, params: Params, method: MethodLike, n_steps: int, record: bool = False,
+                /, *own: Any) -> tuple[Any, Outcome, Any]: ...
+
+    def finish(self, params: Params, state: Any, /, *own: Any) -> tuple[Any, Outcome]: ...
 
 
 @dataclasses.dataclass(frozen=True)
@@ -82,7 +101,7 @@ class Backend:
     persistent_cache: bool = False
 
     def load(self) -> ModuleType:
-        """The backend's module (imported on the first call)."""
+        """The backend's module (imported on the first call): a :class:`BackendModule`."""
         return importlib.import_module(self.module)
 
     @property
@@ -126,6 +145,15 @@ BACKENDS: dict[str, Backend] = {
                    cpu_chunk_size=256, one_program=True, label="rigid-body model (MJX)",
                    fidelity=1, limits=True, setup=avoid_mjx_cpu_deadlock, persistent_cache=True),
 }
+
+
+def register(backend: Backend, replace: bool = False) -> Backend:
+    """Add a backend (a plug-in, a test): its module is imported on first use; a taken name is
+    an error unless ``replace``."""
+    if backend.name in BACKENDS and not replace and BACKENDS[backend.name] is not backend:
+        raise ValueError(f"a backend named {backend.name!r} is already registered")
+    BACKENDS[backend.name] = backend
+    return backend
 
 
 def names() -> tuple[str, ...]:
