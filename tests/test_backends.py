@@ -6,7 +6,6 @@ import dataclasses
 import inspect
 import subprocess
 import sys
-import typing
 
 import jax
 import pytest
@@ -25,9 +24,19 @@ SIGNATURES = {
 }
 
 
-def test_names_match_the_sweep_config():
-    literal = typing.get_args(SweepSection.model_fields["backend"].annotation)
-    assert set(literal) == set(backends.names())
+def test_the_sweep_config_takes_every_registered_backend_and_only_those():
+    """sweep.backend is checked against the registry (no list of names to keep in step): a
+    backend registered later is accepted, an unknown one is refused naming the allowed."""
+    base = {"name": "b", "methods": ["previous"], "horizon": 1.0, "output": "o"}
+    for name in backends.names():
+        assert SweepSection(**base, backend=name).backend == name
+    with pytest.raises(ValueError, match="unknown backend 'brax'; allowed: 'point_mass', 'mjx'"):
+        SweepSection(**base, backend="brax")
+    extra = backends.register(dataclasses.replace(backends.get("point_mass"), name="twin"))
+    try:
+        assert SweepSection(**base, backend="twin").backend == "twin"
+    finally:
+        backends.BACKENDS.pop(extra.name)
 
 
 def test_unknown_backend_names_the_allowed_ones():

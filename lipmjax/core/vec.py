@@ -20,10 +20,10 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from lipmjax.core.struct import pytree_dataclass
+from lipmjax.core.struct import Struct, pytree_dataclass
 
 
-class _Ops:
+class _Ops(Struct):
     """Componentwise arithmetic shared by Vec2 and Vec3."""
 
     __array_ufunc__ = None  # NumPy arrays defer to our reflected operators
