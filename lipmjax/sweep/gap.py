@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from lipmjax import backends
 from lipmjax.io.jobs import Drawer, Figure
 from lipmjax.io.saved import read_table
 from lipmjax.scenarios import axes as axes_table
@@ -42,16 +43,22 @@ def check_pair(point_mass_dir: Path, pm_manifest: dict, rigid_dir: Path,
     pm, rb = backend(pm_manifest), backend(rb_manifest)
     which = (f"POINT_MASS_DIR '{point_mass_dir}' holds backend '{pm}', RIGID_DIR "
              f"'{rigid_dir}' holds backend '{rb}'")
+    # the cheaper model first, the more faithful one second (the backends' fidelity)
+    by_fidelity = sorted(backends.names(), key=lambda n: backends.get(n).fidelity)
+    cheap, faithful = by_fidelity[0], by_fidelity[-1]
     if Path(point_mass_dir).resolve() == Path(rigid_dir).resolve():
         raise ValueError(f"POINT_MASS_DIR and RIGID_DIR are the same folder '{point_mass_dir}': "
-                         "the gap compares a point-mass sweep with the same sweep run with "
-                         "sweep.backend = mjx")
-    if (pm, rb) == ("mjx", "point_mass"):
-        raise ValueError(f"{which}: swapped; give the point-mass sweep first: lipmjax gap "
-                         f"{rigid_dir} {point_mass_dir} --out ...")
-    if (pm, rb) != ("point_mass", "mjx"):
-        raise ValueError(f"{which}: the gap needs a point-mass sweep (sweep.backend = "
-                         "point_mass) first and the same sweep with sweep.backend = mjx second")
+                         f"the gap compares a {backends.get(cheap).label} sweep with the same "
+                         f"sweep run with sweep.backend = {faithful}")
+    known = all(b in backends.names() for b in (pm, rb))
+    if known and backends.get(pm).fidelity > backends.get(rb).fidelity:
+        first = backends.get(rb).label.split(" model")[0]  # "point-mass"
+        raise ValueError(f"{which}: swapped; give the {first} sweep first: "
+                         f"lipmjax gap {rigid_dir} {point_mass_dir} --out ...")
+    if not known or backends.get(pm).fidelity == backends.get(rb).fidelity:
+        raise ValueError(f"{which}: the gap needs a sweep of a cheaper model first (e.g. "
+                         f"sweep.backend = {cheap}) and the same sweep of a more faithful one "
+                         f"second (e.g. sweep.backend = {faithful})")
     modes = [m.get("table", "scenarios") for m in (pm_manifest, rb_manifest)]
     if modes[0] != modes[1]:
         raise ValueError(f"POINT_MASS_DIR '{point_mass_dir}' holds table = '{modes[0]}', RIGID_DIR "
