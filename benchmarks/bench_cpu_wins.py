@@ -27,16 +27,22 @@ from pathlib import Path
 
 import numpy as np
 
-from lipmjax.sweep import program
-
 
 def child(args) -> dict:
-    from lipmjax.runtime import xla_flags
+    # the checkout under test may be laid out before the package's layers (lipmjax.sweep.runner
+    # held the chunk program, lipmjax.sweep.config the config): import from where it has them
+    try:
+        from lipmjax.runtime import xla_flags
+        from lipmjax.scenarios.config import load_config
+        from lipmjax.sweep import program
+    except ImportError:
+        from lipmjax.sweep.config import load_config  # type: ignore[no-redef]
+
+        from lipmjax import xla_flags  # type: ignore[no-redef]
+        from lipmjax.sweep import runner as program  # type: ignore[no-redef]
 
     xla_flags.use_all_cpu_cores()
     import jax
-
-    from lipmjax.scenarios.config import load_config
 
     cfg = load_config("sweeps/default.toml", {"sweep.horizon": args.steps * 0.01})
     rng = np.random.default_rng(0)
