@@ -32,6 +32,8 @@ duration = [0.1, 0.2]
 onset = [2.0, 2.3]
 direction = ["toward_swing"]
 """
+# the second folder of the side-by-side test: the same pushes with other gains
+OTHER_GAINS = ["--set", "params.proposed.k_p=40", "--set", "params.previous.kp=1000"]
 SERVER_START_S = 30  # [s] the explorer's server answers within this (imports included)
 BROWSER_WAIT_MS = 240_000  # [ms] a replay: the first one loads and compiles the chunk program
 
@@ -134,6 +136,14 @@ def small_sweep(tmp_path_factory):
     return out
 
 
+@pytest.fixture(scope="module")
+def other_gains(small_sweep):
+    out = small_sweep.parent / "other_gains"
+    assert cli_main(["sweep", str(small_sweep.parent / "small.toml"), "--out", str(out),
+                     "--no-progress", "--devices", "0", *OTHER_GAINS]) == 0
+    return out
+
+
 def test_gap_says_why_a_map_is_missing(small_sweep, tmp_path, monkeypatch):
     from lipmjax.sweep import gap
 
@@ -177,25 +187,64 @@ def _serve(folders):
     return url, server, thread
 
 
-def _open(page, url, errors):
+def _open(page, url, errors, folders: int = 1):
     page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
     page.on("pageerror", lambda e: errors.append(str(e)))
     page.set_default_timeout(BROWSER_WAIT_MS)
     page.goto(url, timeout=BROWSER_WAIT_MS)
     page.wait_for_selector("body[data-ready=true]", timeout=BROWSER_WAIT_MS)
-    # every map is drawn: one plotly heatmap per method and the difference
-    for panel in ("map-0", "map-1", "map-diff"):
-        assert page.locator(f"#sweep-0 .{panel} .hm").count() == 1, panel
-    assert page.locator("#sweep-0 .map-0 .contour").count() == 1  # the 0.5 boundary
+    # every map is drawn: one plotly heatmap per method and the difference, in every folder
+    for si in range(folders):
+        for panel in ("map-0", "map-1", "map-diff"):
+            assert page.locator(f"#sweep-{si} .{panel} .hm").count() == 1, (si, panel)
+        assert page.locator(f"#sweep-{si} .map-0 .contour").count() == 1  # the 0.5 boundary
 
 
-def _click_cell(page, panel: str, fx: float, fy: float):
-    box = page.locator(f"#sweep-0 .{panel} .nsewdrag").first.bounding_box()
+def _click_cell(page, panel: str, fx: float, fy: float, sweep: int | None = 0):
+    """Click at (fx, fy) of the plot area of map ``panel`` of folder ``sweep`` (None: of the
+    gap maps), from its top left corner."""
+    where = "#gap" if sweep is None else f"#sweep-{sweep}"
+    loc = page.locator(f"{where} .{panel} .nsewdrag").first
+    loc.scroll_into_view_if_needed()
+    box = loc.bounding_box()
     page.mouse.click(box["x"] + box["width"] * fx, box["y"] + box["height"] * fy)
 
 
+def _trace(page, selector: str, i: int = 0) -> dict:
+    return page.evaluate(f"(() => {{ const t = document.querySelector('{selector}').data[{i}]; "
+                         "return {z: t.z, colorscale: t.colorscale, zmin: t.zmin, zmax: t.zmax, "
+                         "x: t.x, y: t.y, text: t.text}; })()")
+
+
+def _fraction(rows: pd.DataFrame, method: str, where: dict | None = None) -> np.ndarray:
+    """The no-fall fraction of each (duration, magnitude) cell of ``method``'s rows."""
+    d = rows[rows["method"] == method]
+    for col, value in (where or {}).items():
+        d = d[np.isclose(d[col], value)]
+    return (~d["fell"]).groupby([d["duration"], d["magnitude"]]).mean().unstack().to_numpy()
+
+
+def _check_replayed(page, column: str, rows: pd.DataFrame, scenario: int):
+    """The outcome shown in ``column`` for every method is the stored row's."""
+    for method in ("previous", "proposed"):
+        stored = rows[(rows["method"] == method) & (rows["scenario"] == scenario)
+                      & (rows["replica"] == 0)].iloc[0]
+        row = page.locator(f"{column} .outcome tr[data-method={method}]")
+        assert row.get_attribute("data-equal") == "true"
+        shown = {c: row.locator(f".replayed-{c}").get_attribute("data-value")
+                 for c in ("fell", "criterion", "steps", "peak_icp_out")}
+        assert shown["fell"] == str(bool(stored["fell"])).lower()
+        assert shown["criterion"] == stored["criterion"]
+        assert int(shown["steps"]) == int(stored["steps"])
+        assert float(shown["peak_icp_out"]) == float(stored["peak_icp_out"])
+
+
 @pytest.mark.timeout(600)
-def test_explorer_in_a_browser_replays_the_clicked_cell(small_sweep, tmp_path):
+def test_explorer_in_a_browser_replays_the_clicked_cell(small_sweep, other_gains, tmp_path):
+    """Two folders of the same pushes (default gains, other gains) side by side: the same
+    axes and colour scales, one set of sliders for both, the gap map of ``lipmjax gap``'s
+    definition between them, and a click replaying the same cell in both folders; then the
+    static export of one folder opened from disk."""
     chromium = _chromium()
     if chromium is None and os.environ.get("CI"):  # .ci/run installs it: it must run there
         pytest.fail("no Chromium on PATH in CI: .ci/run's apt-get install chromium failed")
@@ -205,36 +254,85 @@ def test_explorer_in_a_browser_replays_the_clicked_cell(small_sweep, tmp_path):
     from playwright.sync_api import sync_playwright
 
     from lipmjax.explore.page import plotly_js, write_html
+    from lipmjax.sweep import gap
 
     rows = pd.read_parquet(small_sweep / "results.parquet")
-    url, server, thread = _serve([small_sweep])
+    other = pd.read_parquet(other_gains / "results.parquet")
+    # lipmjax gap's own table and summary of the two folders (its functions, not the page's)
+    summary = gap.write_gap(small_sweep, other_gains, tmp_path / "gap", log=lambda _: None)
+    joined = pd.read_parquet(tmp_path / "gap" / "gap.parquet")
+    assert 0 < summary["all"]["agree"] < 1  # the gains change some labels, not all
+    url, server, thread = _serve([small_sweep, other_gains])
     try:
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=chromium, args=["--no-sandbox"])
-            page = browser.new_page(viewport={"width": 1400, "height": 1000})
+            page = browser.new_page(viewport={"width": 1600, "height": 1000})
             errors: list[str] = []
-            _open(page, url, errors)
+            _open(page, url, errors, folders=2)
+            # side by side: the same map of each folder in one row, the gap map beside them
+            a = page.locator("#sweep-0 .map-0").bounding_box()
+            b = page.locator("#sweep-1 .map-0").bounding_box()
+            g = page.locator("#gap .gap-0").bounding_box()
+            assert a["y"] == b["y"] == g["y"], (a, b, g)
+            assert a["x"] + a["width"] <= b["x"] and b["x"] + b["width"] <= g["x"], (a, b, g)
+            # one set of controls: the first folder's, spanning both
+            assert page.locator("#sweep-1 .controls").count() == 0
+            assert page.locator("#sweep-0 .controls input[type=range]").count() == 2
+            for m, method in enumerate(("previous", "proposed")):
+                ta, tb = (_trace(page, f"#sweep-{si} .map-{m}") for si in (0, 1))
+                assert ta["colorscale"] == tb["colorscale"] and ta["zmin"] == tb["zmin"] == 0
+                assert ta["x"] == tb["x"] and ta["y"] == tb["y"]
+                np.testing.assert_allclose(np.array(ta["z"], float), _fraction(rows, method))
+                np.testing.assert_allclose(np.array(tb["z"], float), _fraction(other, method))
+                # the gap map: per cell the share of pushes whose labels agree, from gap.parquet
+                d = joined[joined["method"] == method]
+                want = d.groupby(["duration", "magnitude"])["agree"].mean().unstack().to_numpy()
+                np.testing.assert_allclose(np.array(_trace(page, f"#gap .gap-{m}")["z"], float),
+                                           want)
+                shown = float(page.get_attribute(f"#gap .gap-{m}", "data-agree"))
+                assert shown == pytest.approx(summary[method]["agree"], abs=1e-12)
+                assert f"{method} {summary[method]['agree'] * 100:.4g} %" in page.inner_text(
+                    "#gap-note")
+            # the onset slider at its second value slices both folders' maps and the gap
+            page.locator("#sweep-0 input[data-axis=onset]").fill("1")
+            for si, table in ((0, rows), (1, other)):
+                assert "at onset 2.3 s" in page.inner_text(f"#sweep-{si} .caption")
+                np.testing.assert_allclose(np.array(_trace(page, f"#sweep-{si} .map-1")["z"],
+                                                    float),
+                                           _fraction(table, "proposed", {"onset": 2.3}))
+            d = joined[(joined["method"] == "proposed") & np.isclose(joined["onset"], 2.3)]
+            want = d.groupby(["duration", "magnitude"])["agree"].mean().unstack().to_numpy()
+            np.testing.assert_allclose(np.array(_trace(page, "#gap .gap-1")["z"], float), want)
+            page.locator("#sweep-0 input[data-axis=onset]").fill("-1")
             # force x duration (the config's first map); the cell at 3/4 of the force axis
             _click_cell(page, "map-1", 0.7, 0.25)
             page.wait_for_selector("#replay-status[data-state=done]", timeout=BROWSER_WAIT_MS)
             assert page.get_attribute("#replay-status", "data-equal") == "true"
             scenario = int(page.get_attribute("#replay-status", "data-scenario"))
-            for method in ("previous", "proposed"):
-                stored = rows[(rows["method"] == method) & (rows["scenario"] == scenario)
-                              & (rows["replica"] == 0)].iloc[0]
-                row = page.locator(f"#outcome tr[data-method={method}]")
-                assert row.get_attribute("data-equal") == "true"
-                shown = {c: row.locator(f".replayed-{c}").get_attribute("data-value")
-                         for c in ("fell", "criterion", "steps", "peak_icp_out")}
-                assert shown["fell"] == str(bool(stored["fell"])).lower()
-                assert shown["criterion"] == stored["criterion"]
-                assert int(shown["steps"]) == int(stored["steps"])
-                assert float(shown["peak_icp_out"]) == float(stored["peak_icp_out"])
+            # the same cell replayed in both folders, each equal to its own stored row
+            for si, table in ((0, rows), (1, other)):
+                column = f"#replay-{si}"
+                assert page.get_attribute(column, "data-state") == "done"
+                assert int(page.get_attribute(column, "data-scenario")) == scenario
+                _check_replayed(page, column, table, scenario)
+                assert page.locator(f"{column} .time-plot .scatterlayer .trace").count() > 10
+                assert page.locator(f"{column} .loci-plot .scatterlayer .trace").count() > 4
+                assert int(page.get_attribute(f"{column} canvas.anim", "data-frames")) == 400
+                assert not page.locator(f"{column} canvas.rigid").is_visible()  # point mass
             # the push that was replayed is the cell's: force 40 N (5th of 7), 0.2 s
             assert rows.loc[rows["scenario"] == scenario, "magnitude"].iloc[0] == 40.0
-            assert page.locator("#time-plot .scatterlayer .trace").count() > 10
-            assert page.locator("#loci-plot .scatterlayer .trace").count() > 4
-            assert int(page.get_attribute("#anim", "data-frames")) == 400
+            assert rows.loc[rows["scenario"] == scenario, "duration"].iloc[0] == 0.2
+            # a click on the gap map replays its cell in both folders too: 20 N, 0.1 s
+            _click_cell(page, "gap-0", 0.36, 0.75, sweep=None)
+            page.wait_for_function("document.querySelector('#replay-status').dataset.scenario "
+                                   f"!== '{scenario}' && document.querySelector("
+                                   "'#replay-status').dataset.state === 'done'",
+                                   timeout=BROWSER_WAIT_MS)
+            clicked = int(page.get_attribute("#replay-status", "data-scenario"))
+            push = rows[rows["scenario"] == clicked].iloc[0]
+            assert (push["magnitude"], push["duration"]) == (20.0, 0.1), push
+            for si, table in ((0, rows), (1, other)):
+                _check_replayed(page, f"#replay-{si}", table, clicked)
             assert errors == []
 
             # the static export of a copy whose cells table carries the per-cell limit (the
@@ -259,7 +357,7 @@ def test_explorer_in_a_browser_replays_the_clicked_cell(small_sweep, tmp_path):
             assert "physical limit (ideal controller): 12.5 N; this push: 320 % of it" in hover, hover
             _click_cell(page, "map-1", 0.7, 0.25)
             page.wait_for_selector("#replay-status[data-state=stored]", timeout=10_000)
-            row = page.locator("#outcome tr[data-method=proposed]")
+            row = page.locator("#replay-0 .outcome tr[data-method=proposed]")
             stored = rows[(rows["method"] == "proposed") & (rows["scenario"] == scenario)]
             assert row.locator(".stored-fell").inner_text() == str(bool(stored["fell"].iloc[0])).lower()
             assert static_errors == []

@@ -126,22 +126,54 @@ def sweep_payload(folder: Path, label: str | None = None) -> dict:
     }
 
 
-def gap_info(a: dict, b: dict) -> dict:
-    """Whether two payloads hold the same scenarios (the gap map of the page: the second
-    folder's no-fall fraction minus the first's, per cell): {"ok": bool, "reason": str}."""
-    same = (a["methods"] == b["methods"]
+def same_axes(a: dict, b: dict) -> bool:
+    """Whether two payloads have the same methods and the same axes with the same values:
+    then one set of controls drives both folders' maps, cell for cell."""
+    return (a["methods"] == b["methods"]
             and [x["name"] for x in a["axes"]] == [x["name"] for x in b["axes"]]
-            and all(x["values"] == y["values"] for x, y in zip(a["axes"], b["axes"]))
-            and a["cells"]["scenario"] == b["cells"]["scenario"]
-            and a["cells"]["method"] == b["cells"]["method"])
-    if same:
-        return {"ok": True, "reason": ""}
-    return {"ok": False, "reason": f"no gap map: '{a['label']}' and '{b['label']}' do not hold "
-                                   "the same scenarios (the same methods, axes and values)"}
+            and all(x["values"] == y["values"] for x, y in zip(a["axes"], b["axes"])))
+
+
+def gap_data(folders: list[Path], payloads: list[dict]) -> dict:
+    """The gap map of two folders, as ``lipmjax gap`` defines it (:mod:`lipmjax.sweep.gap`):
+    their labels joined on (method, scenario, replica) by :func:`~lipmjax.sweep.gap.gap_table`
+    (which refuses different pushes), each pair one of four categories (both fall, only the
+    second recovers, only the first recovers, both recover; agree: both fall or both recover).
+    Returns {"ok": True, "counts": per cell of the first folder's payload the four category
+    counts of its rows, "categories", "summary": :func:`~lipmjax.sweep.gap.gap_summary`}, or
+    {"ok": False, "reason": why there is none}."""
+    from lipmjax.sweep import gap
+    from lipmjax.sweep.report import TableError
+    from lipmjax.sweep.saved import check_saved_tables
+
+    if len(payloads) != 2:
+        return {"ok": False, "reason": f"no gap map: it compares two folders, {len(payloads)} "
+                                       "were given (lipmjax explore A B)"}
+    a, b = payloads
+    names = (a["label"], b["label"])
+    try:
+        gap.check_same_pushes(folders[0], check_saved_tables(folders[0]), folders[1],
+                              check_saved_tables(folders[1]),
+                              names=("the first folder", "the second folder"))
+        df = gap.gap_table(gap.load_labels(folders[0]), gap.load_labels(folders[1]),
+                           names=tuple(f"'{n}'" for n in names))
+    except (ValueError, TableError) as err:
+        return {"ok": False, "reason": f"no gap map: {err}"}
+    counts = (df.groupby(["method", "scenario", "category"]).size()
+              .unstack("category", fill_value=0).reindex(columns=range(4), fill_value=0))
+    keys = pd.MultiIndex.from_arrays([[a["methods"][m] for m in a["cells"]["method"]],
+                                      a["cells"]["scenario"]], names=["method", "scenario"])
+    per_cell = counts.reindex(keys, fill_value=0).to_numpy(int)
+    categories = gap.categories(*names)
+    return {"ok": True, "reason": "", "counts": per_cell.tolist(),
+            "categories": [categories[k] for k in range(4)],
+            "summary": _jsonable(gap.gap_summary(df, categories)),
+            "labels": list(names)}
 
 
 def page_data(folders: list[Path], replay: bool) -> dict:
-    """Every folder's payload, and the gap of each folder after the first against it."""
+    """Every folder's payload; with more than one folder, whether they share their axes
+    (``linked``: one set of controls for all) and the gap map of the first two."""
     payloads = []
     labels = [Path(f).name or str(f) for f in folders]
     for i, folder in enumerate(folders):
@@ -149,8 +181,9 @@ def page_data(folders: list[Path], replay: bool) -> dict:
         payloads.append(sweep_payload(folder, label))
     for p in payloads:
         p["replay"] = replay
-    gaps = [gap_info(payloads[0], p) for p in payloads[1:]]
-    return {"sweeps": payloads, "gaps": gaps, "replay": replay}
+    linked = len(payloads) > 1 and all(same_axes(payloads[0], p) for p in payloads[1:])
+    gap = gap_data([Path(f) for f in folders], payloads) if len(payloads) > 1 else None
+    return {"sweeps": payloads, "linked": linked, "gap": gap, "replay": replay}
 
 
 def to_json(data: dict) -> str:

@@ -13,7 +13,13 @@ const RDYLGN = ["#a50026", "#d73027", "#f46d43", "#fdae61", "#fee08b", "#ffffbf"
                 "#a6d96a", "#66bd63", "#1a9850", "#006837"];
 const PUOR = ["#7f3b08", "#b35806", "#e08214", "#fdb863", "#fee0b6", "#f7f7f7", "#d8daeb",
               "#b2abd2", "#8073ac", "#542788", "#2d004b"];
-const state = DATA.sweeps.map((s) => initialState(s));
+const AGREE = ["#b2182b", "#d6604d", "#f4a582", "#fddbc7", "#d1e5f0", "#92c5de", "#4393c3", "#2166ac"];
+const N = DATA.sweeps.length;
+const LINKED = Boolean(DATA.linked);  // the folders share their axes: one set of controls
+const GAP = DATA.gap && DATA.gap.ok ? DATA.gap : null;
+const SHARED = LINKED ? initialState(DATA.sweeps[0]) : null;
+const state = DATA.sweeps.map((s) => SHARED || initialState(s));
+const PLOT_CONFIG = {displaylogo: false, responsive: true};
 
 function fmt(v, digits = 4) {
   if (v === null || v === undefined || Number.isNaN(v)) return "-";
@@ -67,8 +73,9 @@ function discreteScale(list, lo, k) {
 
 function continuousScale(list) { return list.map((c, i) => [i / (list.length - 1), c]); }
 
-// every cell of `sweep` for `method` matching the sliders, aggregated on the (x, y) grid
-function grid(sweep, st, m) {
+// every cell of `sweep` for `method` matching the sliders, aggregated on the (x, y) grid;
+// `gapCounts` (the gap's four category counts per cell of the first folder): summed too
+function grid(sweep, st, m, gapCounts = null) {
   const ax = sweep.axes, c = sweep.cells;
   const xa = ax[axisIndex(sweep, st.x)], ya = ax[axisIndex(sweep, st.y)];
   const nx = xa.values.length, ny = ya.values.length;
@@ -76,6 +83,7 @@ function grid(sweep, st, m) {
   const lim = new Float64Array(nx * ny), limN = new Float64Array(nx * ny);
   const share = new Float64Array(nx * ny);
   const rep = new Int32Array(nx * ny).fill(-1), repScore = new Float64Array(nx * ny).fill(Infinity);
+  const gc = gapCounts ? Array.from({length: nx * ny}, () => [0, 0, 0, 0]) : null;
   const others = ax.filter((a) => a.name !== st.x && a.name !== st.y);
   const strength = STRENGTHS.find((s) => s === st.x || s === st.y);
   for (let k = 0; k < c.method.length; k++) {
@@ -96,19 +104,20 @@ function grid(sweep, st, m) {
       if (c.impulse && l > 0) share[i] += c.impulse[k] / l;
     }
     if (score < repScore[i]) { repScore[i] = score; rep[i] = k; }
+    if (gc) for (let j = 0; j < 4; j++) gc[i][j] += gapCounts[k][j];
   }
-  const z = [], count = [], limit = [], shares = [], reps = [];
+  const z = [], count = [], limit = [], shares = [], reps = [], gaps = [];
   for (let iy = 0; iy < ny; iy++) {
-    const zr = [], cr = [], lr = [], sr = [], rr = [];
+    const zr = [], cr = [], lr = [], sr = [], rr = [], gr = [];
     for (let ix = 0; ix < nx; ix++) {
       const i = iy * nx + ix;
       zr.push(n[i] > 0 ? nf[i] / n[i] : null); cr.push([nf[i], n[i]]);
       lr.push(limN[i] > 0 ? lim[i] / limN[i] : null); sr.push(limN[i] > 0 ? share[i] / limN[i] : null);
-      rr.push(rep[i]);
+      rr.push(rep[i]); if (gc) gr.push(gc[i]);
     }
-    z.push(zr); count.push(cr); limit.push(lr); shares.push(sr); reps.push(rr);
+    z.push(zr); count.push(cr); limit.push(lr); shares.push(sr); reps.push(rr); gaps.push(gr);
   }
-  return {xa, ya, z, count, limit, shares, reps, others, strength};
+  return {xa, ya, z, count, limit, shares, reps, others, strength, gaps};
 }
 
 function discreteCount(grids) {
@@ -151,7 +160,7 @@ function hoverText(sweep, g, m, diff) {
           t += `<br>${sweep.limit_label}: ${fmt(l, 3)} ${u}; this push: ${fmt(100 * g.shares[iy][ix], 3)} % of it`;
         } else if (l === null) t += `<br>${sweep.limit_label}: not in this cell's rows`;
       } else if (!diff) t += `<br>${sweep.limit_label}: not in this sweep's table`;
-      t += `<br><i>click: replay ${sweep.replay ? "" : "(needs lipmjax explore) "}this cell's push</i>`;
+      t += `<br><i>click: ${sweep.replay ? "replay" : "the stored outcome of"} this cell's push${LINKED ? " in every folder" : ""}</i>`;
       r.push(t);
     }
     rows.push(r);
@@ -250,11 +259,10 @@ function layoutFor(g, title) {
           height: 500};
 }
 
-function drawSweep(si) {
+
+function drawSweep(si, grids, k) {
   const sweep = DATA.sweeps[si], st = state[si];
   const root = document.getElementById(`sweep-${si}`);
-  const grids = sweep.methods.map((_, m) => grid(sweep, st, m));
-  const k = discreteCount(grids);
   root.querySelector(".caption").textContent = averagedText(sweep, st);
   const notes = [];
   if (!sweep.limit) notes.push(`${sweep.limit_label}: not drawn, the table has no limit_impulse column`);
@@ -274,12 +282,13 @@ function drawSweep(si) {
     const traces = [heatTrace(g, g.z, scale, 0, 1, ticks, hoverText(sweep, g, m), sweep.methods[m], true),
                     ...overlays(sweep, g, st, m, new Set())];
     referenceDrawn = referenceDrawn || traces.some((t) => String(t.name).startsWith(REFERENCE));
+    const who = N > 1 ? `${sweep.label}, ` : "";
+    const layout = layoutFor(g, `${who}${sweep.methods[m]}: recovers ${fmt(100 * mean, 2)} % of these pushes`);
     // the panel's own x range: a reference line must not stretch the map
-    const layout = layoutFor(g, `${sweep.methods[m]}: recovers ${fmt(100 * mean, 2)} % of these pushes`);
     if (g.xa.values.every((v) => typeof v === "number")) layout.xaxis.range = edges(g.xa.values);
     if (g.ya.values.every((v) => typeof v === "number")) layout.yaxis.range = edges(g.ya.values);
-    Plotly.react(div, traces, layout, {displaylogo: false, responsive: true});
-    bindClick(div, si, g);
+    Plotly.react(div, traces, layout, PLOT_CONFIG);
+    bindClick(div, si, m);
   });
   if (referenceDrawn && sweep.reference_text) notes.push(sweep.reference_text);
   else if (Object.keys(sweep.reference).length) notes.push("Reference capture limits (closed form, impulsive push): not drawn, they need an impulse axis, or a force x duration map");
@@ -296,53 +305,66 @@ function drawSweep(si) {
                 labels: k === 1 ? [`only ${sweep.methods[0]}`, "both or neither", `only ${sweep.methods[1]}`] : d.values.map((v) => fmt(v, 2))};
     } else dscale = continuousScale(PUOR);
     const div = root.querySelector(".map-diff");
+    const who = N > 1 ? `${sweep.label}, ` : "";
     Plotly.react(div, [heatTrace(a, z, dscale, -1, 1, dticks, hoverText(sweep, a, 0, words), "difference", true)],
-                 layoutFor(a, `difference: ${sweep.methods[1]} - ${sweep.methods[0]} (+: only ${sweep.methods[1]} recovers)`), {displaylogo: false, responsive: true});
-    bindClick(div, si, a);
+                 layoutFor(a, `${who}difference: ${sweep.methods[1]} - ${sweep.methods[0]} (+: only ${sweep.methods[1]} recovers)`), PLOT_CONFIG);
+    bindClick(div, si, 0);
   }
-  drawGap();
 }
 
+// the gap map (lipmjax gap's definition, lipmjax/sweep/gap.py): per method and cell, the share
+// of the cell's pushes whose labels (fell or not) agree in the two folders
 function drawGap() {
-  const div = document.getElementById("gap");
-  if (!div || DATA.sweeps.length < 2) return;
-  const gap = DATA.gaps[0];
-  const note = document.getElementById("gap-note");
-  if (!gap.ok) { note.textContent = gap.reason; return; }
-  const [A, B] = DATA.sweeps;
-  state[1].x = state[0].x; state[1].y = state[0].y; state[1].fixed = {...state[0].fixed};
-  const traces = [];
-  A.methods.forEach((method, m) => {
-    const ga = grid(A, state[0], m), gb = grid(B, state[0], m);
-    const z = ga.z.map((row, iy) => row.map((v, ix) => (v === null || gb.z[iy][ix] === null ? null : gb.z[iy][ix] - v)));
+  if (!GAP) return;
+  const A = DATA.sweeps[0], [la, lb] = GAP.labels, cat = GAP.categories;
+  const grids = A.methods.map((_, m) => grid(A, state[0], m, GAP.counts));
+  const totals = new Set();
+  for (const g of grids) for (const row of g.gaps) for (const c of row) { const n = c[0] + c[1] + c[2] + c[3]; if (n > 0) totals.add(n); }
+  const k = totals.size === 1 && [...totals][0] <= MAX_DISCRETE ? [...totals][0] : null;
+  let scale, ticks = null;
+  if (k) {
+    const d = discreteScale(AGREE, 0, k);
+    scale = d.scale;
+    ticks = {values: d.values.map((v, i) => (i + 0.5) / d.values.length),
+             labels: k === 1 ? ["disagree", "agree"] : d.values.map((v) => `${Math.round(v * k)}/${k} agree`)};
+  } else scale = continuousScale(AGREE);
+  grids.forEach((g, m) => {
     let agree = 0, total = 0;
-    z.flat().forEach((v) => { if (v !== null) { total++; if (v === 0) agree++; } });
-    const words = z.map((row) => row.map((v) => (v === null ? "no pushes here" : v > 0 ? `only ${B.label} recovers` : v < 0 ? `only ${A.label} recovers` : "the two agree")));
-    const tr = heatTrace(ga, z, continuousScale(PUOR), -1, 1, null, hoverText(A, ga, m, words), method, m === 0);
-    tr.xaxis = m ? "x2" : "x"; tr.yaxis = m ? "y2" : "y";
-    tr.colorbar.title = {text: `no-fall fraction, ${B.label} - ${A.label}`, side: "right"};
-    traces.push(tr);
-    note.dataset[`agree${m}`] = String(agree / Math.max(total, 1));
+    const z = g.gaps.map((row) => row.map((c) => {
+      const n = c[0] + c[1] + c[2] + c[3];
+      agree += c[0] + c[3]; total += n;
+      return n > 0 ? (c[0] + c[3]) / n : null;
+    }));
+    const words = g.gaps.map((row) => row.map((c) => {
+      const n = c[0] + c[1] + c[2] + c[3];
+      if (n === 0) return "no pushes here";
+      return `labels agree on ${c[0] + c[3]} of ${n} pushes<br>` + cat.map((name, j) => `${name}: ${c[j]}`).join(", ");
+    }));
+    const div = document.querySelector(`#gap .gap-${m}`);
+    const tr = heatTrace(g, z, scale, 0, 1, ticks, hoverText(A, g, m, words), A.methods[m], true);
+    const share = total ? agree / total : null;
+    div.dataset.agree = String(share);
+    div.dataset.pushes = String(total);
+    const layout = layoutFor(g, `gap, ${A.methods[m]}: the labels of ${la} and ${lb} agree on ${fmt(100 * share, 3)} % of these pushes`);
+    if (g.xa.values.every((v) => typeof v === "number")) layout.xaxis.range = edges(g.xa.values);
+    if (g.ya.values.every((v) => typeof v === "number")) layout.yaxis.range = edges(g.ya.values);
+    Plotly.react(div, [tr], layout, PLOT_CONFIG);
+    bindClick(div, 0, m);
   });
-  const g = grid(A, state[0], 0);
-  Plotly.react(div, traces, {
-    title: {text: `gap: ${B.label} - ${A.label} (no-fall fraction per cell, same pushes)`, font: {size: 13}},
-    grid: {rows: 1, columns: A.methods.length, pattern: "independent"}, height: 420,
-    xaxis: {title: {text: `${A.methods[0]}: ${g.xa.label}`}}, yaxis: {title: {text: g.ya.label}},
-    xaxis2: {title: {text: `${A.methods[1] || ""}: ${g.xa.label}`}}, yaxis2: {title: {text: g.ya.label}},
-    margin: {l: 70, r: 10, t: 50, b: 70}}, {displaylogo: false, responsive: true});
-  note.textContent = A.methods.map((m, i) => `${m}: the two folders agree on ${fmt(100 * Number(note.dataset[`agree${i}`]), 3)} % of the cells`).join("; ");
 }
 
-function bindClick(div, si, g) {
+function bindClick(div, si, m) {
   div.removeAllListeners && div.removeAllListeners("plotly_click");
   div.on("plotly_click", (ev) => {
     const p = ev.points.find((q) => q.data.type === "heatmap");
     if (!p) return;
     const [iy, ix] = Array.isArray(p.pointIndex) ? p.pointIndex : [p.pointNumber[0], p.pointNumber[1]];
-    const k = g.reps[iy][ix];
-    if (k < 0) return;
-    replay(si, k, `${g.xa.short} ${valueText(g.xa, ix)}, ${g.ya.short} ${valueText(g.ya, iy)}`);
+    // the cell's representative push in every linked folder (the same cell: same axes)
+    const targets = (LINKED ? DATA.sweeps.map((_, j) => j) : [si]).map((j) => {
+      const g = grid(DATA.sweeps[j], state[j], m);
+      return {si: j, k: g.reps[iy][ix], where: `${g.xa.short} ${valueText(g.xa, ix)}, ${g.ya.short} ${valueText(g.ya, iy)}`};
+    }).filter((t) => t.k >= 0);
+    if (targets.length) replayCells(targets);
   });
 }
 
@@ -350,75 +372,121 @@ function cellWords(sweep, k) {
   return sweep.axes.map((a) => `${a.short} ${valueText(a, sweep.cells.axes[a.name][k])}`).join(", ");
 }
 
-async function replay(si, k, where) {
-  const sweep = DATA.sweeps[si];
-  const scenario = sweep.cells.scenario[k];
-  const panel = document.getElementById("replay");
+function column(si) { return document.getElementById(`replay-${si}`); }
+
+async function replayCells(targets) {
   const status = document.getElementById("replay-status");
-  document.getElementById("replay-title").textContent = `${sweep.label}, scenario ${scenario}: ${cellWords(sweep, k)}`;
+  const first = DATA.sweeps[targets[0].si];
+  document.getElementById("replay-title").textContent =
+    `${targets.length > 1 ? "The same cell in every folder" : first.label}: ${cellWords(first, targets[0].k)}`;
+  for (let j = 0; j < N; j++) {
+    const col = column(j);
+    if (targets.some((t) => t.si === j)) continue;
+    col.querySelector(".replay-status").textContent = "not replayed: this folder's axes differ from the clicked one's; click one of its own maps";
+    col.querySelector(".outcome").innerHTML = "";
+    col.dataset.state = "idle";
+  }
   status.dataset.state = "running";
+  delete status.dataset.equal;
   if (!DATA.replay) {
-    status.textContent = `stored outcome of this push (a replay needs the server: lipmjax explore ${sweep.folder})`;
-    showStored(sweep, scenario);
+    for (const t of targets) showStored(t.si, t.k);
+    status.textContent = "stored outcome of this push (a replay needs the server: lipmjax explore " + DATA.sweeps.map((s) => s.folder).join(" ") + ")";
     status.dataset.state = "stored";
     return;
   }
-  status.textContent = "replaying both methods...";
+  status.textContent = `replaying every method${targets.length > 1 ? ` in ${targets.length} folders` : ""}...`;
   const t0 = performance.now();
-  let res;
-  try {
-    const r = await fetch("api/replay", {method: "POST", headers: {"Content-Type": "application/json"},
-                                          body: JSON.stringify({sweep: si, scenario})});
-    res = await r.json();
-    if (!r.ok) throw new Error(res.error || r.statusText);
-  } catch (err) {
-    status.textContent = `replay failed: ${err.message}`;
-    status.dataset.state = "failed";
-    return;
+  const results = [];
+  for (const t of targets) {
+    const sweep = DATA.sweeps[t.si], col = column(t.si);
+    const scenario = sweep.cells.scenario[t.k];
+    col.dataset.state = "running";
+    col.querySelector(".replay-status").textContent = `scenario ${scenario}: replaying...`;
+    const t1 = performance.now();
+    let res;
+    try {
+      const r = await fetch("api/replay", {method: "POST", headers: {"Content-Type": "application/json"},
+                                            body: JSON.stringify({sweep: t.si, scenario})});
+      res = await r.json();
+      if (!r.ok) throw new Error(res.error || r.statusText);
+    } catch (err) {
+      col.querySelector(".replay-status").textContent = `replay failed: ${err.message}`;
+      col.dataset.state = "failed";
+      status.textContent = `replay failed (${sweep.label}): ${err.message}`;
+      status.dataset.state = "failed";
+      return;
+    }
+    res.secs = (performance.now() - t1) / 1000;
+    results.push({si: t.si, res});
+    showOutcome(t.si, res, scenario);
+    drawTraces(t.si, res);
   }
-  const secs = (performance.now() - t0) / 1000;
-  status.textContent = `replayed in ${fmt(secs, 3)} s through the sweep's own chunk function (lipmjax replay); ` +
-    (res.equal ? "every outcome equals the stored row, bit for bit" : "DIFFERS from the stored row");
+  const equal = results.map((r) => r.res.equal);
+  const verdict = equal.includes(false) ? "false" : equal.every((e) => e === null) ? "n/a" : "true";
+  status.textContent = `replayed in ${fmt((performance.now() - t0) / 1000, 3)} s through each sweep's own chunk function (lipmjax replay); ` +
+    (verdict === "true" ? "every outcome compared equals the stored one, bit for bit" : verdict === "false" ? "a replay DIFFERS from the stored outcome" :
+      "cells mode: the stored data are the cell's counts, the replayed label is checked against them");
   status.dataset.state = "done";
-  status.dataset.equal = String(res.equal);
-  status.dataset.scenario = String(scenario);
-  showOutcome(res);
-  drawTraces(res);
-  panel.scrollIntoView({block: "nearest"});
+  status.dataset.equal = verdict;
+  status.dataset.scenario = String(results[0].res.scenario);
+  startAnimation(results);
+  document.getElementById("replay").scrollIntoView({block: "nearest"});
 }
 
-function showStored(sweep, scenario) {
+function showStored(si, k) {
+  const sweep = DATA.sweeps[si], col = column(si);
+  const scenario = sweep.cells.scenario[k];
   const rows = [];
-  for (let k = 0; k < sweep.cells.scenario.length; k++) {
-    if (sweep.cells.scenario[k] !== scenario) continue;
-    const m = sweep.methods[sweep.cells.method[k]];
-    rows.push(`<tr data-method="${m}"><td>${m}</td><td class="stored-fell">${sweep.cells.no_fall[k] < sweep.cells.n[k]}</td><td>recovered ${sweep.cells.no_fall[k]} of ${sweep.cells.n[k]}</td></tr>`);
+  for (let j = 0; j < sweep.cells.scenario.length; j++) {
+    if (sweep.cells.scenario[j] !== scenario) continue;
+    const m = sweep.methods[sweep.cells.method[j]];
+    rows.push(`<tr data-method="${m}"><td>${m}</td><td class="stored-fell">${sweep.cells.no_fall[j] < sweep.cells.n[j]}</td><td>recovered ${sweep.cells.no_fall[j]} of ${sweep.cells.n[j]}</td></tr>`);
   }
-  document.getElementById("outcome").innerHTML = `<tr><th>method</th><th>fell (stored)</th><th>stored counts</th></tr>` + rows.join("");
+  col.querySelector(".outcome").innerHTML = `<tr><th>method</th><th>fell (stored)</th><th>stored counts</th></tr>` + rows.join("");
+  col.querySelector(".replay-status").textContent = `scenario ${scenario}: the stored outcome`;
+  col.dataset.state = "stored";
 }
 
 const SHOWN = ["fell", "criterion", "fall_time", "steps", "regained", "peak_icp_out", "zmp_sat_time"];
 
-function showOutcome(res) {
-  const head = `<tr><th>method</th>${SHOWN.map((c) => `<th>${c}</th>`).join("")}<th>equal to the stored row</th></tr>`;
+function checkText(res, r) {
+  if (res.mode === "cells") {
+    const c = r.cell;
+    const label = `replica 0 ${r.fell ? "fell" : "recovered"}; the cell: ${c.no_fall} of ${c.n} recovered`;
+    if (r.equal === true) return `yes: ${label}`;
+    if (r.equal === false) return `NO: ${label}`;
+    return `${r.consistent ? "consistent" : "INCONSISTENT"} with the counts: ${label}`;
+  }
+  return r.equal ? "yes, bit for bit" : "NO: " + Object.keys(r.differences).join(", ");
+}
+
+function showOutcome(si, res, scenario) {
+  const col = column(si);
+  const head = res.mode === "cells" ? "the cell's stored counts (cells mode)" : "equal to the stored row";
   const rows = Object.entries(res.methods).map(([m, r]) => {
     const cells = SHOWN.map((c) => `<td class="replayed-${c}" data-value="${r.replayed[c]}">${fmt(r.replayed[c])}${r.stored[c] !== undefined && String(r.stored[c]) !== String(r.replayed[c]) ? ` (stored ${fmt(r.stored[c])})` : ""}</td>`).join("");
     const why = r.fell ? `fell: ${r.replayed.criterion} at ${fmt(r.replayed.fall_time, 3)} s` : "no fall";
-    return `<tr data-method="${m}" data-equal="${r.equal}"><td>${m}<br><small>${why}</small></td>${cells}<td>${r.equal ? "yes, bit for bit" : "NO: " + Object.keys(r.differences).join(", ")}</td></tr>`;
+    return `<tr data-method="${m}" data-equal="${r.equal === null ? "n/a" : r.equal}"${res.mode === "cells" ? ` data-consistent="${r.consistent}"` : ""}><td>${m}<br><small>${why}</small></td>${cells}<td>${checkText(res, r)}</td></tr>`;
   });
-  document.getElementById("outcome").innerHTML = head + rows.join("");
-  document.getElementById("criteria").textContent = res.criteria || "";
+  col.querySelector(".outcome").innerHTML = `<tr><th>method</th>${SHOWN.map((c) => `<th>${c}</th>`).join("")}<th>${head}</th></tr>` + rows.join("");
+  col.querySelector(".criteria").textContent = res.criteria || "";
+  const what = res.mode === "cells" ? "its replica 0 (a representative push of the cell)" : "replica 0";
+  col.querySelector(".replay-status").textContent = `scenario ${scenario}, ${what}: replayed in ${fmt(res.secs, 3)} s (server: ${fmt(res.replay_s, 3)} s)` +
+    (res.equal === true ? "; equal to the stored outcome" : res.equal === false ? "; DIFFERS from the stored outcome" : "");
+  col.dataset.state = "done";
+  col.dataset.scenario = String(scenario);
+  col.dataset.equal = res.equal === null ? "n/a" : String(res.equal);
 }
 
-function drawTraces(res) {
+function drawTraces(si, res) {
+  const col = column(si);
   const methods = Object.keys(res.methods);
   const time = [], loci = [];
-  methods.forEach((m, col) => {
+  methods.forEach((m, c) => {
     const f = res.methods[m].frame;
-    const xa = col ? `x${col * 3 + 1}` : "x";
-    const axes = [1, 2, 3].map((r) => col * 3 + r);
+    const axes = [1, 2, 3].map((r) => c * 3 + r);
     const ax = (i) => (axes[i] === 1 ? "" : String(axes[i]));
-    const show = col === 0;
+    const show = c === 0;
     for (const [i, axis] of [[0, "y"], [1, "x"]]) {
       for (const [name, key, color, width] of [["COM", "com", COLORS.com, 2], ["ZMP", "zmp", COLORS.zmp, 1], ["ICP", "icp", COLORS.icp, 1], ["left foot", "left", COLORS.left, 1.3], ["right foot", "right", COLORS.right, 1.3]]) {
         time.push({type: "scatter", mode: "lines", x: f.t, y: f[`${key}_${axis}`], name, legendgroup: name,
@@ -429,28 +497,28 @@ function drawTraces(res) {
       time.push({type: "scatter", mode: "lines", x: f.t, y: f[`${key}_z`], name, legendgroup: name, showlegend: false,
                  line: {color}, xaxis: "x" + ax(2), yaxis: "y" + ax(2)});
     }
-    void xa;
     for (const [name, key, color, width] of [["COM", "com", COLORS.com, 2], ["ZMP", "zmp", COLORS.zmp, 1], ["ICP", "icp", COLORS.icp, 1]]) {
       loci.push({type: "scatter", mode: "lines", x: f[`${key}_y`], y: f[`${key}_x`], name, legendgroup: name,
-                 showlegend: col === 0, line: {color, width}, xaxis: col ? "x2" : "x", yaxis: col ? "y2" : "y"});
+                 showlegend: c === 0, line: {color, width}, xaxis: c ? "x2" : "x", yaxis: c ? "y2" : "y"});
     }
     for (const [name, key, color] of [["left foot", "left", COLORS.left], ["right foot", "right", COLORS.right]]) {
       const xs = [], ys = [];
       for (let i = 0; i < f.t.length; i++) if (f[`${key}_z`][i] <= 1e-6) { xs.push(f[`${key}_y`][i]); ys.push(f[`${key}_x`][i]); }
       loci.push({type: "scatter", mode: "markers", x: xs, y: ys, name: name + " on the floor", legendgroup: name + "f",
-                 showlegend: col === 0, marker: {color, size: 4}, xaxis: col ? "x2" : "x", yaxis: col ? "y2" : "y"});
+                 showlegend: c === 0, marker: {color, size: 4}, xaxis: c ? "x2" : "x", yaxis: c ? "y2" : "y"});
     }
   });
+  const who = N > 1 ? `${DATA.sweeps[si].label}: ` : "";
   const layout = {height: 600, margin: {l: 60, r: 10, t: 40, b: 90}, legend: {orientation: "h", y: -0.1, yanchor: "top"},
-                  title: {text: "loci over time (as the paper's Figs. 10-11): COM, ZMP, ICP and feet; grey: the push", font: {size: 13}}, shapes: []};
+                  title: {text: `${who}loci over time (as the paper's Figs. 10-11): COM, ZMP, ICP and feet; grey: the push`, font: {size: 13}}, shapes: []};
   const cols = methods.length;
-  methods.forEach((m, col) => {
+  methods.forEach((m, c) => {
     const f = res.methods[m].frame;
-    const x0 = col / cols + 0.04, x1 = (col + 1) / cols - 0.02;
+    const x0 = c / cols + 0.04, x1 = (c + 1) / cols - 0.02;
     const labels = ["lateral y [m]", "sagittal x [m]", "foot height z [m]"];
     const rows = [[0.58, 1.0], [0.24, 0.54], [0.0, 0.2]];
     [0, 1, 2].forEach((r) => {
-      const n = col * 3 + r + 1, sfx = n === 1 ? "" : String(n);
+      const n = c * 3 + r + 1, sfx = n === 1 ? "" : String(n);
       layout["xaxis" + sfx] = {domain: [x0, x1], anchor: "y" + sfx, matches: "x", showticklabels: r === 2,
                                title: r === 2 ? {text: `${m}: time [s]`} : undefined};
       layout["yaxis" + sfx] = {domain: rows[r], anchor: "x" + sfx, title: {text: labels[r], font: {size: 10}}};
@@ -459,42 +527,36 @@ function drawTraces(res) {
       if (first >= 0) layout.shapes.push({type: "rect", xref: "x" + sfx, yref: `y${sfx} domain`, x0: f.t[first], x1: f.t[last] + (f.t[1] - f.t[0]), y0: 0, y1: 1, fillcolor: "#ccc", opacity: 0.5, line: {width: 0}, layer: "below"});
     });
   });
-  Plotly.react("time-plot", time, layout, {displaylogo: false, responsive: true});
+  Plotly.react(col.querySelector(".time-plot"), time, layout, PLOT_CONFIG);
   const ll = {height: 420, margin: {l: 60, r: 10, t: 40, b: 50}, grid: {rows: 1, columns: cols, pattern: "independent"},
-              title: {text: "top view: COM, ZMP and ICP paths and the footholds", font: {size: 13}}, legend: {orientation: "h", y: -0.15}};
-  methods.forEach((m, col) => {
-    const sfx = col ? String(col + 1) : "";
+              title: {text: `${who}top view: COM, ZMP and ICP paths and the footholds`, font: {size: 13}}, legend: {orientation: "h", y: -0.15}};
+  methods.forEach((m, c) => {
+    const sfx = c ? String(c + 1) : "";
     ll["xaxis" + sfx] = {title: {text: `${m}: lateral y [m]`}};
     ll["yaxis" + sfx] = {title: {text: "sagittal x [m]"}};
   });
-  Plotly.react("loci-plot", loci, ll, {displaylogo: false, responsive: true});
-  startAnimation(res);
+  Plotly.react(col.querySelector(".loci-plot"), loci, ll, PLOT_CONFIG);
 }
 
-// the step sequence, seen from the front (lateral y, height z): legs, feet, COM, ZMP, ICP
-let anim = null;
-function startAnimation(res) {
-  const canvas = document.getElementById("anim");
+// the step sequence of the point mass, seen from the front (lateral y, height z): legs, feet,
+// COM, ZMP, ICP and the push
+function pointMassDrawer(canvas, res) {
   const ctx = canvas.getContext("2d");
   const methods = Object.keys(res.methods);
   const frames = methods.map((m) => res.methods[m].frame);
-  const n = frames[0].t.length;
-  const slider = document.getElementById("anim-time");
-  slider.max = String(n - 1);
   let lo = Infinity, hi = -Infinity;
   for (const f of frames) for (const key of ["left_y", "right_y", "com_y", "zmp_y"]) for (const v of f[key]) { lo = Math.min(lo, v); hi = Math.max(hi, v); }
   const z0 = res.z0 || 0.25, pad = 0.05;
   lo -= pad; hi += pad;
   const w = canvas.width / methods.length, h = canvas.height;
   const scale = Math.min((w - 20) / (hi - lo), (h - 50) / (z0 + 0.05));
-  if (anim) cancelAnimationFrame(anim.id);
-  anim = {i: 0, playing: true, id: 0, last: 0};
-  const draw = (i) => {
+  canvas.dataset.frames = String(frames[0].t.length);
+  return (i) => {
     ctx.clearRect(0, 0, canvas.width, canvas.height);
     methods.forEach((m, c) => {
       const f = frames[c], ox = c * w + 10;
       const X = (y) => ox + (y - lo) * scale, Y = (z) => h - 25 - z * scale;
-      ctx.strokeStyle = "#555"; ctx.beginPath(); ctx.moveTo(ox, Y(0)); ctx.lineTo(ox + w - 20, Y(0)); ctx.stroke();
+      ctx.strokeStyle = "#555"; ctx.lineWidth = 1; ctx.beginPath(); ctx.moveTo(ox, Y(0)); ctx.lineTo(ox + w - 20, Y(0)); ctx.stroke();
       const fi = Math.min(i, f.t.length - 1);
       const com = [f.com_y[fi], z0];
       for (const [foot, color] of [["left", COLORS.left], ["right", COLORS.right]]) {
@@ -513,13 +575,87 @@ function startAnimation(res) {
       }
       ctx.lineWidth = 1;
       ctx.fillStyle = "#000"; ctx.font = "13px sans-serif";
-      const fell = f.fell[fi] ? " FELL" : "";
-      ctx.fillText(`${m}: t = ${f.t[fi].toFixed(2)} s${fell}`, ox, 16);
+      ctx.fillText(`${m}: t = ${f.t[fi].toFixed(2)} s${f.fell[fi] ? " FELL" : ""}`, ox, 16);
       ctx.font = "11px sans-serif"; ctx.fillStyle = "#444";
-      ctx.fillText("front view: lateral y, height z; blue COM, red ZMP, orange x ICP, black arrow: push", ox, 32);
+      ctx.fillText("point mass, front view (y, z): blue COM, red ZMP, orange x ICP, arrow: push", ox, 32);
     });
-    slider.value = String(i);
   };
+}
+
+// the rigid robot (MJX): a stick figure of the trunk and legs from the body positions of the
+// replayed rollout (lipmjax/explore/rigid.py), per method a side view (x, z) and a front view (y, z)
+function rigidDrawer(canvas, res) {
+  const ctx = canvas.getContext("2d");
+  const methods = Object.keys(res.methods);
+  const figs = methods.map((m) => res.methods[m].rigid);
+  const frames = methods.map((m) => res.methods[m].frame);
+  const views = [["side view: x forward, z up", 0, "force_x"], ["front view: y left, z up", 1, "force_y"]];
+  const panels = methods.length * views.length;
+  const w = canvas.width / panels, h = canvas.height;
+  // one scale for every panel (equal aspect), from the extent of all points over time
+  const range = views.map(([, axis]) => {
+    let lo = Infinity, hi = -Infinity;
+    for (const fig of figs) for (const pts of Object.values(fig.points)) for (const p of pts) { lo = Math.min(lo, p[axis]); hi = Math.max(hi, p[axis]); }
+    return [lo - 0.03, hi + 0.03];
+  });
+  let top = 0, bottom = 0;
+  for (const fig of figs) for (const pts of Object.values(fig.points)) for (const p of pts) { top = Math.max(top, p[2]); bottom = Math.min(bottom, p[2]); }
+  const scale = Math.min(...range.map(([lo, hi]) => (w - 20) / (hi - lo)), (h - 60) / (top - bottom + 0.02));
+  const color = (a) => (a.startsWith("left") ? COLORS.left : a.startsWith("right") ? COLORS.right : "#555");
+  canvas.dataset.frames = String(figs[0].points.pelvis.length);
+  canvas.dataset.links = String(figs[0].links.length);
+  return (i) => {
+    ctx.clearRect(0, 0, canvas.width, canvas.height);
+    methods.forEach((m, c) => {
+      const fig = figs[c], f = frames[c];
+      const fi = Math.min(i, fig.points.pelvis.length - 1);
+      views.forEach(([label, axis, force], v) => {
+        const ox = (c * views.length + v) * w + 10, [lo] = range[v];
+        const X = (p) => ox + (p[axis] - lo) * scale, Y = (p) => h - 20 - (p[2] - bottom) * scale;
+        ctx.strokeStyle = "#555"; ctx.lineWidth = 1; ctx.beginPath(); ctx.moveTo(ox, Y([0, 0, 0])); ctx.lineTo(ox + w - 20, Y([0, 0, 0])); ctx.stroke();
+        for (const [a, b] of fig.links) {
+          const pa = fig.points[a][fi], pb = fig.points[b][fi];
+          ctx.strokeStyle = color(a); ctx.lineWidth = a === "head" ? 6 : 3;
+          ctx.beginPath(); ctx.moveTo(X(pa), Y(pa)); ctx.lineTo(X(pb), Y(pb)); ctx.stroke();
+        }
+        const com = fig.points.com[fi];
+        ctx.fillStyle = COLORS.com; ctx.beginPath(); ctx.arc(X(com), Y(com), 6, 0, 7); ctx.fill();
+        const push = f[force][Math.min(fi, f[force].length - 1)];
+        if (Math.abs(push) > 0) {
+          const s = Math.sign(push) * (axis === 0 ? 1 : -1);  // the front view looks along +x: +y to the left
+          ctx.strokeStyle = "#000"; ctx.lineWidth = 3; ctx.beginPath(); ctx.moveTo(X(com) - s * 40, Y(com)); ctx.lineTo(X(com) - s * 10, Y(com)); ctx.stroke();
+        }
+        ctx.fillStyle = "#000"; ctx.font = "13px sans-serif";
+        ctx.fillText(`${m}: t = ${f.t[Math.min(fi, f.t.length - 1)].toFixed(2)} s${f.fell[Math.min(fi, f.fell.length - 1)] ? " FELL" : ""}`, ox, 16);
+        ctx.font = "11px sans-serif"; ctx.fillStyle = "#444";
+        ctx.fillText(`rigid body (MJX), ${label}`, ox, 32);
+      });
+    });
+  };
+}
+
+// one play / pause and one time slider for every replayed folder's animations
+let anim = null;
+function startAnimation(results) {
+  const slider = document.getElementById("anim-time");
+  const drawers = [];
+  let n = 0;
+  for (const {si, res} of results) {
+    const col = column(si);
+    const pm = col.querySelector("canvas.anim"), rb = col.querySelector("canvas.rigid");
+    pm.style.display = "";
+    pm.width = Math.max(col.clientWidth - 10, 400);
+    drawers.push(pointMassDrawer(pm, res));
+    const rigid = Object.values(res.methods).every((r) => r.rigid);
+    rb.style.display = rigid ? "" : "none";
+    col.querySelector(".rigid-note").style.display = rigid ? "" : "none";
+    if (rigid) { rb.width = pm.width; drawers.push(rigidDrawer(rb, res)); }
+    for (const r of Object.values(res.methods)) n = Math.max(n, r.frame.t.length);
+  }
+  slider.max = String(n - 1);
+  if (anim) cancelAnimationFrame(anim.id);
+  anim = {i: 0, playing: true, id: 0, last: 0};
+  const draw = (i) => { for (const d of drawers) d(i); slider.value = String(i); };
   const step = (ts) => {
     if (anim.playing && ts - anim.last > 20) { anim.i = (anim.i + 2) % n; anim.last = ts; draw(anim.i); }
     anim.id = requestAnimationFrame(step);
@@ -528,70 +664,130 @@ function startAnimation(res) {
   document.getElementById("anim-play").onclick = () => { anim.playing = !anim.playing; };
   draw(0);
   anim.id = requestAnimationFrame(step);
-  canvas.dataset.frames = String(n);
 }
 
-function buildControls(si) {
+function buildControls(si, box) {
   const sweep = DATA.sweeps[si], st = state[si];
-  const box = document.querySelector(`#sweep-${si} .controls`);
-  if (si > 0 && DATA.gaps[si - 1] && DATA.gaps[si - 1].ok) {
-    box.textContent = "same axes as the first folder: its controls drive this folder's maps and the gap";
-    return;
-  }
   const names = sweep.axes.map((a) => a.name);
   const option = (n, sel) => `<option value="${n}" ${n === sel ? "selected" : ""}>${sweep.axes[axisIndex(sweep, n)].label}</option>`;
-  let html = `<label>x: <select class="pick-x">${names.map((n) => option(n, st.x)).join("")}</select></label> ` +
-             `<label>y: <select class="pick-y">${names.map((n) => option(n, st.y)).join("")}</select></label><div class="sliders"></div>`;
-  box.innerHTML = html;
+  const shared = LINKED ? "<p class=\"shared-note\">The folders share their axes: these controls drive every folder's maps" + (GAP ? " and the gap" : "") + "; a click on a cell replays that cell in every folder.</p>" : "";
+  box.innerHTML = shared + `<label>x: <select class="pick-x">${names.map((n) => option(n, st.x)).join("")}</select></label> ` +
+                  `<label>y: <select class="pick-y">${names.map((n) => option(n, st.y)).join("")}</select></label><div class="sliders"></div>`;
   const sliders = box.querySelector(".sliders");
-  const renderSliders = () => {
-    sliders.innerHTML = "";
-    for (const a of sweep.axes) {
-      if (a.name === st.x || a.name === st.y) continue;
-      const row = document.createElement("div");
-      row.className = "slider";
-      const f = st.fixed[a.name];
-      row.innerHTML = `<label>${a.label}: <input type="range" min="-1" max="${a.values.length - 1}" step="1" value="${f}" data-axis="${a.name}"> <span></span></label>`;
-      const input = row.querySelector("input"), out = row.querySelector("span");
-      const show = () => { const v = Number(input.value); out.textContent = v < 0 ? "all values (averaged)" : valueText(a, v); };
-      show();
-      input.addEventListener("input", () => { st.fixed[a.name] = Number(input.value); show(); redraw(si); });
-      sliders.appendChild(row);
-    }
+  for (const a of sweep.axes) {
+    if (a.name === st.x || a.name === st.y) continue;
+    const row = document.createElement("div");
+    row.className = "slider";
+    const f = st.fixed[a.name];
+    row.innerHTML = `<label>${a.label}: <input type="range" min="-1" max="${a.values.length - 1}" step="1" value="${f}" data-axis="${a.name}"> <span></span></label>`;
+    const input = row.querySelector("input"), out = row.querySelector("span");
+    const show = () => { const v = Number(input.value); out.textContent = v < 0 ? "all values (averaged)" : valueText(a, v); };
+    show();
+    input.addEventListener("input", () => { st.fixed[a.name] = Number(input.value); show(); drawAll(); });
+    sliders.appendChild(row);
+  }
+  const pick = (axis) => (e) => {
+    const other = axis === "x" ? "y" : "x";
+    if (e.target.value === st[other]) st[other] = st[axis];
+    st[axis] = e.target.value;
+    buildControls(si, box);
+    drawAll();
   };
-  box.querySelector(".pick-x").addEventListener("change", (e) => { if (e.target.value === st.y) st.y = st.x; st.x = e.target.value; buildControls(si); redraw(si); });
-  box.querySelector(".pick-y").addEventListener("change", (e) => { if (e.target.value === st.x) st.x = st.y; st.y = e.target.value; buildControls(si); redraw(si); });
-  renderSliders();
+  box.querySelector(".pick-x").addEventListener("change", pick("x"));
+  box.querySelector(".pick-y").addEventListener("change", pick("y"));
 }
 
-function redraw(si) {
-  drawSweep(si);
-  if (si === 0) DATA.sweeps.forEach((_, j) => { if (j > 0 && DATA.gaps[j - 1].ok) { state[j] = {x: state[0].x, y: state[0].y, fixed: {...state[0].fixed}}; drawSweep(j); } });
+function drawAll() {
+  const grids = DATA.sweeps.map((s, si) => s.methods.map((_, m) => grid(s, state[si], m)));
+  // linked folders share their colour scales: discrete only where every folder's cells hold
+  // the same number of pushes
+  const common = LINKED ? discreteCount(grids.flat()) : null;
+  DATA.sweeps.forEach((_, si) => drawSweep(si, grids[si], LINKED ? common : discreteCount(grids[si])));
+  drawGap();
+}
+
+function place(el, col, row, span = 1) {
+  el.style.gridColumn = span === -1 ? "1 / -1" : `${col} / span ${span}`;
+  el.style.gridRow = String(row);
+  return el;
 }
 
 function main() {
   const root = document.getElementById("sweeps");
+  const side = N > 1;
+  const columns = N + (GAP ? 1 : 0);
+  if (side) {
+    root.className = "side";
+    root.style.gridTemplateColumns = `repeat(${columns}, minmax(0, 1fr))`;
+  }
+  const methods = Math.max(...DATA.sweeps.map((s) => s.methods.length));
   DATA.sweeps.forEach((sweep, si) => {
     const sec = document.createElement("section");
     sec.id = `sweep-${si}`;
     sec.className = "sweep";
     const maps = sweep.methods.map((m, i) => `<div class="map map-${i}" data-method="${m}"></div>`).join("") +
                  (sweep.methods.length === 2 ? `<div class="map map-diff"></div>` : "");
-    sec.innerHTML = `<h2>${sweep.title} <small>${sweep.folder}</small></h2><div class="controls"></div>` +
-                    `<p class="caption"></p><div class="maps">${maps}</div><p class="notes"></p>`;
+    const controls = !side || !LINKED || si === 0 ? `<div class="controls"></div>` : "";
+    sec.innerHTML = `<h2>${sweep.title} <small>${sweep.folder}</small></h2>${controls}` +
+                    `<p class="caption"></p>${side ? maps : `<div class="maps">${maps}</div>`}<p class="notes"></p>`;
     root.appendChild(sec);
-    buildControls(si);
+    if (side) {
+      const c = si + 1;
+      place(sec.querySelector("h2"), c, 1);
+      if (sec.querySelector(".controls")) place(sec.querySelector(".controls"), c, 2, LINKED ? -1 : 1);
+      place(sec.querySelector(".caption"), c, 3);
+      sec.querySelectorAll(".map").forEach((div, i) => place(div, c, 4 + i));
+      place(sec.querySelector(".notes"), c, 4 + methods + 1);
+    }
+    const box = sec.querySelector(".controls");
+    if (box) buildControls(si, box);
   });
-  if (DATA.sweeps.length > 1) {
+  if (side) {
     const sec = document.createElement("section");
-    sec.innerHTML = `<h2>The gap between the two folders</h2><p id="gap-note"></p><div id="gap"></div>`;
-    root.appendChild(sec);
+    sec.id = "gap";
+    const reason = DATA.gap && !DATA.gap.ok ? DATA.gap.reason : "";
+    if (GAP) {
+      const [la, lb] = GAP.labels;
+      const whole = DATA.sweeps[0].methods.map((m) => `${m} ${fmt(100 * GAP.summary[m].agree, 4)} % of ${GAP.summary[m].n}`).join(", ");
+      sec.innerHTML = `<h2>The gap: ${la} vs ${lb} <small>(lipmjax gap's label agreement)</small></h2>` +
+        `<p id="gap-note" class="caption">each push's label (fell or not) in the two folders, paired on method, scenario and replica; ` +
+        `a cell's colour: the share of its pushes on which the two labels agree (both fall or both recover), the hover: ${GAP.categories.join(", ")}. ` +
+        `Over every push of the sweeps, as lipmjax gap's gap_summary.json: ${whole}.</p>` +
+        DATA.sweeps[0].methods.map((m, i) => `<div class="map gap-map gap-${i}" data-method="${m}"></div>`).join("");
+      root.appendChild(sec);
+      const c = N + 1;
+      place(sec.querySelector("h2"), c, 1);
+      place(sec.querySelector("#gap-note"), c, 3);
+      sec.querySelectorAll(".gap-map").forEach((div, i) => place(div, c, 4 + i));
+      const note = sec.querySelector("#gap-note");
+      for (const m of DATA.sweeps[0].methods) note.dataset[`agree_${m}`] = String(GAP.summary[m].agree);
+    } else {
+      sec.innerHTML = `<p id="gap-note">${reason}</p>`;
+      root.appendChild(sec);
+      place(sec.querySelector("#gap-note"), 1, 4 + methods + 2, -1);
+    }
   }
-  DATA.sweeps.forEach((_, si) => drawSweep(si));
+  const box = document.getElementById("replays");
+  box.style.gridTemplateColumns = `repeat(${N}, minmax(0, 1fr))`;
+  DATA.sweeps.forEach((sweep, si) => {
+    const col = document.createElement("div");
+    col.id = `replay-${si}`;
+    col.className = "replay-col";
+    col.dataset.state = "idle";
+    col.innerHTML = (N > 1 ? `<h3>${sweep.label} <small>${sweep.backend === "mjx" ? "rigid body (MJX)" : "point mass"}</small></h3>` : "") +
+      `<p class="replay-status"></p><table class="outcome"></table><p class="criteria"></p>` +
+      `<div class="time-plot"></div><div class="loci-plot"></div><canvas class="anim" width="1100" height="300" style="display: none"></canvas>` +
+      `<p class="rigid-note notes" style="display: none">The rigid robot as a stick figure of its trunk and legs (body positions of the replayed MJX rollout, MuJoCo's forward kinematics of its recorded states); blue dot: its centre of mass.</p>` +
+      `<canvas class="rigid" width="1100" height="320" style="display: none"></canvas>`;
+    box.appendChild(col);
+  });
+  drawAll();
   document.getElementById("mode").textContent = DATA.replay ?
-    "Click a cell: both methods take that push again (the sweep's own code, as lipmjax replay), and it is drawn below." :
+    `Click a cell: both methods take that push again (the sweep's own code, as lipmjax replay)${LINKED ? ", in every folder" : ""}, and it is drawn below.` :
     "Static export: hover a cell for its numbers; clicking shows the stored outcome (replays need lipmjax explore).";
-  if (!DATA.replay) for (const id of ["anim", "anim-play", "anim-time"]) document.getElementById(id).style.display = "none";
+  if (!DATA.replay) {
+    document.getElementById("anim-controls").style.display = "none";
+  }
   document.body.dataset.ready = "true";
 }
 

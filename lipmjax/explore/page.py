@@ -15,12 +15,18 @@ body { font-family: system-ui, sans-serif; margin: 1em 2em; color: #222; }
 h1 { font-size: 1.4em; margin-bottom: 0.2em; }
 h2 { font-size: 1.1em; } h2 small { color: #777; font-weight: normal; }
 .maps { display: grid; grid-template-columns: repeat(auto-fit, minmax(420px, 1fr)); gap: 0.5em; }
-.caption { color: #333; } .notes { color: #555; font-size: 0.85em; }
+#sweeps.side { display: grid; column-gap: 0.8em; row-gap: 0.3em; align-items: start; }
+#sweeps.side > section { display: contents; }
+#sweeps.side h2 { margin: 0.3em 0 0 0; } #sweeps.side .caption { margin: 0; font-size: 0.9em; }
+#gap h2 { color: #2166ac; }
+#replays { display: grid; column-gap: 1em; align-items: start; }
+.replay-col h3 { margin: 0.2em 0; font-size: 1em; }
+.caption { color: #333; } .notes, .shared-note { color: #555; font-size: 0.85em; }
 .controls label { margin-right: 1.5em; } .slider { margin: 0.3em 0; }
 .slider input { width: 18em; vertical-align: middle; }
 #replay { border-top: 2px solid #ccc; margin-top: 1em; padding-top: 0.5em; }
-#outcome { border-collapse: collapse; font-size: 0.9em; }
-#outcome td, #outcome th { border: 1px solid #ccc; padding: 0.2em 0.5em; }
+.outcome { border-collapse: collapse; font-size: 0.85em; }
+.outcome td, .outcome th { border: 1px solid #ccc; padding: 0.2em 0.4em; }
 #replay-status[data-equal="true"] { color: #1a7f37; } #replay-status[data-equal="false"] { color: #b00; }
 canvas { border: 1px solid #ddd; }
 """
@@ -48,11 +54,9 @@ def render(data: dict, title: str) -> str:
 <div id="sweeps"></div>
 <section id="replay"><h2 id="replay-title">No cell clicked yet</h2>
 <p id="replay-status" data-state="idle"></p>
-<table id="outcome"></table><p id="criteria"></p>
-<div id="time-plot"></div><div id="loci-plot"></div>
-<p><button id="anim-play">play / pause</button> <input id="anim-time" type="range" min="0"
-max="0" value="0" style="width: 30em"></p>
-<canvas id="anim" width="1100" height="300"></canvas>
+<p id="anim-controls"><button id="anim-play">play / pause</button> <input id="anim-time" type="range" min="0"
+max="0" value="0" style="width: 30em"> (the animations of every replayed folder)</p>
+<div id="replays"></div>
 </section>
 <script id="lipmjax-data" type="application/json">{to_json(data)}</script>
 <script>{script}</script>

@@ -41,9 +41,9 @@ class Sweep:
         return self._rows
 
     def stored(self, method: str, scenario: int) -> tuple[pd.Series, dict | None]:
-        """The stored row of ``scenario`` (replica 0) of ``method`` and, in cells mode (no
-        rows: the cell's counts only), the row rebuilt from the cell with the stored label
-        where the cell holds one push."""
+        """The stored row of ``scenario`` (replica 0) of ``method`` and None; in cells mode
+        (no rows: the cell's counts only) the cell as the row to replay (replica 0) and its
+        counts {"n", "no_fall"}."""
         rows = self.rows()
         if rows is not None:
             hit = rows[(rows["method"] == method) & (rows["scenario"] == scenario)
@@ -57,10 +57,9 @@ class Sweep:
         if len(hit) != 1:
             raise UsageError(f"{self.folder}: no cell for method {method}, scenario {scenario}")
         cell = hit.iloc[0]
-        label = {"fell": bool(cell["no_fall"] == 0)} if int(cell["n"]) == 1 else None
         stored = cell.copy()
         stored["replica"] = 0
-        return stored, label
+        return stored, {"n": int(cell["n"]), "no_fall": int(cell["no_fall"])}
 
 
 _LOCK = threading.Lock()  # one replay at a time: JAX's x64 flag is global
@@ -68,14 +67,18 @@ _LOCK = threading.Lock()  # one replay at a time: JAX's x64 flag is global
 
 def replay_cell(sweep: Sweep, scenario: int) -> dict:
     """Replay ``scenario`` (replica 0) for every method of ``sweep`` with a recorded trace:
-    {"methods": {method: {"stored", "replayed", "equal", "differences", "frame"}}, "equal",
-    "replay_s", ...} (JSON-ready)."""
+    {"methods": {method: {"stored", "replayed", "equal", "differences", "frame", ...}},
+    "equal", "replay_s", ...} (JSON-ready). ``equal``: the replayed outcome against the stored
+    row, every column bit for bit; in cells mode (counts only) the label against the cell's
+    where the cell holds one push, else None (nothing stored to compare with), and
+    ``consistent``: the replayed label is one the cell's counts allow."""
     import jax
 
     from lipmjax.replay import _scalar, compare, replay_row
 
     cfg = sweep.cfg
-    out = {"scenario": int(scenario), "methods": {}}
+    out = {"scenario": int(scenario), "methods": {}, "backend": cfg.sweep.backend,
+           "mode": "cells" if sweep.rows() is None else "scenarios"}
     t0 = time.perf_counter()
     with _LOCK:
         before = jax.config.jax_enable_x64
@@ -83,29 +86,41 @@ def replay_cell(sweep: Sweep, scenario: int) -> dict:
             jax.config.update("jax_enable_x64", True)
         try:
             for method in cfg.sweep.methods:
-                stored, label = sweep.stored(method, scenario)
+                stored, cell = sweep.stored(method, scenario)
                 res = replay_row(cfg, sweep.manifest, stored, record=True, cache=sweep.chunks)
                 replayed = {k: _scalar(v) for k, v in res["outcome"].items()}
-                if label is None and sweep.rows() is not None:
+                entry = {"replayed": replayed, "fell": bool(replayed["fell"]),
+                         "engine": res["engine"]}
+                if cell is None:
                     diff = compare(stored, replayed)
                     if res["onset_applied"] != float(stored["onset_applied"]):
                         diff["onset_applied"] = (float(stored["onset_applied"]),
                                                  res["onset_applied"])
-                    shown = {c: _scalar(stored[c]) for c in replayed if c in stored.index}
-                else:  # cells mode: the cell's label, where it holds one push
-                    shown = label or {}
-                    diff = {c: (v, replayed[c]) for c, v in shown.items() if v != replayed[c]}
+                    entry["stored"] = {c: _scalar(stored[c]) for c in replayed
+                                       if c in stored.index}
+                    entry["equal"] = not diff
+                else:  # cells mode: the cell's counts; its label where it holds one push
+                    fell = bool(replayed["fell"])
+                    entry["cell"] = cell
+                    entry["consistent"] = (cell["n"] - cell["no_fall"] >= 1 if fell
+                                           else cell["no_fall"] >= 1)
+                    entry["stored"] = ({"fell": cell["no_fall"] == 0} if cell["n"] == 1
+                                       else {})
+                    diff = {c: (v, replayed[c]) for c, v in entry["stored"].items()
+                            if v != replayed[c]}
+                    entry["equal"] = not diff if entry["stored"] else None
+                entry["differences"] = {c: {"stored": a, "replayed": b}
+                                        for c, (a, b) in diff.items()}
                 frame = res["frame"]
-                out["methods"][method] = {
-                    "stored": shown, "replayed": replayed, "equal": not diff,
-                    "differences": {c: {"stored": a, "replayed": b} for c, (a, b) in diff.items()},
-                    "fell": bool(replayed["fell"]), "engine": res["engine"],
-                    "frame": {c: np.asarray(frame[c]).tolist() for c in FRAME_COLUMNS},
-                }
+                entry["frame"] = {c: np.asarray(frame[c]).tolist() for c in FRAME_COLUMNS}
+                out["methods"][method] = entry
         finally:
             jax.config.update("jax_enable_x64", before)
     out["replay_s"] = time.perf_counter() - t0
-    out["equal"] = all(m["equal"] for m in out["methods"].values())
+    checks = [m["equal"] for m in out["methods"].values() if m["equal"] is not None]
+    out["equal"] = all(checks) if checks else None
+    if out["mode"] == "cells":
+        out["consistent"] = all(m["consistent"] for m in out["methods"].values())
     out["z0"] = float(np.asarray(cfg.base_params().robot.z0))
     from lipmjax.outcome import Criterion
 

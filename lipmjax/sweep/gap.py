@@ -17,8 +17,17 @@ import pandas as pd
 from lipmjax.sweep import axes as axes_table
 
 IDENTITY = ["method", "scenario", "replica"]
-CATEGORIES = {0: "both fall", 1: "only rigid body recovers", 2: "only point mass recovers",
-              3: "both recover"}
+
+
+def categories(first: str, second: str) -> dict[int, str]:
+    """The names of :func:`gap_table`'s four ``category`` values, for a first sweep (the
+    point mass in ``lipmjax gap``) and a second one (the rigid body) named ``first`` and
+    ``second``."""
+    return {0: "both fall", 1: f"only {second} recovers", 2: f"only {first} recovers",
+            3: "both recover"}
+
+
+CATEGORIES = categories("point mass", "rigid body")
 
 
 # relative tolerance on a push column of the two sweeps: both grids are built by the same
@@ -49,39 +58,52 @@ def check_pair(point_mass_dir: Path, pm_manifest: dict, rigid_dir: Path,
     if (pm, rb) != ("point_mass", "mjx"):
         raise ValueError(f"{which}: the gap needs a point-mass sweep (sweep.backend = "
                          "point_mass) first and the same sweep with sweep.backend = mjx second")
-    modes = [m.get("table", "scenarios") for m in (pm_manifest, rb_manifest)]
+    check_same_pushes(point_mass_dir, pm_manifest, rigid_dir, rb_manifest)
+
+
+def check_same_pushes(first_dir: Path, first: dict, second_dir: Path, second: dict,
+                      names: tuple[str, str] = ("POINT_MASS_DIR", "RIGID_DIR")) -> None:
+    """Refuse two sweep folders (their manifests ``first`` and ``second``) whose labels the
+    gap cannot pair: different table modes or replica counts. ValueError naming each folder
+    (as ``names``) and its value."""
+    a, b = names
+    modes = [m.get("table", "scenarios") for m in (first, second)]
     if modes[0] != modes[1]:
-        raise ValueError(f"POINT_MASS_DIR '{point_mass_dir}' holds table = '{modes[0]}', RIGID_DIR "
-                         f"'{rigid_dir}' table = '{modes[1]}': compare two sweeps of the same "
+        raise ValueError(f"{a} '{first_dir}' holds table = '{modes[0]}', {b} "
+                         f"'{second_dir}' table = '{modes[1]}': compare two sweeps of the same "
                          "table mode (a cells table's label is 'any replica fell')")
-    replicas = [m.get("config", {}).get("sweep", {}).get("replicas", 1)
-                for m in (pm_manifest, rb_manifest)]
+    replicas = [m.get("config", {}).get("sweep", {}).get("replicas", 1) for m in (first, second)]
     if replicas[0] != replicas[1]:
-        raise ValueError(f"POINT_MASS_DIR '{point_mass_dir}' has sweep.replicas = {replicas[0]}, "
-                         f"RIGID_DIR '{rigid_dir}' {replicas[1]}: the sweeps must hold the same "
+        raise ValueError(f"{a} '{first_dir}' has sweep.replicas = {replicas[0]}, "
+                         f"{b} '{second_dir}' {replicas[1]}: the sweeps must hold the same "
                          "pushes")
 
 
-def gap_table(point_mass: pd.DataFrame, rigid: pd.DataFrame) -> pd.DataFrame:
-    """Join the two tables; ``agree`` and a 4-way ``category`` per scenario. The tables must
+def gap_table(point_mass: pd.DataFrame, rigid: pd.DataFrame,
+              names: tuple[str, str] = ("point-mass", "rigid-body")) -> pd.DataFrame:
+    """Join the two tables; ``agree`` and a 4-way ``category`` per scenario (:func:`categories`;
+    the first table's label is ``fell_point_mass``, the second's ``fell_rigid``). The tables must
     hold the same pushes: every push column (magnitude, impulse, duration, onset, onset_phase,
     direction, toward_swing) of one is a column of the other, with equal values row by row
-    (within :data:`PUSH_RTOL`); else ValueError naming the first differing row."""
+    (within :data:`PUSH_RTOL`); else ValueError naming the first differing row (the tables
+    named ``names``)."""
     import numpy as np
+
+    na, nb = names
 
     keep = [name for name in (*axes_table.PUSH_AXES, "toward_swing") if name in point_mass]
     missing = [c for c in keep if c not in rigid]
     if missing:
-        raise ValueError(f"the sweeps hold different pushes: the point-mass table has the push "
-                         f"column(s) {', '.join(missing)}, the rigid-body table does not")
+        raise ValueError(f"the sweeps hold different pushes: the {na} table has the push "
+                         f"column(s) {', '.join(missing)}, the {nb} table does not")
     a = point_mass[IDENTITY + keep + ["fell"]].rename(columns={"fell": "fell_point_mass"})
     b = rigid[IDENTITY + keep + ["fell", "criterion"]].rename(
         columns={"fell": "fell_rigid", "criterion": "criterion_rigid",
                  **{c: f"{c}__rigid" for c in keep}})
     df = a.merge(b, on=IDENTITY, how="inner", validate="one_to_one")
     if len(df) != len(point_mass) or len(df) != len(rigid):
-        raise ValueError(f"the sweeps hold different scenarios ({len(point_mass)} point-mass rows, "
-                         f"{len(rigid)} rigid-body rows, {len(df)} in common)")
+        raise ValueError(f"the sweeps hold different scenarios ({len(point_mass)} {na} rows, "
+                         f"{len(rigid)} {nb} rows, {len(df)} in common)")
     for c in keep:
         x, y = df[c].to_numpy(), df[f"{c}__rigid"].to_numpy()
         if x.dtype.kind in "fiu" and y.dtype.kind in "fiu":
@@ -92,8 +114,8 @@ def gap_table(point_mass: pd.DataFrame, rigid: pd.DataFrame) -> pd.DataFrame:
             i = int(np.argmax(~same))
             row = df.iloc[i]
             raise ValueError(
-                f"the sweeps hold different pushes: {c} = {x[i]!r} in the point-mass table and "
-                f"{y[i]!r} in the rigid-body table at method {row['method']}, scenario "
+                f"the sweeps hold different pushes: {c} = {x[i]!r} in the {na} table and "
+                f"{y[i]!r} in the {nb} table at method {row['method']}, scenario "
                 f"{row['scenario']}, replica {row['replica']} ({int((~same).sum())} of "
                 f"{len(df)} rows differ); run the same sweep config with both backends")
     df = df.drop(columns=[f"{c}__rigid" for c in keep])
@@ -113,6 +135,17 @@ def load_labels(folder: Path) -> pd.DataFrame:
     return cells_as_rows(read_table(folder, "cells.parquet"))
 
 
+def gap_summary(df: pd.DataFrame, names: dict[int, str] = CATEGORIES) -> dict:
+    """``gap_summary.json`` of a :func:`gap_table`: per method the share of its rows whose
+    labels agree, their count and the count of each category (named by ``names``); and
+    "all": the share over every row."""
+    summary = {m: {"agree": float(g["agree"].mean()), "n": int(len(g)),
+                   **{names[k]: int((g["category"] == k).sum()) for k in names}}
+               for m, g in df.groupby("method")}
+    summary["all"] = {"agree": float(df["agree"].mean()), "n": int(len(df))}
+    return summary
+
+
 def write_gap(point_mass_dir: Path, rigid_dir: Path, out: Path, log=print) -> dict:
     from lipmjax import plotting
 
@@ -122,10 +155,7 @@ def write_gap(point_mass_dir: Path, rigid_dir: Path, out: Path, log=print) -> di
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     df.to_parquet(out / "gap.parquet", index=False)
-    summary = {m: {"agree": float(g["agree"].mean()), "n": int(len(g)),
-                   **{CATEGORIES[k]: int((g["category"] == k).sum()) for k in CATEGORIES}}
-               for m, g in df.groupby("method")}
-    summary["all"] = {"agree": float(df["agree"].mean()), "n": int(len(df))}
+    summary = gap_summary(df)
     (out / "gap_summary.json").write_text(json.dumps(summary, indent=1))
     strength = "impulse" if pm["impulse"].nunique() <= pm["magnitude"].nunique() else "magnitude"
     onset = axes_table.axis_for(axes_table.TIMING, df.columns)
