@@ -34,6 +34,16 @@ direction = ["toward_swing"]
 """
 # the second folder of the side-by-side test: the same pushes with other gains
 OTHER_GAINS = ["--set", "params.proposed.k_p=40", "--set", "params.previous.kp=1000"]
+# a cells-mode sweep (counts per cell, no row per scenario) of 3 jittered replicas per cell,
+# with forces near the fall boundary so that some cells hold both labels; its twin with
+# table = "scenarios" holds the rows `lipmjax replay` replays
+CELLS = SMALL.replace("chunk_size = 8\n", 'chunk_size = 8\nreplicas = 3\ntable = "cells"\n').replace(
+    "magnitude = { start = 0.0, stop = 60.0, num = 7 }",
+    "magnitude = { start = 10.0, stop = 40.0, num = 7 }") + """
+[jitter]
+onset = 0.05
+com_pos = 0.01
+"""
 SERVER_START_S = 30  # [s] the explorer's server answers within this (imports included)
 BROWSER_WAIT_MS = 240_000  # [ms] a replay: the first one loads and compiles the chunk program
 
@@ -141,6 +151,19 @@ def other_gains(small_sweep):
     out = small_sweep.parent / "other_gains"
     assert cli_main(["sweep", str(small_sweep.parent / "small.toml"), "--out", str(out),
                      "--no-progress", "--devices", "0", *OTHER_GAINS]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def cells_sweeps(small_sweep):
+    """(the cells-mode folder, its scenarios-mode twin)."""
+    tmp = small_sweep.parent
+    (tmp / "cells.toml").write_text(CELLS)
+    out = (tmp / "cells", tmp / "cells_rows")
+    for folder, table in zip(out, ("cells", "scenarios")):
+        assert cli_main(["sweep", str(tmp / "cells.toml"), "--out", str(folder), "--no-progress",
+                         "--devices", "0", "--set", f"sweep.table={table}"]) == 0
+    assert not (out[0] / "results.parquet").exists()
     return out
 
 
@@ -361,6 +384,89 @@ def test_explorer_in_a_browser_replays_the_clicked_cell(small_sweep, other_gains
             stored = rows[(rows["method"] == "proposed") & (rows["scenario"] == scenario)]
             assert row.locator(".stored-fell").inner_text() == str(bool(stored["fell"].iloc[0])).lower()
             assert static_errors == []
+            browser.close()
+    finally:
+        server.should_exit = True
+        thread.join(timeout=10)
+
+
+def _browser_or_skip() -> str:
+    chromium = _chromium()
+    if chromium is None and os.environ.get("CI"):  # .ci/run installs it: it must run there
+        pytest.fail("no Chromium on PATH in CI: .ci/run's apt-get install chromium failed")
+    if chromium is None:
+        pytest.skip("no Chromium on PATH (chromium / chromium-browser): the README's test "
+                    "block installs it with apt-get install chromium")
+    return chromium
+
+
+@pytest.mark.timeout(600)
+def test_explorer_of_a_cells_mode_sweep(cells_sweeps):
+    """A cells-mode sweep (3 jittered replicas per cell, counts only): the map is explorable
+    (the counts per cell, the onset slider), and a click replays the cell's representative
+    push (replica 0 of the cell's scenario) for both methods: the outcome shown is the one
+    `lipmjax replay` gives for that scenario from the same sweep run with rows, and the page
+    checks the replayed label against the cell's counts."""
+    import contextlib
+    import io
+    import json
+
+    from playwright.sync_api import sync_playwright
+
+    chromium = _browser_or_skip()
+    folder, twin = cells_sweeps
+    cells = pd.read_parquet(folder / "cells.parquet")
+    # the cell clicked below: force 25 N, 0.1 s at onset 2.3 s, where replicas disagree
+    hit = cells[(cells["magnitude"] == 25.0) & (cells["duration"] == 0.1)
+                & (cells["onset"] == 2.3)]
+    assert sorted(hit["no_fall"]) == [2, 2] and set(hit["n"]) == {3}, hit
+    scenario = int(hit["scenario"].iloc[0])
+    url, server, thread = _serve([folder])
+    try:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=chromium, args=["--no-sandbox"])
+            page = browser.new_page(viewport={"width": 1400, "height": 1000})
+            errors: list[str] = []
+            _open(page, url, errors)
+            assert "3 jittered replicas" in page.inner_text("#sweep-0 .caption")
+            page.locator("#sweep-0 input[data-axis=onset]").fill("1")
+            assert "at onset 2.3 s" in page.inner_text("#sweep-0 .caption")
+            for m, method in enumerate(("previous", "proposed")):
+                d = cells[(cells["method"] == method) & (cells["onset"] == 2.3)]
+                want = (d["no_fall"] / d["n"]).groupby([d["duration"], d["magnitude"]]).mean()
+                np.testing.assert_allclose(
+                    np.array(_trace(page, f"#sweep-0 .map-{m}")["z"], float),
+                    want.unstack().to_numpy())
+            hover = _trace(page, "#sweep-0 .map-0")["text"][0][3]  # 0.1 s, 25 N
+            assert "recovered 2 of 3 pushes" in hover, hover
+            _click_cell(page, "map-0", 0.5, 0.75)
+            page.wait_for_selector("#replay-status[data-state=done]", timeout=BROWSER_WAIT_MS)
+            assert int(page.get_attribute("#replay-status", "data-scenario")) == scenario
+            # nothing stored to compare bit for bit (counts only): the page does not claim so
+            assert page.get_attribute("#replay-status", "data-equal") == "n/a"
+            assert "cells mode" in page.inner_text("#replay-status")
+            for method in ("previous", "proposed"):
+                row = page.locator(f"#replay-0 .outcome tr[data-method={method}]")
+                assert row.get_attribute("data-consistent") == "true"
+                assert "the cell: 2 of 3 recovered" in row.inner_text()
+                shown = {c: row.locator(f".replayed-{c}").get_attribute("data-value")
+                         for c in ("fell", "criterion", "steps", "peak_icp_out", "fall_time")}
+                buf = io.StringIO()
+                with contextlib.redirect_stdout(buf):
+                    rc = cli_main(["replay", str(twin), "--json", "--where", f"method={method}",
+                                   f"scenario={scenario}", "replica=0"])
+                record = json.loads(buf.getvalue())
+                assert rc == 0 and record["equal"], record  # the twin's stored row, too
+                out = record["outcome"]
+                assert shown["fell"] == str(out["fell"]).lower()
+                assert shown["criterion"] == out["criterion"]
+                assert int(shown["steps"]) == out["steps"]
+                assert float(shown["peak_icp_out"]) == out["peak_icp_out"]
+                assert (shown["fall_time"] == "null") == (out["fall_time"] is None)
+                if out["fall_time"] is not None:
+                    assert float(shown["fall_time"]) == out["fall_time"]
+            assert int(page.get_attribute("#replay-0 canvas.anim", "data-frames")) == 400
+            assert errors == []
             browser.close()
     finally:
         server.should_exit = True
