@@ -473,6 +473,58 @@ def test_explorer_of_a_cells_mode_sweep(cells_sweeps):
         thread.join(timeout=10)
 
 
+def test_rigid_stick_figure_from_a_mujoco_trace():
+    """The rigid robot's frames of the explorer: the body positions that
+    lipmjax.explore.rigid computes from recorded physics states (qpos, as MjxTrace records
+    them) are those MuJoCo had at each step of a short MuJoCo C rollout (the robot dropped
+    from above the floor, the servos bending its knees, a lateral push on the torso)."""
+    import mujoco
+
+    from lipmjax.explore import rigid
+    from lipmjax.mjx import load_model
+
+    m = load_model()
+    d = mujoco.MjData(m)
+    d.qpos[:] = m.qpos0
+    d.qpos[2] += 0.05  # the soles above the floor
+    body = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n)  # noqa: E731
+    geom = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n)  # noqa: E731
+    joints = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in m.actuator_trnid[:, 0]]
+    bend = np.array([{"knee": 0.8, "hip_pitch": -0.4, "ankle_pitch": -0.4}.get(
+        j.split("_", 1)[1], 0.0) for j in joints])  # [rad] the servos' final references
+    qpos, want = [], {"pelvis": [], "left_knee": [], "right_ankle": [], "left_heel": [],
+                      "com": []}
+    for t in range(300):
+        d.ctrl[:] = bend * min(t / 150, 1.0)
+        d.xfrc_applied[body("torso"), 1] = 20.0 if 100 <= t < 110 else 0.0
+        mujoco.mj_forward(m, d)
+        qpos.append(d.qpos.copy())
+        want["pelvis"].append(d.xpos[body("torso")].copy())
+        want["left_knee"].append(d.xpos[body("l_shank")].copy())
+        want["right_ankle"].append(d.xpos[body("r_foot")].copy())
+        want["left_heel"].append(d.geom_xpos[geom("l_sole_bl")].copy())
+        want["com"].append(d.subtree_com[body("torso")].copy())
+        mujoco.mj_step(m, d)
+    qpos = np.array(qpos)
+    assert np.ptp(qpos[:, 1]) > 1e-3 and np.ptp(qpos[:, 2]) > 2e-2  # pushed, crouched
+    pts = rigid.body_points(qpos)
+    for name, values in want.items():
+        np.testing.assert_allclose(pts[name], np.array(values), rtol=0, atol=1e-12,
+                                   err_msg=name)
+    # the figure's links are the model's segments: thigh and shank lengths from the MJCF
+    for side, s in (("left", "l"), ("right", "r")):
+        thigh = np.linalg.norm(pts[f"{side}_hip"] - pts[f"{side}_knee"], axis=1)
+        shank = np.linalg.norm(pts[f"{side}_knee"] - pts[f"{side}_ankle"], axis=1)
+        np.testing.assert_allclose(thigh, -m.body_pos[body(f"{s}_shank")][2], atol=1e-9)
+        np.testing.assert_allclose(shank, -m.body_pos[body(f"{s}_foot")][2], atol=1e-9)
+    frames = rigid.stick_frames(qpos[:5])
+    assert set(frames["points"]) == {name for name, _, _ in rigid.POINTS} | {"com"}
+    assert all(a in frames["points"] and b in frames["points"] for a, b in frames["links"])
+    assert np.shape(frames["points"]["head"]) == (5, 3)
+    with pytest.raises(ValueError, match=r"qpos of shape \(5, 16\): expected \(ticks, 17\)"):
+        rigid.body_points(qpos[:5, :16])
+
+
 def test_free_port_is_refused_when_taken():
     from lipmjax.cli_common import UsageError
     from lipmjax.explore.server import bind

@@ -71,7 +71,9 @@ def replay_cell(sweep: Sweep, scenario: int) -> dict:
     "equal", "replay_s", ...} (JSON-ready). ``equal``: the replayed outcome against the stored
     row, every column bit for bit; in cells mode (counts only) the label against the cell's
     where the cell holds one push, else None (nothing stored to compare with), and
-    ``consistent``: the replayed label is one the cell's counts allow."""
+    ``consistent``: the replayed label is one the cell's counts allow. Where the sweep is
+    rigid-body (MJX), ``rigid``: the stick figure's points over time
+    (:func:`lipmjax.explore.rigid.stick_frames`)."""
     import jax
 
     from lipmjax.replay import _scalar, compare, replay_row
@@ -113,6 +115,10 @@ def replay_cell(sweep: Sweep, scenario: int) -> dict:
                                         for c, (a, b) in diff.items()}
                 frame = res["frame"]
                 entry["frame"] = {c: np.asarray(frame[c]).tolist() for c in FRAME_COLUMNS}
+                if "qpos" in res:
+                    from lipmjax.explore.rigid import stick_frames
+
+                    entry["rigid"] = stick_frames(res["qpos"])
                 out["methods"][method] = entry
         finally:
             jax.config.update("jax_enable_x64", before)
