@@ -132,13 +132,15 @@ def replay_row(cfg, manifest: dict, stored: pd.Series, record: bool = False,
                cache: dict | None = None) -> dict:
     """Re-run the stored row ``stored`` of the sweep ``cfg`` (its ``manifest``); returns
     {"outcome": {column: value}, "engine": ..., "platform": ..., "onset_applied": ...,
-    "frame": the trace DataFrame if ``record``}. Run after JAX's dtype is set for the sweep
+    "frame": the trace DataFrame if ``record``, and "qpos": (ticks, nq) the physics state of
+    each tick where the backend records one (MJX)}. Run after JAX's dtype is set for the sweep
     (x64). ``cache``: a dict kept by the caller across calls on the same sweep, holding the
     outcome columns of each chunk run (a later row of the same chunk reads them)."""
 
     import jax
     import jax.numpy as jnp
 
+    from lipmjax import backends
     from lipmjax.results import outcome_columns
     from lipmjax.sweep import runner
     from lipmjax.sweep.grid import resolve_onsets, scenario_grid, swept_columns
@@ -209,7 +211,10 @@ def replay_row(cfg, manifest: dict, stored: pd.Series, record: bool = False,
         # the sweep's own compilation path (the exported program it stored, if the cache is on)
         fn, shardings, _ = runner.compile_chunk_fn(cfg, method, n_steps, in_axes, plan, params,
                                                    {})
-        out, impulse = jax.device_get(fn(jax.device_put(params, shardings)))
+        args = (jax.device_put(params, shardings),)
+        if backends.get(cfg.sweep.backend).one_program:  # MJX: the method's index an argument
+            args += (np.int32(list(cfg.sweep.methods).index(method)),)
+        out, impulse = jax.device_get(fn(*args))
         cols = outcome_columns(out, impulse)
         if cache is not None:
             cache[key] = cols
@@ -230,6 +235,8 @@ def replay_row(cfg, manifest: dict, stored: pd.Series, record: bool = False,
             one, Method[method.upper()], n_steps, True)
         result["frame"] = trace_frame(trace)
         result["recorded_fell"] = bool(np.asarray(rec_out.fell))
+        if hasattr(trace, "qpos"):  # the rigid body's physics state of each tick (MjxTrace)
+            result["qpos"] = np.asarray(trace.qpos)
     return result
 
 
