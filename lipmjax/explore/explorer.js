@@ -252,7 +252,9 @@ function overlays(sweep, g, st, m, legendShown) {
 }
 
 function layoutFor(g, title) {
-  return {title: {text: title, font: {size: 13}}, margin: {l: 70, r: 10, t: 50, b: 130},
+  // side by side: a bottom margin that holds the legend, so that every map of a row (the gap's
+  // too, which has no legend) gets the same plot area
+  return {title: {text: title, font: {size: 13}}, margin: {l: 70, r: 10, t: 50, b: N > 1 ? 200 : 130},
           xaxis: {title: {text: g.xa.label, font: {size: 11}}, automargin: true},
           yaxis: {title: {text: g.ya.label, font: {size: 11}}, automargin: true},
           showlegend: true, legend: {orientation: "h", x: 0, y: -0.25, yanchor: "top", font: {size: 10}},

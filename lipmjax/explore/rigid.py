@@ -30,6 +30,7 @@ POINTS = (
 LINKS = (("head", "pelvis"), ("pelvis", "left_hip"), ("pelvis", "right_hip"),
          *((f"{s}_hip", f"{s}_knee") for s in ("left", "right")),
          *((f"{s}_knee", f"{s}_ankle") for s in ("left", "right")),
+         *((f"{s}_ankle", f"{s}_{end}") for s in ("left", "right") for end in ("toe", "heel")),
          *((f"{s}_{a}", f"{s}_{b}") for s in ("left", "right")
            for a, b in (("toe", "heel"), ("toe2", "heel2"), ("toe", "toe2"), ("heel", "heel2"))))
 
