@@ -22,7 +22,8 @@ from lipmjax.io.saved import TableError, check_saved_tables, read_table
 from lipmjax.runtime.usage import UsageError
 from lipmjax.scenarios import axes as push_axes
 from lipmjax.scenarios import mapinfo
-from lipmjax.scenarios.config import ConfigError, parse_config
+from lipmjax.scenarios.config import ConfigError, SweepConfig, parse_config
+from lipmjax.sweep import gap
 from lipmjax.sweep.report import as_cells, map_bounds, map_title
 
 
@@ -42,7 +43,7 @@ def _jsonable(obj):
     return _number(obj)
 
 
-def load_sweep(folder: Path) -> tuple[dict, object, pd.DataFrame]:
+def load_sweep(folder: Path) -> tuple[dict, SweepConfig, pd.DataFrame]:
     """(manifest, config, cells table) of the finished sweep in ``folder``; a
     :class:`~lipmjax.app.common.UsageError` (one line) for a folder that holds none."""
 
@@ -90,9 +91,9 @@ def sweep_payload(folder: Path, label: str | None = None) -> dict:
             idx = np.searchsorted(uniq, values.to_numpy(float))
             shown = [float(v) for v in uniq]
         else:
-            uniq = sorted(values.astype(str).unique())
-            idx = pd.Categorical(values.astype(str), categories=uniq).codes
-            shown = list(uniq)
+            names_sorted = sorted(values.astype(str).unique())
+            idx = pd.Categorical(values.astype(str), categories=names_sorted).codes
+            shown = list(names_sorted)
         index[name] = idx.astype(int)
         axes.append({"name": name, "label": mapinfo.one_line(name),
                      "short": mapinfo.SHORT.get(name, name),
@@ -125,22 +126,51 @@ def sweep_payload(folder: Path, label: str | None = None) -> dict:
     }
 
 
-def gap_info(a: dict, b: dict) -> dict:
-    """Whether two payloads hold the same scenarios (the gap map of the page: the second
-    folder's no-fall fraction minus the first's, per cell): {"ok": bool, "reason": str}."""
-    same = (a["methods"] == b["methods"]
+def same_axes(a: dict, b: dict) -> bool:
+    """Whether two payloads have the same methods and the same axes with the same values:
+    then one set of controls drives both folders' maps, cell for cell."""
+    return (a["methods"] == b["methods"]
             and [x["name"] for x in a["axes"]] == [x["name"] for x in b["axes"]]
-            and all(x["values"] == y["values"] for x, y in zip(a["axes"], b["axes"]))
-            and a["cells"]["scenario"] == b["cells"]["scenario"]
-            and a["cells"]["method"] == b["cells"]["method"])
-    if same:
-        return {"ok": True, "reason": ""}
-    return {"ok": False, "reason": f"no gap map: '{a['label']}' and '{b['label']}' do not hold "
-                                   "the same scenarios (the same methods, axes and values)"}
+            and all(x["values"] == y["values"] for x, y in zip(a["axes"], b["axes"])))
+
+
+def gap_data(folders: list[Path], payloads: list[dict]) -> dict:
+    """The gap map of two folders, as ``lipmjax gap`` defines it (:mod:`lipmjax.sweep.gap`):
+    their labels joined on (method, scenario, replica) by :func:`~lipmjax.sweep.gap.gap_table`
+    (which refuses different pushes), each pair one of four categories (both fall, only the
+    second recovers, only the first recovers, both recover; agree: both fall or both recover).
+    Returns {"ok": True, "counts": per cell of the first folder's payload the four category
+    counts of its rows, "categories", "summary": :func:`~lipmjax.sweep.gap.gap_summary`}, or
+    {"ok": False, "reason": why there is none}."""
+
+    if len(payloads) != 2:
+        return {"ok": False, "reason": f"no gap map: it compares two folders, {len(payloads)} "
+                                       "were given (lipmjax explore A B)"}
+    a, b = payloads
+    names = (a["label"], b["label"])
+    try:
+        gap.check_same_pushes(folders[0], check_saved_tables(folders[0]), folders[1],
+                              check_saved_tables(folders[1]),
+                              names=("the first folder", "the second folder"))
+        df = gap.gap_table(gap.load_labels(folders[0]), gap.load_labels(folders[1]),
+                           names=(f"'{names[0]}'", f"'{names[1]}'"))
+    except (ValueError, TableError) as err:
+        return {"ok": False, "reason": f"no gap map: {err}"}
+    counts = (df.groupby(["method", "scenario", "category"]).size()
+              .unstack("category", fill_value=0).reindex(columns=range(4), fill_value=0))
+    keys = pd.MultiIndex.from_arrays([[a["methods"][m] for m in a["cells"]["method"]],
+                                      a["cells"]["scenario"]], names=["method", "scenario"])
+    per_cell = counts.reindex(keys, fill_value=0).to_numpy(int)
+    categories = gap.categories(*names)
+    return {"ok": True, "reason": "", "counts": per_cell.tolist(),
+            "categories": [categories[k] for k in range(4)],
+            "summary": _jsonable(gap.gap_summary(df, categories)),
+            "labels": list(names)}
 
 
 def page_data(folders: list[Path], replay: bool) -> dict:
-    """Every folder's payload, and the gap of each folder after the first against it."""
+    """Every folder's payload; with more than one folder, whether they share their axes
+    (``linked``: one set of controls for all) and the gap map of the first two."""
     payloads = []
     labels = [Path(f).name or str(f) for f in folders]
     for i, folder in enumerate(folders):
@@ -148,8 +178,9 @@ def page_data(folders: list[Path], replay: bool) -> dict:
         payloads.append(sweep_payload(folder, label))
     for p in payloads:
         p["replay"] = replay
-    gaps = [gap_info(payloads[0], p) for p in payloads[1:]]
-    return {"sweeps": payloads, "gaps": gaps, "replay": replay}
+    linked = len(payloads) > 1 and all(same_axes(payloads[0], p) for p in payloads[1:])
+    gap = gap_data([Path(f) for f in folders], payloads) if len(payloads) > 1 else None
+    return {"sweeps": payloads, "linked": linked, "gap": gap, "replay": replay}
 
 
 def to_json(data: dict) -> str:
