@@ -136,7 +136,7 @@ class TuneConfig(_Strict):
         """The defaults with ``[params]`` and ``tune.landing`` applied."""
         import json
 
-        return set_by_name(_params_with(json.dumps(self.params, sort_keys=True)),
+        return set_by_name(_params_with(json.dumps(self.params, sort_keys=True), stepping.generation()),
                            "landing.target", self.tune.landing)
 
     def as_dict(self) -> dict:
