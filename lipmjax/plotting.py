@@ -438,7 +438,11 @@ def plot_boundary(bdf: pd.DataFrame, x: str, methods: list[str], title: str = ""
     return fig
 
 
-def plot_gap(df: pd.DataFrame, x: str, y: str, methods: list[str], categories: dict):
+GAP_TITLE = "model gap: point mass vs rigid body (MJX) on identical pushes"
+
+
+def plot_gap(df: pd.DataFrame, x: str, y: str, methods: list[str], categories: dict,
+             title: str = GAP_TITLE):
     """Model-gap map: per method and (x, y) cell, the most frequent of the four label
     combinations (point mass vs rigid body), and the agreement fraction in the title."""
     from matplotlib.colors import ListedColormap
@@ -457,8 +461,38 @@ def plot_gap(df: pd.DataFrame, x: str, y: str, methods: list[str], categories: d
     handles = [plt.Rectangle((0, 0), 1, 1, color=c) for c in colors]
     fig.legend(handles, [categories[k] for k in range(4)], loc="lower center", ncol=4, fontsize=8,
                frameon=False)
-    fig.suptitle("model gap: point mass vs rigid body (MJX) on identical pushes", fontsize=10)
+    fig.suptitle(title, fontsize=10)
     fig.tight_layout(rect=(0, 0.07, 1, 1))
+    return fig
+
+
+def plot_agreement(df: pd.DataFrame, xs: list[str], methods: list[str], group: str | None,
+                   title: str = GAP_TITLE):
+    """Model-gap agreement: one panel per axis of ``xs``, the fraction of pushes on which the
+    point-mass and rigid-body labels agree at each value of that axis (over every other axis),
+    one colour per method and, where ``group`` names a column (e.g. "landing.target" or the
+    gap's joined group label), one line style per value of it."""
+    groups = sorted(df[group].unique(), key=str) if group else [None]
+    colors = {m: c for m, c in zip(methods, ("tab:blue", "tab:orange", "tab:green", "tab:red"))}
+    styles = ("-", "--", ":", "-.")
+    fig, axes = plt.subplots(1, len(xs), figsize=(4.8 * len(xs), 3.8), squeeze=False)
+    for ax, x in zip(axes[0], xs):
+        for method in methods:
+            for i, value in enumerate(groups):
+                d = df[df["method"] == method]
+                if value is not None:
+                    d = d[d[group] == value]
+                agree = d.groupby(x)["agree"].mean()
+                label = method + ("" if value is None else f", {value}")
+                ax.plot(agree.index.to_numpy(float), agree.to_numpy(float), marker=".",
+                        color=colors.get(method), ls=styles[i % len(styles)], lw=1.3, label=label)
+        ax.set_xlabel(AXIS_LABELS.get(x, x))
+        ax.set_ylabel("labels agree (fraction of pushes)")
+        ax.set_ylim(0.0, 1.02)
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=7)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
     return fig
 
 

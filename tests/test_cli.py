@@ -450,6 +450,71 @@ def test_gap_refuses_pairs_that_compare_nothing(tiny_run, tmp_path, capsys):
     assert f"point mass: {pm}; rigid body: {rigid}" in out and "agree on 100.0%" in out
 
 
+def _with_rules(src: Path, dst: Path, rigid: bool) -> Path:
+    """A copy of a point-mass sweep folder with ``landing.target`` as a swept axis: its rows
+    once per rule (scenarios renumbered, as a sweep numbers them). ``rigid``: labelled as the
+    rigid-body twin, every unpushed row of pedi2's rule marked fallen."""
+    shutil.copytree(src, dst)
+    manifest = json.loads((dst / "manifest.json").read_text())
+    manifest["config"]["axes"]["landing.target"] = ["icp", "regulator_zmp"]
+    if rigid:
+        manifest["config"]["sweep"]["backend"] = "mjx"
+    (dst / "manifest.json").write_text(json.dumps(manifest))
+    df = pd.read_parquet(dst / "results.parquet")
+    n = int(df["scenario"].max()) + 1
+    both = pd.concat([df.assign(**{"landing.target": "icp"}),
+                      df.assign(**{"landing.target": "regulator_zmp", "scenario": df["scenario"] + n})],
+                     ignore_index=True)
+    if rigid:
+        both.loc[(both["landing.target"] == "regulator_zmp") & (both["magnitude"] == 0.0),
+                 "fell"] = True
+    both.to_parquet(dst / "results.parquet", index=False)
+    return dst
+
+
+def test_gap_per_landing_rule(tiny_run, tmp_path, capsys):
+    """A swept axis that the gap maps do not plot (here landing.target) gets its own summary,
+    maps and agreement lines per value, instead of an average over the rules; the two sweeps
+    must hold the same rule row by row."""
+    _, done = tiny_run
+    pm = _with_rules(done, tmp_path / "pm", rigid=False)
+    rigid = _with_rules(done, tmp_path / "rigid", rigid=True)
+    out = tmp_path / "gap"
+    assert cli_main(["gap", str(pm), str(rigid), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    summary = json.loads((out / "gap_summary.json").read_text())
+    df = pd.read_parquet(done / "results.parquet")
+    unpushed = int((df["magnitude"] == 0.0).sum()) // 2  # per method
+    per_method = len(df) // 2
+    flipped = int(((df["magnitude"] == 0.0) & ~df["fell"]).sum()) // 2
+    assert flipped > 0 and unpushed > 0
+    rules = {entry["where"]["landing.target"]: entry for entry in summary["groups"]}
+    assert sorted(rules) == ["icp", "regulator_zmp"]
+    for method in ("previous", "proposed"):
+        assert rules["icp"][method]["agree"] == 1.0
+        assert rules["icp"][method]["n"] == per_method
+        assert rules["regulator_zmp"][method]["n"] == per_method
+        assert rules["regulator_zmp"][method]["only point mass recovers"] == flipped
+        assert rules["regulator_zmp"][method]["agree"] == pytest.approx(
+            1 - flipped / per_method)
+        assert summary[method]["n"] == 2 * per_method  # the whole sweep, as before
+    assert "landing.target=regulator_zmp:  previous: labels agree on" in text
+    assert "gap maps per value of landing.target (2 groups)" in text
+    for rule in ("icp", "regulator_zmp"):  # one duration: the onset map only (impulse: as many values as magnitude)
+        assert (out / f"gap_onset_impulse_landing.target{rule}.png").stat().st_size > 5000
+    assert not (out / "gap_onset_impulse.png").exists()  # no map averaged over the rules
+    assert (out / "agreement.png").stat().st_size > 5000
+    assert "landing.target" in pd.read_parquet(out / "gap.parquet")
+    # the rules swapped in the rigid-body table: not the same pushes
+    table = pd.read_parquet(rigid / "results.parquet")
+    table["landing.target"] = table["landing.target"].map(
+        {"icp": "regulator_zmp", "regulator_zmp": "icp"})
+    table.to_parquet(rigid / "results.parquet", index=False)
+    assert cli_main(["gap", str(pm), str(rigid), "--out", str(tmp_path / "g2")]) == 2
+    assert "the sweeps hold different pushes: landing.target = 'icp' in the point-mass table " \
+        "and 'regulator_zmp' in the rigid-body table" in _error(capsys)
+
+
 # ---------------------------------------------------------------------- report stage
 
 def test_a_failed_report_leaves_stage_report_and_plot_redraws(tiny_run, tmp_path, capsys,
