@@ -13,6 +13,18 @@ reported: the label changes, the criteria, the peak servo torque (at the tick st
 joint angles' range with the limits off. ``--mjx`` also runs the pushes in MJX with the limits
 on (:func:`lipmjax.mjx.rollout_methods`, batches of ``--mjx-batch``) and compares its labels
 with MuJoCo C's. Prints markdown; writes JSON (command, versions, date) to ``--out``.
+
+``--from-sweep DIR`` draws the pushes instead from a sweep folder's table (``--pushes`` of its
+scenarios at random, ``--seed``; each with its own landing rule, the horizon the sweep's), e.g.
+``results/mjx_paper``; ``--labels DIR ...`` then compares MuJoCo C's labels with the MJX labels
+that rigid-body sweeps of the same pushes stored (a ``sweep.limits = true`` folder against the
+limits-on C runs, any other against the limits-off ones), row by row on (scenario, method), and
+``--c-rows FILE`` reuses the MuJoCo C runs of an earlier ``--out`` file of the same pushes:
+
+    python benchmarks/mjx_limits.py --from-sweep results/mjx_paper --pushes 256 \
+        --labels results/mjx_paper --out mjx_limits_sweep.json
+    python benchmarks/mjx_limits.py --from-sweep results/mjx_paper --pushes 256 \
+        --c-rows mjx_limits_sweep.json --labels results/mjx_paper results/mjx_paper_limits
 """
 
 from __future__ import annotations
@@ -37,6 +49,111 @@ def pushes(n: int, seed: int, max_impulse: float, onset: tuple[float, float]) ->
         impulse, duration = rng.uniform(0.0, max_impulse), rng.choice(DURATIONS)
         out.append({"magnitude": float(impulse / duration), "duration": float(duration),
                     "onset": float(rng.uniform(*onset)), "target": ("icp", "regulator_zmp")[i % 2]})
+    return out
+
+
+# relative tolerance when a --labels sweep's push is checked against the drawn one: both come
+# from the same float64 table values (a Parquet round trip), so any difference is a wrong folder
+PUSH_RTOL = 1e-9
+
+
+def sweep_pushes(folder: str, n: int, seed: int) -> tuple[list[dict], float]:
+    """``n`` scenarios of a sweep folder drawn at random without replacement (``seed``): their
+    pushes (as :func:`pushes` gives them, with the sweep's ``scenario`` number), and the
+    sweep's horizon [s]. Refuses a folder whose pushes this script cannot replay."""
+    from pathlib import Path
+
+    import pandas as pd
+
+    folder = Path(folder)
+    manifest = json.loads((folder / "manifest.json").read_text())
+    cfg = manifest["config"]
+    if cfg["params"] or cfg["sweep"].get("replicas", 1) != 1:
+        raise SystemExit(f"--from-sweep {folder}: the sweep has [params] {cfg['params']} and "
+                         f"sweep.replicas = {cfg['sweep'].get('replicas', 1)}; this script "
+                         "replays default parameters and one replica only")
+    extra = [a for a in cfg["axes"] if a not in
+             ("impulse", "magnitude", "duration", "onset", "onset_phase", "direction",
+              "landing.target")]
+    if extra or cfg["axes"].get("direction", ["toward_swing"]) != ["toward_swing"]:
+        raise SystemExit(f"--from-sweep {folder}: axes {list(cfg['axes'])}; this script "
+                         "replays lateral toward-swing pushes with the landing rule as the only "
+                         "parameter axis")
+    df = pd.read_parquet(folder / "results.parquet")
+    if "landing.target" not in df:
+        df["landing.target"] = "icp"
+    onset = "onset_applied" if "onset_applied" in df else "onset"
+    # an onset phase is resolved on each method's own cycle: the same scenario is pushed at a
+    # different time [s] per method, so each method's onset is kept
+    onsets = df.pivot(index="scenario", columns="method", values=onset)
+    one = df[df["method"] == df["method"].iloc[0]].sort_values("scenario")
+    if n > len(one):
+        raise SystemExit(f"--pushes {n}: the sweep {folder} has {len(one)} scenarios")
+    rows = one.iloc[np.sort(np.random.default_rng(seed).choice(len(one), n, replace=False))]
+    out = [{"scenario": int(sc), "magnitude": float(mag), "duration": float(du),
+            "target": str(target),
+            "onset_by_method": {m: float(v) for m, v in onsets.loc[sc].items()}}
+           for sc, mag, du, target in zip(rows["scenario"], rows["magnitude"], rows["duration"],
+                                          rows["landing.target"])]
+    return out, float(cfg["sweep"]["horizon"])
+
+
+def sweep_labels(folder: str, rows: list[dict]) -> tuple[str, dict]:
+    """The MJX labels a rigid-body sweep folder stored for ``rows``' (scenario, method): which
+    C run they compare with ("on" for a ``sweep.limits = true`` sweep, else "off") and
+    ``{(scenario, method): fell}``. Refuses a folder that is not backend mjx, or whose pushes
+    differ from the rows'."""
+    from pathlib import Path
+
+    import pandas as pd
+
+    folder = Path(folder)
+    cfg = json.loads((folder / "manifest.json").read_text())["config"]
+    if cfg["sweep"].get("backend") != "mjx":
+        raise SystemExit(f"--labels {folder}: backend '{cfg['sweep'].get('backend')}', not "
+                         "'mjx': its labels are not rigid-body labels")
+    df = pd.read_parquet(folder / "results.parquet").set_index(["scenario", "method"])
+    onset = "onset_applied" if "onset_applied" in df else "onset"
+    labels = {}
+    for r in rows:
+        key = (r["scenario"], r["method"])
+        if key not in df.index:
+            raise SystemExit(f"--labels {folder}: no row for scenario {key[0]}, method {key[1]}")
+        row = df.loc[key]
+        ours = (r["magnitude"], r["duration"], r["onset_by_method"][r["method"]])
+        theirs = (row["magnitude"], row["duration"], row[onset])
+        if (not np.allclose(ours, theirs, rtol=PUSH_RTOL, atol=0.0)
+                or str(row.get("landing.target", "icp")) != r["target"]):
+            raise SystemExit(f"--labels {folder}: scenario {key[0]} is a different push "
+                             f"({theirs}, {row.get('landing.target', 'icp')}) from the drawn one "
+                             f"({ours}, {r['target']}): give sweeps of the same pushes")
+        labels[key] = bool(row["fell"])
+    return ("on" if cfg["sweep"].get("limits") else "off"), labels
+
+
+def _print_agreement(rows: list[dict], folder: str, side: str, labels: dict) -> dict:
+    """MuJoCo C's labels (limits ``side``) against a sweep's MJX labels, by method and rule."""
+    print(f"\nMJX labels of {folder} vs MuJoCo C, limits {side}: label agreement\n")
+    print("| method | landing rule | rollouts | agree | C stands, MJX falls | "
+          "C falls, MJX stands |\n|---|---|---|---|---|---|")
+    out = {}
+    for method in sorted({r["method"] for r in rows}):
+        for target in ("icp", "regulator_zmp", None):
+            sel = [r for r in rows if r["method"] == method and target in (None, r["target"])]
+            if not sel:
+                continue
+            c = np.array([r[side]["fell"] for r in sel])
+            m = np.array([labels[(r["scenario"], r["method"])] for r in sel])
+            name = target or "both"
+            out[f"{method}/{name}"] = {"n": len(sel), "agree": int((c == m).sum()),
+                                       "c_stands_mjx_falls": int((~c & m).sum()),
+                                       "c_falls_mjx_stands": int((c & ~m).sum())}
+            print(f"| {method} | {name} | {len(sel)} | {(c == m).sum()} "
+                  f"({100 * np.mean(c == m):.1f} %) | {(~c & m).sum()} | {(c & ~m).sum()} |")
+    c = np.array([r[side]["fell"] for r in rows])
+    m = np.array([labels[(r["scenario"], r["method"])] for r in rows])
+    out["all"] = {"n": len(rows), "agree": int((c == m).sum())}
+    print(f"\nall: {(c == m).sum()} of {len(rows)} agree ({100 * np.mean(c == m):.1f} %)")
     return out
 
 
@@ -130,8 +247,17 @@ def main(argv=None) -> int:
     ap.add_argument("--mjx-batch", type=int, default=32)
     ap.add_argument("--on-only", action="store_true",
                     help="MuJoCo C with the limits on only (for the MJX check; no comparison)")
+    ap.add_argument("--from-sweep", metavar="DIR", default=None,
+                    help="draw the pushes from this sweep folder's scenarios (its horizon)")
+    ap.add_argument("--labels", metavar="DIR", nargs="+", default=[],
+                    help="with --from-sweep: rigid-body sweep folders of the same pushes whose "
+                    "stored MJX labels are compared with MuJoCo C's")
+    ap.add_argument("--c-rows", metavar="FILE", default=None,
+                    help="reuse the MuJoCo C runs of an earlier --out file of the same pushes")
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
+    if args.labels and not args.from_sweep:
+        ap.error("--labels needs --from-sweep (the scenarios the labels belong to)")
     from lipmjax.xla_flags import avoid_mjx_cpu_deadlock
 
     avoid_mjx_cpu_deadlock()  # before JAX initialises (docs/mjx.md)
@@ -141,29 +267,57 @@ def main(argv=None) -> int:
     from lipmjax import mjx as mb
 
     methods = ("previous", "proposed")
+    if args.from_sweep:
+        ps, args.horizon = sweep_pushes(args.from_sweep, args.pushes, args.seed)
+    else:
+        ps = pushes(args.pushes, args.seed, args.max_impulse, tuple(args.onset))
     n_ticks = int(round(args.horizon / 0.01))
-    ps = pushes(args.pushes, args.seed, args.max_impulse, tuple(args.onset))
-    params = [params_of(x) for x in ps]
+    if args.from_sweep and args.mjx:
+        ap.error("--mjx runs the drawn pushes with one onset for both methods; with "
+                 "--from-sweep compare the sweep's own MJX labels (--labels) instead")
+
+    def params_for(x: dict, method: str):
+        """A drawn push's parameters; a sweep's push at the method's own onset."""
+        if "onset_by_method" in x:
+            x = {**x, "onset": x["onset_by_method"][method]}
+        return params_of({k: x[k] for k in ("magnitude", "duration", "onset", "target")})
+
+    params = [params_for(x, methods[0]) for x in ps]  # --mjx: one onset for both methods
     off, on = mb.MjxParams(), mb.MjxParams().with_limits()
     rows = []
     t0 = time.perf_counter()
-    for x, p in zip(ps, params):
-        for method in methods:
-            r = {**x, "method": method, "on": c_run(p, method, n_ticks, on)}
-            if not args.on_only:
-                r["off"] = c_run(p, method, n_ticks, off)
-            rows.append(r)
-            print(json.dumps(r), file=sys.stderr, flush=True)  # progress, and kept if killed
+    if args.c_rows:
+        with open(args.c_rows) as f:
+            rows = json.load(f)["rows"]
+        if [{k: r[k] for k in ps[0]} for r in rows[::len(methods)]] != ps:
+            raise SystemExit(f"--c-rows {args.c_rows}: its pushes are not the ones drawn "
+                             "(give the same --from-sweep, --pushes and --seed)")
+    else:
+        for x in ps:
+            for method in methods:
+                p = params_for(x, method)
+                r = {**x, "method": method, "on": c_run(p, method, n_ticks, on)}
+                if not args.on_only:
+                    r["off"] = c_run(p, method, n_ticks, off)
+                rows.append(r)
+                print(json.dumps(r), file=sys.stderr, flush=True)  # progress, kept if killed
     c_s = time.perf_counter() - t0
-    print(f"MuJoCo C closed loops: {len(rows) * (1 if args.on_only else 2)} in {c_s:.0f} s",
-          file=sys.stderr)
+    print(f"MuJoCo C closed loops: {len(rows) * (1 if args.on_only else 2)} in {c_s:.0f} s"
+          + (f" (read from {args.c_rows})" if args.c_rows else ""), file=sys.stderr)
+    agreement = {}
+    for folder in args.labels:
+        side, labels = sweep_labels(folder, rows)
+        if side not in rows[0]:
+            raise SystemExit(f"--labels {folder}: a limits-{side} sweep, but the MuJoCo C runs "
+                             "have the limits on only (--on-only)")
+        agreement[folder] = {"limits": side, **_print_agreement(rows, folder, side, labels)}
     mjx_s = None
     if args.mjx:
         t0 = time.perf_counter()
         fell = mjx_labels(params, methods, n_ticks, on, args.mjx_batch)
         mjx_s = time.perf_counter() - t0
         for r in rows:
-            i = ps.index({k: r[k] for k in ("magnitude", "duration", "onset", "target")})
+            i = ps.index({k: r[k] for k in ps[0]})
             r["mjx_on_fell"] = bool(fell[i, methods.index(r["method"])])
 
     if not args.on_only:
@@ -179,7 +333,8 @@ def main(argv=None) -> int:
                 "mujoco_mjx": importlib.metadata.version("mujoco-mjx"), "c_s": c_s,
                 "mjx_s": mjx_s}
         with open(args.out, "w") as f:
-            json.dump({"meta": meta, "args": vars(args), "rows": rows}, f, indent=2)
+            json.dump({"meta": meta, "args": vars(args), "agreement": agreement,
+                       "rows": rows}, f, indent=2)
     return 0
 
 
