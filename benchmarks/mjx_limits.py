@@ -19,7 +19,9 @@ scenarios at random, ``--seed``; each with its own landing rule, the horizon the
 ``results/mjx_paper``; ``--labels DIR ...`` then compares MuJoCo C's labels with the MJX labels
 that rigid-body sweeps of the same pushes stored (a ``sweep.limits = true`` folder against the
 limits-on C runs, any other against the limits-off ones), row by row on (scenario, method), and
-``--c-rows FILE`` reuses the MuJoCo C runs of an earlier ``--out`` file of the same pushes:
+``--c-rows FILE`` reuses the MuJoCo C runs of an earlier ``--out`` file of the same pushes
+(``--on-only`` / ``--off-only``: C runs of one side only; the other side's check is the
+baseline: how often MJX and C part on those pushes without the limits):
 
     python benchmarks/mjx_limits.py --from-sweep results/mjx_paper --pushes 256 \
         --labels results/mjx_paper --out mjx_limits_sweep.json
@@ -247,6 +249,8 @@ def main(argv=None) -> int:
     ap.add_argument("--mjx-batch", type=int, default=32)
     ap.add_argument("--on-only", action="store_true",
                     help="MuJoCo C with the limits on only (for the MJX check; no comparison)")
+    ap.add_argument("--off-only", action="store_true",
+                    help="MuJoCo C with the limits off only (the baseline of a --labels check)")
     ap.add_argument("--from-sweep", metavar="DIR", default=None,
                     help="draw the pushes from this sweep folder's scenarios (its horizon)")
     ap.add_argument("--labels", metavar="DIR", nargs="+", default=[],
@@ -256,6 +260,10 @@ def main(argv=None) -> int:
                     help="reuse the MuJoCo C runs of an earlier --out file of the same pushes")
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
+    if args.on_only and args.off_only:
+        ap.error("--on-only and --off-only exclude each other")
+    if args.off_only and args.mjx:
+        ap.error("--mjx compares with the limits on: not with --off-only")
     if args.labels and not args.from_sweep:
         ap.error("--labels needs --from-sweep (the scenarios the labels belong to)")
     from lipmjax.xla_flags import avoid_mjx_cpu_deadlock
@@ -296,20 +304,23 @@ def main(argv=None) -> int:
         for x in ps:
             for method in methods:
                 p = params_for(x, method)
-                r = {**x, "method": method, "on": c_run(p, method, n_ticks, on)}
+                r = {**x, "method": method}
+                if not args.off_only:
+                    r["on"] = c_run(p, method, n_ticks, on)
                 if not args.on_only:
                     r["off"] = c_run(p, method, n_ticks, off)
                 rows.append(r)
                 print(json.dumps(r), file=sys.stderr, flush=True)  # progress, kept if killed
     c_s = time.perf_counter() - t0
-    print(f"MuJoCo C closed loops: {len(rows) * (1 if args.on_only else 2)} in {c_s:.0f} s"
+    one_side = args.on_only or args.off_only
+    print(f"MuJoCo C closed loops: {len(rows) * (1 if one_side else 2)} in {c_s:.0f} s"
           + (f" (read from {args.c_rows})" if args.c_rows else ""), file=sys.stderr)
     agreement = {}
     for folder in args.labels:
         side, labels = sweep_labels(folder, rows)
         if side not in rows[0]:
             raise SystemExit(f"--labels {folder}: a limits-{side} sweep, but the MuJoCo C runs "
-                             "have the limits on only (--on-only)")
+                             f"have the limits {'on' if side == 'off' else 'off'} only")
         agreement[folder] = {"limits": side, **_print_agreement(rows, folder, side, labels)}
     mjx_s = None
     if args.mjx:
@@ -320,7 +331,7 @@ def main(argv=None) -> int:
             i = ps.index({k: r[k] for k in ps[0]})
             r["mjx_on_fell"] = bool(fell[i, methods.index(r["method"])])
 
-    if not args.on_only:
+    if not one_side:
         _print_changes(rows, methods, args)
     if args.mjx:
         agree = np.mean([r["mjx_on_fell"] == r["on"]["fell"] for r in rows])
