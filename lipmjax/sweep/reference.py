@@ -24,7 +24,7 @@ from lipmjax.scenarios.grid import resolve_onsets
 from lipmjax.sweep.chunks import LazyGrid
 from lipmjax.sweep.program import batched_params, param_leaves
 
-_CYCLE_ROLLOUT: dict = {}  # compiled unpushed-cycle rollouts, per (method, ticks, dtype, device)
+_CYCLE_ROLLOUT: dict = {}  # compiled unpushed-cycle rollouts, per (method, ticks, dtype, device, tree)
 
 
 def unpushed_cycle(cfg: SweepConfig, method_name: str, dtype) -> dict:
@@ -41,18 +41,20 @@ def unpushed_cycle(cfg: SweepConfig, method_name: str, dtype) -> dict:
     device = jax.devices()[0]
     key = (method_name, n, str(np.dtype(dtype)), device)
     stored = _cycle_file(params, key)
+    # the compiled rollout also depends on the params' tree (a registered method adds a section)
+    compiled_key = (*key, str(jax.tree_util.tree_structure(params)))
     if stored is not None:
         with contextlib.suppress(Exception):  # a missing or unreadable file is a miss
             with np.load(stored) as f:
                 cycle = {k: f[k] for k in f.files}
             cycle["dt"] = float(cycle["dt"])
             return cycle
-    if key not in _CYCLE_ROLLOUT:  # compiled once per process (and stored: lipmjax.runtime.export_cache)
+    if compiled_key not in _CYCLE_ROLLOUT:  # once per process (and stored: export_cache)
         method = Method[method_name.upper()]
         fn = jax.jit(lambda p: rollout(p, method, n, True))
-        _CYCLE_ROLLOUT[key] = export_cache.compile(fn, (params,), name="cycle",
-                                                   static=key[:3], devices=(device,))
-    _, _, trace = _CYCLE_ROLLOUT[key](params)
+        _CYCLE_ROLLOUT[compiled_key] = export_cache.compile(fn, (params,), name="cycle",
+                                                            static=key[:3], devices=(device,))
+    _, _, trace = _CYCLE_ROLLOUT[compiled_key](params)
     feet = np.asarray(trace.foot_pos, np.float64)
     pivot = np.asarray(trace.pivot)
     rows = np.arange(len(pivot))
