@@ -270,12 +270,7 @@ def test_explorer_in_a_browser_replays_the_clicked_cell(small_sweep, other_gains
     axes and colour scales, one set of sliders for both, the gap map of ``lipmjax gap``'s
     definition between them, and a click replaying the same cell in both folders; then the
     static export of one folder opened from disk."""
-    chromium = _chromium()
-    if chromium is None and os.environ.get("CI"):  # .ci/run installs it: it must run there
-        pytest.fail("no Chromium on PATH in CI: .ci/run's apt-get install chromium failed")
-    if chromium is None:
-        pytest.skip("no Chromium on PATH (chromium / chromium-browser): the README's test "
-                    "block installs it with apt-get install chromium")
+    chromium = _browser_or_skip()
     from playwright.sync_api import sync_playwright
 
     from lipmjax.explore.page import plotly_js, write_html
