@@ -12,27 +12,12 @@ import time
 import numpy as np
 import pandas as pd
 import pytest
+from tiny_sweep import SMALL
 
 from lipmjax.app.cli import main as cli_main
 from lipmjax.scenarios import mapinfo
 from lipmjax.viz import figure_pool
 
-# test_sweep.py's small sweep (same horizon, chunk size and swept leaves: the programs its
-# sweep compiled and stored are loaded here, not compiled again)
-SMALL = """
-[sweep]
-name = "small"
-methods = ["previous", "proposed"]
-horizon = 4.0
-output = "unused"
-chunk_size = 8
-
-[axes]
-magnitude = { start = 0.0, stop = 60.0, num = 7 }
-duration = [0.1, 0.2]
-onset = [2.0, 2.3]
-direction = ["toward_swing"]
-"""
 # the second folder of the side-by-side test: the same pushes with other gains
 OTHER_GAINS = ["--set", "params.proposed.k_p=40", "--set", "params.previous.kp=1000"]
 # a cells-mode sweep (counts per cell, no row per scenario) of 3 jittered replicas per cell,

@@ -16,27 +16,12 @@ import jax
 import numpy as np
 import pandas as pd
 import pytest
+from tiny_sweep import SMALL_WITH as SMALL
 
 from lipmjax.app.cli import main as cli_main
 from lipmjax.scenarios.config import ConfigError, load_config
 from lipmjax.sweep import program
 from lipmjax.viz import figure_pool
-
-SMALL = """
-[sweep]
-name = "small"
-methods = ["previous", "proposed"]
-horizon = 4.0
-output = "unused"
-chunk_size = 8
-
-[axes]
-magnitude = {{ start = 0.0, stop = 60.0, num = 7 }}
-duration = [0.1, 0.2]
-onset = [2.0, 2.3]
-direction = ["toward_swing"]
-{extra}
-"""
 
 IDENTITY = ["method", "scenario", "replica"]
 # for the tests that compare tables only: no figures (the report is a few seconds per sweep)
