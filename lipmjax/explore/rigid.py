@@ -41,7 +41,6 @@ LINKS = (("head", "pelvis"), ("pelvis", "left_hip"), ("pelvis", "right_hip"),
 def _model():
     import mujoco
 
-
     m = load_model()
     return m, mujoco.MjData(m)
 

@@ -82,7 +82,6 @@ def replay_cell(sweep: Sweep, scenario: int) -> dict:
     (:func:`lipmjax.explore.rigid.stick_frames`)."""
     import jax
 
-
     cfg = sweep.cfg
     out: dict[str, Any] = {"scenario": int(scenario), "methods": {}, "backend": cfg.sweep.backend,
            "mode": "cells" if sweep.rows() is None else "scenarios"}
@@ -144,7 +143,6 @@ def create_app(folders: list[Path]):
     from starlette.requests import Request
     from starlette.responses import HTMLResponse, JSONResponse
     from starlette.routing import Route
-
 
     sweeps = [Sweep(f) for f in folders]
     data = page_data(folders, replay=True)

@@ -88,7 +88,6 @@ def _zeta(params: Params) -> float:
 
 def _with_push(params: Params, magnitude, duration, onset):
 
-
     arrays = as_arrays(params)
     dtype = jnp.asarray(arrays.dt).dtype
     push = arrays.push.replace(magnitude=jnp.asarray(magnitude, dtype),

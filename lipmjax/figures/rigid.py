@@ -85,7 +85,6 @@ def render_rigid_gif(npz_path: str, gif_path: str) -> None:
     import mujoco
     from PIL import Image, ImageDraw  # Pillow (a declared dependency) writes the GIF
 
-
     data = np.load(npz_path)
     methods = [k[:-5] for k in data.files if k.endswith("_qpos")]
     m = mb.load_model()

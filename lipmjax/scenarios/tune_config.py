@@ -190,7 +190,6 @@ def tunable_names() -> list[str]:
     initial state's."""
     import numpy as np
 
-
     return [n for n, value, meta in iter_fields(_params_with("{}", stepping.generation()))
             if meta["kind"] == "real" and np.ndim(value) == 0
             and not n.startswith(("push.", "initial."))]

@@ -21,7 +21,6 @@ def maybe_initialize() -> bool:
     process compiles for itself."""
     import jax
 
-
     envvars.check_all()  # EnvError (naming the variable, its value, what is allowed)
     coord = envvars.read("LIPMJAX_COORDINATOR")
     auto = envvars.read("LIPMJAX_DISTRIBUTED")

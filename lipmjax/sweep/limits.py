@@ -89,7 +89,6 @@ def cell_limits(params, trace: dict, onset, duration, direction, n_ticks: int | 
     import jax
     import jax.numpy as jnp
 
-
     dt = float(params.dt)
     onset = np.asarray(onset, np.float64)
     duration = np.asarray(duration, np.float64)
@@ -132,7 +131,6 @@ def recorded_cycle(params, method: str, n_ticks: int) -> dict:
     """The unpushed rollout of ``method`` with ``params`` as host arrays per tick (start of the
     tick): ``feet`` (T, 2, 3) [m] (left, right), ``pivot`` (T,), ``icp`` (T, 2) [m]."""
     import jax
-
 
     key = ("cycle", method, n_ticks)
     if key not in _COMPILED:

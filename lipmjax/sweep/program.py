@@ -128,7 +128,6 @@ def batched_params(cfg: SweepConfig, leaves: dict[str, np.ndarray], dtype):
     """(params, in_axes): the base params with the swept leaves batched on axis 0."""
     import jax
 
-
     params = cfg.base_params()
     for name, value in leaves.items():
         params = set_by_name(params, name, value)
@@ -159,7 +158,6 @@ def make_chunk_fn(cfg: SweepConfig, method_name: str, n_steps: int, in_axes, pla
     """
     import jax
     from jax.sharding import NamedSharding, PartitionSpec
-
 
     spec = backends.get(cfg.sweep.backend)
     rollout = spec.rollout
@@ -261,7 +259,6 @@ class ChunkRunner:
         import jax.numpy as jnp
         from jax.sharding import NamedSharding, PartitionSpec
 
-
         if self._reduce is None:
             chunk, reps = self.plan.chunk_size, self.cfg.sweep.replicas
             k = cells.local_cells(chunk, reps)
@@ -289,7 +286,6 @@ class GridDecoder:
         import jax
         import jax.numpy as jnp
         from jax.sharding import NamedSharding, PartitionSpec
-
 
         if grid.n_rows >= 2 ** 31:
             raise ConfigError(f"{grid.n_rows} scenarios per method: at most 2^31 - 1 (row "

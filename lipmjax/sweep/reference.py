@@ -34,7 +34,6 @@ def unpushed_cycle(cfg: SweepConfig, method_name: str, dtype) -> dict:
     direction rule sees them). Long enough for ``settle`` + 6 s and the whole horizon."""
     import jax
 
-
     params = as_arrays(cfg.base_params(), dtype)
     dt = float(params.dt)
     n = int(round(max(cfg.sweep.settle + 6.0, cfg.sweep.horizon) / dt))
@@ -183,7 +182,6 @@ def acceptance_table(cfg: SweepConfig, dtype) -> pd.DataFrame:
     sweep (each distinct combination of its parameter axes and sensitivity gains), per
     method: one row per (method, setting)."""
     import jax
-
 
     keys = (["varied"] if cfg.sensitivity.gains else []) + cfg.param_axes()
     settings = reduced_grid(cfg)[keys].drop_duplicates().reset_index(drop=True)

@@ -149,7 +149,6 @@ def replay_row(cfg, manifest: dict, stored: pd.Series, record: bool = False,
     import jax
     import jax.numpy as jnp
 
-
     method = str(stored["method"])
     ref = (manifest.get("cycles", {}).get(method) if "onset_phase" in cfg.axes
            else {"cycle_start": 0.0, "period": 0.0})

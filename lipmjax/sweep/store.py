@@ -265,7 +265,6 @@ def _git_commit() -> str | None:
 def versions() -> dict:
     import jax
 
-
     v = {"lipmjax": lipmjax.__version__, "jax": jax.__version__, "python": platform.python_version(),
          "numpy": np.__version__, "pandas": pd.__version__}
     try:

@@ -54,7 +54,6 @@ def tune_method(cfg: TuneConfig, method: str, progress: bool = True, log=print,
     import jax.numpy as jnp
     from tqdm.auto import tqdm
 
-
     t0 = time.perf_counter()
     t = cfg.tune
     m = Method[method]
