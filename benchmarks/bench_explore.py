@@ -1,6 +1,7 @@
 """Click-to-replay time of ``lipmjax explore``: the server's answer to one click on a map cell
 (both methods replayed through ``lipmjax.sweep.replay.replay_row`` with a recorded trace, checked
-against the stored rows).
+against the stored rows; for a rigid-body sweep also MuJoCo's rendered frames, timed apart as
+``render_s``).
 
 Starts ``python -m lipmjax explore DIR --port 0 --no-browser`` (the CLI, as a user would), waits
 for its URL, then posts ``--clicks`` replays of different scenarios, one after the other, and
@@ -53,8 +54,14 @@ def main() -> None:
             t = time.perf_counter()
             with urllib.request.urlopen(req, timeout=args.timeout) as r:
                 res = json.loads(r.read())
+            rendered = res.get("rendered") or {}
             clicks.append({"scenario": scenario, "wall_s": time.perf_counter() - t,
-                           "server_replay_s": res["replay_s"], "equal": res["equal"]})
+                           "server_replay_s": res["replay_s"], "equal": res["equal"],
+                           # the rigid robot's MuJoCo frames (MJX sweeps): their time and count
+                           "render_s": rendered.get("render_s"),
+                           "rendered_frames": {k: len(v) for k, v in
+                                               rendered.get("frames", {}).items()} or None,
+                           "rendered_note": rendered.get("note")})
     finally:
         proc.terminate()
         proc.wait(timeout=30)

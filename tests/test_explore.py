@@ -455,15 +455,13 @@ def test_explorer_of_a_cells_mode_sweep(cells_sweeps):
         thread.join(timeout=10)
 
 
-def test_rigid_stick_figure_from_a_mujoco_trace():
-    """The rigid robot's frames of the explorer: the body positions that
-    lipmjax.explore.rigid computes from recorded physics states (qpos, as MjxTrace records
-    them) are those MuJoCo had at each step of a short MuJoCo C rollout (the robot dropped
-    from above the floor, the servos bending its knees, a lateral push on the torso)."""
+def _mujoco_trace(n: int = 300):
+    """A short MuJoCo C rollout of the package's robot (dropped from 5 cm above the floor, the
+    servos bending its knees, a lateral push on the torso at ticks 100-109): its qpos per step,
+    as MjxTrace records them, and MuJoCo's own body positions of those steps."""
     import mujoco
 
     from lipmjax.backends.mjx import load_model
-    from lipmjax.explore import rigid
 
     m = load_model()
     d = mujoco.MjData(m)
@@ -476,7 +474,7 @@ def test_rigid_stick_figure_from_a_mujoco_trace():
         j.split("_", 1)[1], 0.0) for j in joints])  # [rad] the servos' final references
     qpos, want = [], {"pelvis": [], "left_knee": [], "right_ankle": [], "left_heel": [],
                       "com": []}
-    for t in range(300):
+    for t in range(n):
         d.ctrl[:] = bend * min(t / 150, 1.0)
         d.xfrc_applied[body("torso"), 1] = 20.0 if 100 <= t < 110 else 0.0
         mujoco.mj_forward(m, d)
@@ -487,11 +485,26 @@ def test_rigid_stick_figure_from_a_mujoco_trace():
         want["left_heel"].append(d.geom_xpos[geom("l_sole_bl")].copy())
         want["com"].append(d.subtree_com[body("torso")].copy())
         mujoco.mj_step(m, d)
-    qpos = np.array(qpos)
+    return np.array(qpos), {k: np.array(v) for k, v in want.items()}
+
+
+def test_rigid_stick_figure_from_a_mujoco_trace():
+    """The rigid robot's frames of the explorer: the body positions that
+    lipmjax.explore.rigid computes from recorded physics states (qpos, as MjxTrace records
+    them) are those MuJoCo had at each step of a short MuJoCo C rollout (the robot dropped
+    from above the floor, the servos bending its knees, a lateral push on the torso)."""
+    import mujoco
+
+    from lipmjax.backends.mjx import load_model
+    from lipmjax.explore import rigid
+
+    m = load_model()
+    body = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n)  # noqa: E731
+    qpos, want = _mujoco_trace()
     assert np.ptp(qpos[:, 1]) > 1e-3 and np.ptp(qpos[:, 2]) > 2e-2  # pushed, crouched
     pts = rigid.body_points(qpos)
     for name, values in want.items():
-        np.testing.assert_allclose(pts[name], np.array(values), rtol=0, atol=1e-12,
+        np.testing.assert_allclose(pts[name], values, rtol=0, atol=1e-12,
                                    err_msg=name)
     # the figure's links are the model's segments: thigh and shank lengths from the MJCF
     for side, s in (("left", "l"), ("right", "r")):
@@ -505,6 +518,119 @@ def test_rigid_stick_figure_from_a_mujoco_trace():
     assert np.shape(frames["points"]["head"]) == (5, 3)
     with pytest.raises(ValueError, match=r"qpos of shape \(5, 16\): expected \(ticks, 17\)"):
         rigid.body_points(qpos[:5, :16])
+
+
+@pytest.mark.timeout(300)
+def test_rigid_rendered_frames_show_the_robot_where_it_is():
+    """MuJoCo's rendering of recorded states for the explorer (lipmjax.explore.rigid
+    rendered_frames, through lipmjax.backends.mjx.render in a child process with EGL or
+    OSMesa): one JPEG per ``stride`` ticks of each method, of the size asked; the camera faces
+    the robot (looking along -x), so a robot moved to +y (its left) appears further right in
+    the picture, as in the page's stick figure, and one moved up appears higher. Where no OpenGL context exists the answer is a note, not frames."""
+    import base64
+    import io
+
+    from PIL import Image
+
+    from lipmjax.backends.mjx import load_model, render
+    from lipmjax.explore import rigid
+
+    m = load_model()
+    qpos = np.tile(np.asarray(m.qpos0), (9, 1))
+    qpos[4:8, 1] += 0.08  # ticks 4-7: 8 cm to the robot's left (+y)
+    qpos[8:, 2] += 0.06  # tick 8: 6 cm up
+    out = rigid.rendered_frames({"a": qpos, "b": qpos[::-1]}, stride=4, size=(160, 120))
+    if render.gl_backend() is None:
+        assert "no OpenGL context" in out["note"] and "frames" not in out
+        pytest.skip("no OpenGL backend (EGL / OSMesa) for MuJoCo's renderer here")
+    assert out["stride"] == 4 and out["size"] == [160, 120] and out["gl"] in ("egl", "osmesa")
+    assert [len(out["frames"][k]) for k in ("a", "b")] == [3, 3]  # ticks 0, 4, 8
+
+    def picture(url):
+        head, data = url.split(",", 1)
+        assert head == "data:image/jpeg;base64"
+        img = np.asarray(Image.open(io.BytesIO(base64.b64decode(data))).convert("L"), float)
+        assert img.shape == (120, 160)
+        return img
+
+    def centre(img):
+        """Column and row of the light grey robot against the dark background: the mean of the
+        pixels brighter than the floor's far edge, in the picture's upper two thirds."""
+        top = img[:80]
+        ys, xs = np.nonzero(top > 140)
+        return xs.mean(), ys.mean()
+
+    a = [centre(picture(u)) for u in out["frames"]["a"]]
+    assert a[1][0] > a[0][0] + 5  # moved to +y: further right (columns grow to the right)
+    assert a[2][1] < a[0][1] - 3  # moved up: higher (rows grow downwards)
+    b = [centre(picture(u)) for u in out["frames"]["b"]]  # the reversed states: tick 8 first
+    np.testing.assert_allclose(b[0], a[2], atol=0.5)
+
+
+@pytest.mark.timeout(600)
+def test_explorer_draws_the_rigid_robot(small_sweep):
+    """The page's rigid-robot panes, which a rigid-body (MJX) sweep's replay fills: the
+    answer of a real click on the point-mass sweep is given the rigid part that an MJX replay
+    carries (lipmjax.explore.rigid: the stick figure and MuJoCo's rendered frames of the
+    recorded states, here of a short MuJoCo C rollout; compiling an MJX rollout takes minutes
+    on a CPU), and the page draws both on the shared time slider, with no error."""
+    from playwright.sync_api import sync_playwright
+
+    from lipmjax.backends.mjx import render
+    from lipmjax.explore import rigid
+
+    chromium = _browser_or_skip()
+    qpos, _ = _mujoco_trace(120)
+    stick = rigid.stick_frames(qpos)
+    shown = rigid.rendered_frames({"previous": qpos, "proposed": qpos[::-1]})
+    gl = render.gl_backend() is not None
+    assert ("frames" in shown) == gl
+
+    def with_rigid(route):
+        try:  # the replay's first call compiles: as long as the page waits
+            response = route.fetch(timeout=BROWSER_WAIT_MS)
+            res = response.json()
+            for entry in res["methods"].values():
+                entry["rigid"] = stick
+            res["rendered"] = shown
+            route.fulfill(response=response, json=res)
+        except Exception as err:  # noqa: BLE001 - reported by the test, not lost in playwright's log
+            errors.append(f"route: {err!r}")
+            route.abort()
+
+    errors: list[str] = []
+    url, server, thread = _serve([small_sweep])
+    try:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=chromium, args=["--no-sandbox"])
+            page = browser.new_page(viewport={"width": 1400, "height": 1000})
+            page.route("**/api/replay", with_rigid)
+            _open(page, url, errors)
+            _click_cell(page, "map-0", 0.5, 0.5)
+            page.wait_for_selector("#replay-status[data-state=done]", timeout=BROWSER_WAIT_MS)
+            col = "#replay-0"
+            assert page.locator(f"{col} canvas.rigid").is_visible()
+            assert int(page.get_attribute(f"{col} canvas.rigid", "data-frames")) == 120
+            note = page.inner_text(f"{col} .rendered-note")
+            if not gl:
+                assert "no OpenGL context" in note
+                assert not page.locator(f"{col} .rendered").is_visible()
+            else:
+                assert "MuJoCo's rendering of the same states" in note, note
+                imgs = page.locator(f"{col} .rendered img")
+                assert imgs.count() == 2
+                page.click("#anim-play")  # pause, then move the slider to tick 41
+                page.locator("#anim-time").fill("41")
+                for k, method in enumerate(("previous", "proposed")):
+                    src = imgs.nth(k).get_attribute("src")
+                    assert src == shown["frames"][method][41 // rigid.RENDER_STRIDE], method
+                    assert imgs.nth(k).evaluate("(img) => img.complete && img.naturalWidth") \
+                        == rigid.RENDER_SIZE[0]
+            assert errors == []
+            browser.close()
+    finally:
+        server.should_exit = True
+        thread.join(timeout=10)
 
 
 def test_free_port_is_refused_when_taken():

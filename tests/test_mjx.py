@@ -311,6 +311,24 @@ def test_one_program_sweep_equals_one_program_per_method(tmp_path, monkeypatch):
     pd.testing.assert_series_equal(one["steps"], per["steps"])
     numeric = [c for c in per.columns if per[c].dtype.kind == "f"]
     pd.testing.assert_frame_equal(one[numeric], per[numeric], rtol=1e-5, atol=1e-6)
+    # `lipmjax replay` (and the explorer's click, the same replay_row) of a one-program sweep
+    # passes the method's index to the shared program: each method's row, a fall and a
+    # recovery where the methods differ, replays bit for bit, trace included
+    import contextlib
+    import io
+
+    out = tmp_path / "out_True"
+    differ = one.groupby("scenario")["fell"].nunique()
+    scenario = int(differ[differ > 1].index[0]) if (differ > 1).any() else int(one["scenario"][0])
+    for method in ("previous", "proposed"):
+        buf = io.StringIO()
+        with contextlib.redirect_stdout(buf):
+            rc = cli_main(["replay", str(out), "--json", "--where", f"method={method}",
+                           f"scenario={scenario}", "replica=0"])
+        record = json.loads(buf.getvalue())
+        stored = one[(one["method"] == method) & (one["scenario"] == scenario)].iloc[0]
+        assert rc == 0 and record["equal"], record
+        assert record["outcome"]["fell"] == bool(stored["fell"])
 
 
 @pytest.mark.timeout(60)

@@ -591,7 +591,9 @@ function rigidDrawer(canvas, res) {
   const methods = Object.keys(res.methods);
   const figs = methods.map((m) => res.methods[m].rigid);
   const frames = methods.map((m) => res.methods[m].frame);
-  const views = [["side view: x forward, z up", 0, "force_x"], ["front view: y left, z up", 1, "force_y"]];
+  // the side view is seen from the robot's right (x forward to the right), the front view from
+  // its front (its left, +y, to the right), as MuJoCo's rendering below (lipmjax/backends/mjx/render.py)
+  const views = [["side view from its right: x forward to the right, z up", 0, "force_x"], ["front view: y (its left) to the right, z up", 1, "force_y"]];
   const panels = methods.length * views.length;
   const w = canvas.width / panels, h = canvas.height;
   // one scale for every panel (equal aspect), from the extent of all points over time
@@ -624,7 +626,7 @@ function rigidDrawer(canvas, res) {
         ctx.fillStyle = COLORS.com; ctx.beginPath(); ctx.arc(X(com), Y(com), 6, 0, 7); ctx.fill();
         const push = f[force][Math.min(fi, f[force].length - 1)];
         if (Math.abs(push) > 0) {
-          const s = Math.sign(push) * (axis === 0 ? 1 : -1);  // the front view looks along +x: +y to the left
+          const s = Math.sign(push);  // both views draw their axis growing to the right
           ctx.strokeStyle = "#000"; ctx.lineWidth = 3; ctx.beginPath(); ctx.moveTo(X(com) - s * 40, Y(com)); ctx.lineTo(X(com) - s * 10, Y(com)); ctx.stroke();
         }
         ctx.fillStyle = "#000"; ctx.font = "13px sans-serif";
@@ -632,6 +634,23 @@ function rigidDrawer(canvas, res) {
         ctx.font = "11px sans-serif"; ctx.fillStyle = "#444";
         ctx.fillText(`rigid body (MJX), ${label}`, ox, 32);
       });
+    });
+  };
+}
+
+// the rigid robot as MuJoCo renders it (lipmjax/explore/rigid.py rendered_frames): one picture
+// per method every `stride` ticks, the one nearest the slider's tick shown
+function renderedDrawer(box, res) {
+  const r = res.rendered;
+  const methods = Object.keys(r.frames);
+  box.innerHTML = methods.map((m) => `<figure><img class="rendered-frame" data-method="${m}" width="${r.size[0]}" height="${r.size[1]}" alt="${m}"><figcaption>${m}</figcaption></figure>`).join("");
+  const imgs = Array.from(box.querySelectorAll("img"));
+  box.dataset.frames = String(r.frames[methods[0]].length);
+  return (i) => {
+    imgs.forEach((img, c) => {
+      const frames = r.frames[methods[c]];
+      const k = Math.min(Math.floor(i / r.stride), frames.length - 1);
+      if (img.dataset.k !== String(k)) { img.src = frames[k]; img.dataset.k = String(k); }
     });
   };
 }
@@ -652,6 +671,16 @@ function startAnimation(results) {
     rb.style.display = rigid ? "" : "none";
     col.querySelector(".rigid-note").style.display = rigid ? "" : "none";
     if (rigid) { rb.width = pm.width; drawers.push(rigidDrawer(rb, res)); }
+    const rbox = col.querySelector(".rendered"), rnote = col.querySelector(".rendered-note");
+    const frames = rigid && res.rendered && res.rendered.frames;
+    rbox.style.display = frames ? "" : "none";
+    rnote.style.display = rigid && res.rendered ? "" : "none";
+    if (frames) {
+      drawers.push(renderedDrawer(rbox, res));
+      rnote.textContent = `MuJoCo's rendering of the same states (MUJOCO_GL=${res.rendered.gl}), every ${res.rendered.stride} ticks, seen from the front (looking along -x: the robot's left, +y, on the right); rendered in ${fmt(res.rendered.render_s, 3)} s.`;
+    } else if (rigid && res.rendered) {
+      rnote.textContent = res.rendered.note;
+    }
     for (const r of Object.values(res.methods)) n = Math.max(n, r.frame.t.length);
   }
   slider.max = String(n - 1);
@@ -780,7 +809,8 @@ function main() {
       `<p class="replay-status"></p><table class="outcome"></table><p class="criteria"></p>` +
       `<div class="time-plot"></div><div class="loci-plot"></div><canvas class="anim" width="1100" height="300" style="display: none"></canvas>` +
       `<p class="rigid-note notes" style="display: none">The rigid robot as a stick figure of its trunk and legs (body positions of the replayed MJX rollout, MuJoCo's forward kinematics of its recorded states); blue dot: its centre of mass.</p>` +
-      `<canvas class="rigid" width="1100" height="320" style="display: none"></canvas>`;
+      `<canvas class="rigid" width="1100" height="320" style="display: none"></canvas>` +
+      `<div class="rendered" style="display: none"></div><p class="rendered-note notes" style="display: none"></p>`;
     box.appendChild(col);
   });
   drawAll();

@@ -29,6 +29,8 @@ h2 { font-size: 1.1em; } h2 small { color: #777; font-weight: normal; }
 .outcome td, .outcome th { border: 1px solid #ccc; padding: 0.2em 0.4em; }
 #replay-status[data-equal="true"] { color: #1a7f37; } #replay-status[data-equal="false"] { color: #b00; }
 canvas { border: 1px solid #ddd; }
+.rendered { display: flex; flex-wrap: wrap; gap: 0.5em; } .rendered figure { margin: 0; }
+.rendered figcaption { font-size: 0.85em; color: #444; text-align: center; }
 """
 
 

@@ -1,20 +1,26 @@
-"""The rigid robot's stick figure for the explorer's animation: the points of mighty's legs
-and trunk over time, from the physics state an MJX rollout records every tick
-(``MjxTrace.qpos``, the state at the start of the tick), by MuJoCo's forward kinematics on the
-host (``mj_kinematics`` and ``mj_comPos`` of the package's MJCF, :func:`lipmjax.backends.mjx.load_model`).
+"""The rigid robot in the explorer's animation, from the physics state an MJX rollout records
+every tick (``MjxTrace.qpos``, the state at the start of the tick):
 
-Offscreen rendering (MuJoCo's renderer) needs an OpenGL context, which a headless server
-usually lacks (:func:`lipmjax.figures.rigid.gl_backend`); the body positions need none, and are
-the frames the page animates.
+- :func:`stick_frames`: the points of mighty's legs and trunk over time, by MuJoCo's forward
+  kinematics on the host (``mj_kinematics`` and ``mj_comPos`` of the package's MJCF,
+  :func:`lipmjax.backends.mjx.load_model`); needs no OpenGL, so the page always has it;
+- :func:`rendered_frames`: MuJoCo's own pictures of the robot every :data:`RENDER_STRIDE` ticks
+  (:func:`lipmjax.backends.mjx.render.render_states`, in a child process with EGL or OSMesa),
+  where such a context exists; elsewhere a note that says why there are none.
 """
 
 from __future__ import annotations
 
+import base64
 import functools
+import time
 
 import numpy as np
 
-from lipmjax.backends.mjx import load_model
+from lipmjax.backends.mjx import load_model, render
+
+RENDER_STRIDE = 4  # ticks per rendered frame (0.04 s at dt = 0.01 s)
+RENDER_SIZE = (320, 260)  # [px] per method (width, height)
 
 # the stick figure's points: (name, body, what) with what "origin" (the body's frame origin,
 # i.e. its joint), a geom name (that geom's centre), or "top" (the chest box's top centre)
@@ -85,3 +91,24 @@ def stick_frames(qpos) -> dict:
     pts = body_points(qpos)
     return {"points": {k: np.round(v, 6).tolist() for k, v in pts.items()},
             "links": [list(link) for link in LINKS]}
+
+
+def rendered_frames(states: dict[str, np.ndarray], stride: int = RENDER_STRIDE,
+                    size: tuple[int, int] = RENDER_SIZE) -> dict:
+    """MuJoCo's pictures of each method's states ({method: qpos (T, nq)}) every ``stride``-th
+    tick, as the page's JSON: {"stride", "size", "gl", "render_s", "frames": {method: [JPEG
+    data URL, ...]}}; where no OpenGL backend exists or the renderer fails, {"note": why}."""
+    t0 = time.perf_counter()
+    try:
+        frames = render.render_states({k: np.asarray(q)[::stride] for k, q in states.items()},
+                                      size)
+    except render.RenderError as err:
+        return {"note": f"no rendered frames: {err}"}
+    if frames is None:
+        return {"note": "no rendered frames: MuJoCo's offscreen renderer found no OpenGL "
+                        "context here (tried MUJOCO_GL=egl and osmesa); the stick figure "
+                        "above shows the same states"}
+    urls = {k: ["data:image/jpeg;base64," + base64.b64encode(render.jpeg(f)).decode("ascii")
+                for f in v] for k, v in frames.items()}
+    return {"stride": stride, "size": list(size), "gl": render.gl_backend(),
+            "render_s": time.perf_counter() - t0, "frames": urls}

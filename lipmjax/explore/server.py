@@ -18,7 +18,7 @@ import pandas as pd
 from lipmjax.core.outcome import Criterion
 from lipmjax.explore.data import load_sweep, page_data
 from lipmjax.explore.page import render
-from lipmjax.explore.rigid import stick_frames
+from lipmjax.explore.rigid import rendered_frames, stick_frames
 from lipmjax.io.saved import read_table
 from lipmjax.runtime.usage import UsageError
 from lipmjax.runtime.xla_flags import avoid_mjx_cpu_deadlock
@@ -78,13 +78,16 @@ def replay_cell(sweep: Sweep, scenario: int) -> dict:
     row, every column bit for bit; in cells mode (counts only) the label against the cell's
     where the cell holds one push, else None (nothing stored to compare with), and
     ``consistent``: the replayed label is one the cell's counts allow. Where the sweep is
-    rigid-body (MJX), ``rigid``: the stick figure's points over time
-    (:func:`lipmjax.explore.rigid.stick_frames`)."""
+    rigid-body (MJX), per method ``rigid``: the stick figure's points over time
+    (:func:`lipmjax.explore.rigid.stick_frames`), and ``rendered``: MuJoCo's pictures of the
+    same states or a note why there are none (:func:`lipmjax.explore.rigid.rendered_frames`;
+    ``replay_s`` excludes it, ``rendered["render_s"]`` times it)."""
     import jax
 
     cfg = sweep.cfg
     out: dict[str, Any] = {"scenario": int(scenario), "methods": {}, "backend": cfg.sweep.backend,
            "mode": "cells" if sweep.rows() is None else "scenarios"}
+    states: dict[str, np.ndarray] = {}
     t0 = time.perf_counter()
     with _LOCK:
         before = jax.config.jax_enable_x64  # type: ignore[attr-defined]  # (flags are not in jax's stubs)
@@ -121,10 +124,13 @@ def replay_cell(sweep: Sweep, scenario: int) -> dict:
                 entry["frame"] = {c: np.asarray(frame[c]).tolist() for c in FRAME_COLUMNS}
                 if "qpos" in res:
                     entry["rigid"] = stick_frames(res["qpos"])
+                    states[method] = res["qpos"]
                 out["methods"][method] = entry
         finally:
             jax.config.update("jax_enable_x64", before)
     out["replay_s"] = time.perf_counter() - t0
+    if states:  # the rigid robot: MuJoCo's own pictures of the same states, where it can render
+        out["rendered"] = rendered_frames(states)
     checks = [m["equal"] for m in out["methods"].values() if m["equal"] is not None]
     out["equal"] = all(checks) if checks else None
     if out["mode"] == "cells":

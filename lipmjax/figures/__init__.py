@@ -106,11 +106,10 @@ from lipmjax.figures.potential import (
     potential_trajectories,
 )  # noqa: E402
 from lipmjax.figures.rigid import (
-    RIGID_RENDER_SCRIPT,
     gl_backend,
-    render_rigid_gif,
     rigid_animation,
     rigid_traces,
+    tile_gif,
 )  # noqa: E402
 from lipmjax.figures.velocity import (
     air_segment,
@@ -147,7 +146,7 @@ __all__ = [
     # push-recovery maps (maps)
     "push_map_config", "run_push_map", "push_maps",
     # rigid body (rigid)
-    "RIGID_RENDER_SCRIPT", "gl_backend", "rigid_traces", "render_rigid_gif", "rigid_animation",
+    "gl_backend", "rigid_traces", "tile_gif", "rigid_animation",
 ]
 
 

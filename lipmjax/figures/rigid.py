@@ -5,10 +5,6 @@ with a message, where none exists.
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -16,6 +12,7 @@ import jax
 import numpy as np
 
 from lipmjax.backends import mjx as mb
+from lipmjax.backends.mjx import render
 from lipmjax.core.controller import Method
 from lipmjax.core.outcome import Criterion
 from lipmjax.core.params import Params
@@ -29,32 +26,8 @@ from lipmjax.figures.common import (
     _with_push,
 )
 
-# the renderer's subprocess imports the function from the package (lipmjax.figures re-exports it)
-RIGID_RENDER_SCRIPT = """
-import sys, numpy as np
-from lipmjax.figures import render_rigid_gif
-render_rigid_gif(sys.argv[1], sys.argv[2])
-"""
-
-
-def gl_backend() -> str | None:
-    """The first MUJOCO_GL backend (egl, osmesa) that can create a rendering context here,
-    probed in a subprocess (MUJOCO_GL is read when mujoco is imported); None if none can."""
-    probe = ("import mujoco\n"
-             "m = mujoco.MjModel.from_xml_string('<mujoco><worldbody><geom size=\".1\"/>"
-             "</worldbody></mujoco>')\n"
-             "r = mujoco.Renderer(m, 16, 16); d = mujoco.MjData(m); mujoco.mj_forward(m, d)\n"
-             "r.update_scene(d); assert r.render().shape == (16, 16, 3)\n")
-    for backend in ("egl", "osmesa"):
-        env = {**os.environ, "MUJOCO_GL": backend, "PYOPENGL_PLATFORM": backend}
-        try:
-            res = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True,
-                                 timeout=60)
-        except subprocess.TimeoutExpired:
-            continue
-        if res.returncode == 0:
-            return backend
-    return None
+# re-exported: the figures' entry point probes it before the minutes of MJX compilation
+gl_backend = render.gl_backend
 
 
 def rigid_traces(params: Params, magnitude: float, duration: float, onset: float,
@@ -78,39 +51,25 @@ def rigid_traces(params: Params, magnitude: float, duration: float, onset: float
     return out
 
 
-def render_rigid_gif(npz_path: str, gif_path: str) -> None:
-    """Render the rigid-body qpos traces in ``npz_path`` (keys ``<method>_qpos``, ``_t``,
-    ``_fell``, ``_force``) with MuJoCo's renderer, side by side, into a GIF. Run in a process
-    whose MUJOCO_GL names a working backend (see :func:`gl_backend`)."""
-    import mujoco
+def tile_gif(frames: dict[str, np.ndarray], traces: dict[str, dict], gif_path: Path) -> None:
+    """The rendered frames of each method ({method: (T, h, w, 3)}), side by side with each
+    method's time, push and fall written on its tile, as a GIF at :data:`ANIM_FPS`."""
     from PIL import Image, ImageDraw  # Pillow (a declared dependency) writes the GIF
 
-    data = np.load(npz_path)
-    methods = [k[:-5] for k in data.files if k.endswith("_qpos")]
-    m = mb.load_model()
-    d = mujoco.MjData(m)
-    w, h = RIGID_SIZE
-    renderer = mujoco.Renderer(m, h, w)
-    cam = mujoco.MjvCamera()
-    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-    cam.azimuth, cam.elevation, cam.distance = 180.0, -6.0, 0.95
-    frames = []
-    n = min(len(data[f"{k}_t"]) for k in methods)
-    for i in range(0, n, ANIM_STRIDE):
+    tiles_of = []
+    for i in range(min(len(f) for f in frames.values())):
         tiles = []
-        for k in methods:
-            d.qpos[:] = data[f"{k}_qpos"][i]
-            mujoco.mj_forward(m, d)
-            cam.lookat[:] = [0.0, 0.0, 0.26]
-            renderer.update_scene(d, camera=cam)
-            img = Image.fromarray(renderer.render())
+        for k, f in frames.items():
+            tr = traces[k]
+            img = Image.fromarray(f[i])
             draw = ImageDraw.Draw(img)
-            fell = " FELL" if data[f"{k}_fell"][i] else ""
-            push = " push" if abs(data[f"{k}_force"][i]) > 0 else ""
-            draw.text((4, 4), f"{k} t={data[f'{k}_t'][i]:.2f}s{push}{fell}", fill=(255, 255, 255))
+            fell = " FELL" if tr["fell"][i] else ""
+            push = " push" if abs(tr["force_y"][i]) > 0 else ""
+            draw.text((4, 4), f"{k} t={tr['t'][i]:.2f}s{push}{fell}", fill=(255, 255, 255))
             tiles.append(np.asarray(img))
-        frames.append(np.concatenate(tiles, axis=1))
-    pal = [Image.fromarray(f).quantize(colors=64, method=Image.Quantize.MEDIANCUT) for f in frames]
+        tiles_of.append(np.concatenate(tiles, axis=1))
+    pal = [Image.fromarray(f).quantize(colors=64, method=Image.Quantize.MEDIANCUT)
+           for f in tiles_of]
     pal[0].save(gif_path, save_all=True, append_images=pal[1:], duration=int(1000 / ANIM_FPS),
                 loop=0, optimize=True)
 
@@ -121,7 +80,7 @@ def rigid_animation(params: Params, magnitude: float, duration: float, outdir: P
     if an OpenGL context (EGL / OSMesa) exists; otherwise a one-line skip message and None
     (checked first, before the minutes of MJX compilation). A rendering that fails raises
     RuntimeError with the renderer's last error line."""
-    backend = gl_backend()
+    backend = render.gl_backend()
     if backend is None:
         log("rigid_body.gif: SKIPPED - no OpenGL context for MuJoCo's renderer "
             "(tried MUJOCO_GL=egl and osmesa)")
@@ -129,21 +88,19 @@ def rigid_animation(params: Params, magnitude: float, duration: float, outdir: P
     t0 = time.perf_counter()
     traces = rigid_traces(params, magnitude, duration, LOCI_ONSET, RIGID_WINDOW[1])
     elapsed = time.perf_counter() - t0
-    with tempfile.TemporaryDirectory() as tmp:
-        npz = Path(tmp) / "rigid.npz"
-        arrays = {}
-        for k, tr in traces.items():
-            keep = tr["t"] >= RIGID_WINDOW[0]
-            arrays.update({f"{k}_qpos": tr["qpos"][keep], f"{k}_t": tr["t"][keep],
-                           f"{k}_fell": tr["fell"][keep], f"{k}_force": tr["force_y"][keep]})
-        np.savez(npz, **arrays)
-        env = {**os.environ, "MUJOCO_GL": backend, "PYOPENGL_PLATFORM": backend}
-        gif = outdir / "rigid_body.gif"
-        res = subprocess.run([sys.executable, "-c", RIGID_RENDER_SCRIPT, str(npz), str(gif)],
-                             env=env, capture_output=True, text=True, timeout=600)
-        if res.returncode != 0:
-            last = (res.stderr.strip().splitlines() or ["no message"])[-1][:300]
-            raise RuntimeError(f"MuJoCo's renderer (MUJOCO_GL={backend}) failed: {last}")
+    clips = {}
+    for k, tr in traces.items():
+        keep = np.flatnonzero(tr["t"] >= RIGID_WINDOW[0])[::ANIM_STRIDE]
+        clips[k] = {c: tr[c][keep] for c in ("qpos", "t", "fell", "force_y")}
+    try:
+        frames = render.render_states({k: c["qpos"] for k, c in clips.items()}, RIGID_SIZE)
+    except render.RenderError as err:
+        raise RuntimeError(str(err)) from None
+    if frames is None:  # the context went away between the probe and the rendering
+        log("rigid_body.gif: SKIPPED - no OpenGL context for MuJoCo's renderer")
+        return None
+    gif = outdir / "rigid_body.gif"
+    tile_gif(frames, clips, gif)
     title = "Rigid body (MJX backend) under the Figs. 10-11 push, rendered by MuJoCo"
 
     def status(tr):
@@ -158,7 +115,7 @@ def rigid_animation(params: Params, magnitude: float, duration: float, outdir: P
         f"lipmjax.backends.mjx.rollout (default MjxParams) of both methods, {magnitude:g} N x "
         f"{duration:g} s toward the swing foot at {LOCI_ONSET:g} s; frames {RIGID_WINDOW[0]:g}-"
         f"{RIGID_WINDOW[1]:g} s every {ANIM_STRIDE} ticks at {ANIM_FPS} fps (half speed), "
-        f"rendered with MUJOCO_GL={backend}, front view (looking along +x).",
+        f"rendered with MUJOCO_GL={backend}, front view (looking along -x: the robot's left on the right).",
         f"Outcomes: {outcome}. Simulation {elapsed:.0f} s (mostly compilation).",
     ])
     return Figure("rigid_body", None, caption, {"gif": str(gif)})
