@@ -20,6 +20,7 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -95,7 +96,8 @@ def render_states(states: dict[str, np.ndarray], size: tuple[int, int],
            "JAX_PLATFORMS": "cpu"}  # the child needs no accelerator
     with tempfile.TemporaryDirectory() as tmp:
         src, dst = Path(tmp) / "states.npz", Path(tmp) / "frames.npz"
-        np.savez(src, **{k: np.asarray(v, np.float64) for k, v in states.items()})
+        arrays: dict[str, Any] = {k: np.asarray(v, np.float64) for k, v in states.items()}
+        np.savez(src, **arrays)
         res = subprocess.run([sys.executable, "-m", "lipmjax.backends.mjx.render", str(src),
                               str(dst), str(size[0]), str(size[1])], env=env,
                              capture_output=True, text=True, timeout=timeout)
@@ -118,7 +120,8 @@ def jpeg(frame: np.ndarray, quality: int = 80) -> bytes:
 def _main(argv: list[str]) -> None:
     src, dst, width, height = argv
     with np.load(src) as states:
-        frames = {k: render_frames(states[k], (int(width), int(height))) for k in states.files}
+        frames: dict[str, Any] = {k: render_frames(states[k], (int(width), int(height)))
+                                  for k in states.files}
     np.savez(dst, **frames)
 
 
