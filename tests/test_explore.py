@@ -309,6 +309,19 @@ def test_explorer_in_a_browser_replays_the_clicked_cell(small_sweep, other_gains
             want = d.groupby(["duration", "magnitude"])["agree"].mean().unstack().to_numpy()
             np.testing.assert_allclose(np.array(_trace(page, "#gap .gap-1")["z"], float), want)
             page.locator("#sweep-0 input[data-axis=onset]").fill("-1")
+            # force x duration: the closed-form references are drawn (J / duration) and
+            # explained under the maps, and every legend entry fits inside its map
+            for si in (0, 1):
+                names = page.evaluate(f"document.querySelector('#sweep-{si} .map-0').data"
+                                      ".map(t => t.meta)")
+                assert sum(str(n).startswith("reference (closed form") for n in names) == 3
+                notes = page.inner_text(f"#sweep-{si} .notes")
+                assert "Koolen" in notes and "not drawn" not in notes, notes
+                for panel in ("map-0", "map-1"):
+                    div = page.locator(f"#sweep-{si} .{panel}").bounding_box()
+                    for entry in page.locator(f"#sweep-{si} .{panel} .legend .traces").all():
+                        box = entry.bounding_box()
+                        assert box["x"] + box["width"] <= div["x"] + div["width"] + 1, (si, panel)
             # force x duration (the config's first map); the cell at 3/4 of the force axis
             _click_cell(page, "map-1", 0.7, 0.25)
             page.wait_for_selector("#replay-status[data-state=done]", timeout=BROWSER_WAIT_MS)

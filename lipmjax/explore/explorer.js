@@ -248,7 +248,24 @@ function overlays(sweep, g, st, m, legendShown) {
       legendShown.add(name);
     }
   }
+  // long legend entries wrap (plotly's legend does not): none runs past its map
+  // (`meta` keeps the entry's one-line name for the checks below and the tests)
+  for (const t of out) { t.meta = t.name; t.name = wrapLegend(t.name); }
   return out;
+}
+
+const LEGEND_LINE = 62;  // characters per legend line at the maps' 10 px legend font
+function wrapLegend(text) {
+  const lines = [];
+  let line = "";
+  // a value and its unit stay on one line ("J = 5.42 N s")
+  const words = String(text).replace(/J = ([-\d.]+) N s/g, "J\u00a0=\u00a0$1\u00a0N\u00a0s").split(" ");
+  for (const word of words) {
+    if (line && line.length + 1 + word.length > LEGEND_LINE) { lines.push(line); line = word; }
+    else line = line ? `${line} ${word}` : word;
+  }
+  lines.push(line);
+  return lines.join("<br>");
 }
 
 function layoutFor(g, title) {
@@ -283,7 +300,7 @@ function drawSweep(si, grids, k) {
     const mean = recovered.reduce((a, b) => a + b, 0) / Math.max(recovered.length, 1);
     const traces = [heatTrace(g, g.z, scale, 0, 1, ticks, hoverText(sweep, g, m), sweep.methods[m], true),
                     ...overlays(sweep, g, st, m, new Set())];
-    referenceDrawn = referenceDrawn || traces.some((t) => String(t.name).startsWith(REFERENCE));
+    referenceDrawn = referenceDrawn || traces.some((t) => String(t.meta ?? t.name).startsWith(REFERENCE));
     const who = N > 1 ? `${sweep.label}, ` : "";
     const layout = layoutFor(g, `${who}${sweep.methods[m]}: recovers ${fmt(100 * mean, 2)} % of these pushes`);
     // the panel's own x range: a reference line must not stretch the map
@@ -800,6 +817,7 @@ function main() {
   }
   const box = document.getElementById("replays");
   box.style.gridTemplateColumns = `repeat(${N}, minmax(0, 1fr))`;
+  if (N > 1) box.classList.add("linked");
   DATA.sweeps.forEach((sweep, si) => {
     const col = document.createElement("div");
     col.id = `replay-${si}`;

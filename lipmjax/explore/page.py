@@ -21,6 +21,11 @@ h2 { font-size: 1.1em; } h2 small { color: #777; font-weight: normal; }
 #gap h2 { color: #2166ac; }
 #replays { display: grid; column-gap: 1em; align-items: start; }
 .replay-col h3 { margin: 0.2em 0; font-size: 1em; }
+/* the replay columns of several folders share their rows (subgrid), so that the same plot of
+   each folder starts at the same height whatever the outcome table's height */
+#replays.linked .replay-col { display: grid; grid-row: span 12; grid-template-rows: subgrid;
+  align-content: start; row-gap: 0.3em; }
+#replays.linked .replay-col > * { margin-top: 0; margin-bottom: 0; }
 .caption { color: #333; } .notes, .shared-note { color: #555; font-size: 0.85em; }
 .controls label { margin-right: 1.5em; } .slider { margin: 0.3em 0; }
 .slider input { width: 18em; vertical-align: middle; }
