@@ -3,8 +3,9 @@
     PYTHONPATH=. python docs/scripts/screenshot_explorer.py results/a results/b \
         --click 0.5,0.75 --out docs/explorer.png
 
-Serves the folders in-process (the explorer's own ``create_app``), opens the page in a headless
-Chromium (Playwright, the system's ``chromium``), clicks the first map of the first folder at
+Starts ``python -m lipmjax explore FOLDERS --port 0 --no-browser`` (the command a user runs: its
+XLA flags are the sweep's, so that a rigid-body replay is bit-identical), opens the page in a
+headless Chromium (Playwright, the system's ``chromium``), clicks the first map of the first folder at
 the fraction (x, y) of its plot area from the top left, waits for the replay, pauses the
 animation at ``--tick`` and writes a full-page PNG. Prints the replay's status line and any page
 error (and exits 1 on one).
@@ -14,10 +15,9 @@ from __future__ import annotations
 
 import argparse
 import shutil
+import subprocess
 import sys
-import threading
 import time
-from pathlib import Path
 
 
 def main() -> int:
@@ -31,18 +31,16 @@ def main() -> int:
 
     from playwright.sync_api import sync_playwright
 
-    from lipmjax.explore.server import bind, create_app, serve
-
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
     if chromium is None:
         sys.exit("no chromium on PATH (apt-get install chromium)")
-    sock = bind("127.0.0.1", 0)
-    server = serve(create_app([Path(f) for f in args.folders]), sock)
-    thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
-    thread.start()
-    while not server.started:
-        time.sleep(0.05)
-    url = f"http://127.0.0.1:{sock.getsockname()[1]}/"
+    server = subprocess.Popen([sys.executable, "-m", "lipmjax", "explore", *args.folders,
+                               "--port", "0", "--no-browser"], stdout=subprocess.PIPE, text=True)
+    line = server.stdout.readline()  # "lipmjax explore: serving ... at URL (Ctrl-C stops)"
+    if " at " not in line:
+        server.kill()
+        sys.exit(f"lipmjax explore did not start: {line.strip()}")
+    url = line.split(" at ")[1].split()[0]
     fx, fy = (float(v) for v in args.click.split(","))
     errors: list[str] = []
     try:
@@ -65,8 +63,8 @@ def main() -> int:
             page.screenshot(path=args.out, full_page=True)
             browser.close()
     finally:
-        server.should_exit = True
-        thread.join(timeout=10)
+        server.terminate()
+        server.wait(timeout=30)
     for e in errors:
         print("page error:", e)
     return 1 if errors else 0

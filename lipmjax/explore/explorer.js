@@ -610,7 +610,7 @@ function rigidDrawer(canvas, res) {
   const frames = methods.map((m) => res.methods[m].frame);
   // the side view is seen from the robot's right (x forward to the right), the front view from
   // its front (its left, +y, to the right), as MuJoCo's rendering below (lipmjax/backends/mjx/render.py)
-  const views = [["side view from its right: x forward to the right, z up", 0, "force_x"], ["front view: y (its left) to the right, z up", 1, "force_y"]];
+  const views = [["side (from its right)", 0, "force_x"], ["front (its left to the right)", 1, "force_y"]];
   const panels = methods.length * views.length;
   const w = canvas.width / panels, h = canvas.height;
   // one scale for every panel (equal aspect), from the extent of all points over time
@@ -649,7 +649,7 @@ function rigidDrawer(canvas, res) {
         ctx.fillStyle = "#000"; ctx.font = "13px sans-serif";
         ctx.fillText(`${m}: t = ${f.t[Math.min(fi, f.t.length - 1)].toFixed(2)} s${f.fell[Math.min(fi, f.fell.length - 1)] ? " FELL" : ""}`, ox, 16);
         ctx.font = "11px sans-serif"; ctx.fillStyle = "#444";
-        ctx.fillText(`rigid body (MJX), ${label}`, ox, 32);
+        ctx.fillText(label, ox, 32);
       });
     });
   };
@@ -826,7 +826,7 @@ function main() {
     col.innerHTML = (N > 1 ? `<h3>${sweep.label} <small>${sweep.backend === "mjx" ? "rigid body (MJX)" : "point mass"}</small></h3>` : "") +
       `<p class="replay-status"></p><table class="outcome"></table><p class="criteria"></p>` +
       `<div class="time-plot"></div><div class="loci-plot"></div><canvas class="anim" width="1100" height="300" style="display: none"></canvas>` +
-      `<p class="rigid-note notes" style="display: none">The rigid robot as a stick figure of its trunk and legs (body positions of the replayed MJX rollout, MuJoCo's forward kinematics of its recorded states); blue dot: its centre of mass.</p>` +
+      `<p class="rigid-note notes" style="display: none">The rigid robot (MJX) as a stick figure of its trunk and legs (body positions of the replayed rollout, MuJoCo's forward kinematics of its recorded states), per method seen from its right (x forward to the right, z up) and from its front (its left, +y, to the right); blue dot: its centre of mass; arrow: the push.</p>` +
       `<canvas class="rigid" width="1100" height="320" style="display: none"></canvas>` +
       `<div class="rendered" style="display: none"></div><p class="rendered-note notes" style="display: none"></p>`;
     box.appendChild(col);
