@@ -225,10 +225,14 @@ def control_stance(params: Params, method: MethodLike, com_pos: Vec2, com_vel: V
     may_lift = support.in_sole(zmp, pivot_xy, sole_half)
     new_pos, new_vel = floor_contact(swing_pos, new_pos, new_vel, swing_grounded, may_lift,
                                      leg.may_land(air_ticks, params.swing, params.dt))
+    # the new stance, computed once; the swing time, the touchdown and the swing sole's end read
+    # it, not the expressions it came from, which XLA CPU would recompute inside each of
+    # their loops (the method's whole swing stage: docs/performance.md)
+    pivot_xy, new_pos, new_vel = vec.materialize((pivot_xy, new_pos, new_vel))
     air_ticks = jnp.where(new_pos.z > 0.0, air_ticks + 1, 0).astype(jnp.int32)
 
-    new = vec.materialize(Stance(pivot=pivot, pivot_xy=pivot_xy, swing_pos=new_pos,
-                                 swing_vel=new_vel, air_ticks=air_ticks))
+    new = Stance(pivot=pivot, pivot_xy=pivot_xy, swing_pos=new_pos, swing_vel=new_vel,
+                 air_ticks=air_ticks)
     cmd = Command(icp=cap, zmp_des=zmp_des, zmp=zmp, phi=phi, theta=theta, landing=land_xy,
                   reference=ref, region=region, touchdown=(~swing_grounded) & (new_pos.z <= 0.0),
                   swing_start=swing_pos.xy, start_grounded=swing_grounded, swing_end=new_pos.xy)
