@@ -5,10 +5,13 @@ Plotting takes these DataFrames and never imports JAX.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pandas as pd
 
 from lipmjax.core.outcome import Criterion
+from lipmjax.core.struct import Struct, pytree_dataclass
 from lipmjax.io.cells import COUNTS, SUMS
 
 
@@ -32,6 +35,34 @@ def trace_frame(trace) -> pd.DataFrame:
         "fell": a(trace.fell),
     })
     return pd.DataFrame(cols)
+
+
+@pytree_dataclass
+class TableOutcome(Struct):
+    """The fields of an :class:`~lipmjax.core.outcome.Outcome` that the result and cells tables
+    read (:func:`outcome_columns`, :func:`lipmjax.io.cells.reduce_cells`): what a sweep's chunk
+    program returns. The rest of the outcome (the time of the last step, the impulse summed
+    tick by tick) then has no reader in the program, so its loop does not compute it
+    (docs/performance.md); ``steps`` and ``regained`` still need the touchdown bookkeeping.
+
+    Attributes:
+      fell, fall_time, criterion, steps, zmp_sat_time, peak_icp_out, peak_width, regained:
+        batched, as in :class:`~lipmjax.core.outcome.Outcome`.
+    """
+
+    fell: np.ndarray
+    fall_time: np.ndarray
+    criterion: np.ndarray
+    steps: np.ndarray
+    zmp_sat_time: np.ndarray
+    peak_icp_out: np.ndarray
+    peak_width: np.ndarray
+    regained: np.ndarray
+
+    @classmethod
+    def of(cls, out) -> TableOutcome:
+        """The table's fields of ``out`` (an Outcome, or anything with those attributes)."""
+        return cls(**{f.name: getattr(out, f.name) for f in dataclasses.fields(cls)})
 
 
 def outcome_record(out, impulse) -> dict:

@@ -18,6 +18,7 @@ from lipmjax.core import push as push_lib
 from lipmjax.core import stepping
 from lipmjax.core.params import as_arrays, encode, field_meta, iter_leaves, set_by_name
 from lipmjax.io import cells
+from lipmjax.io.results import TableOutcome
 from lipmjax.methods import Method
 from lipmjax.runtime import export_cache
 from lipmjax.scenarios import axes as axes_table
@@ -151,7 +152,8 @@ def row_sharding(devices):
 def make_chunk_fn(cfg: SweepConfig, method_name: str, n_steps: int, in_axes, plan: DevicePlan):
     """jit(vmap(rollout)) over one chunk, the scenario axis sharded over the plan's devices.
 
-    Returns (fn, shardings) where fn(params) -> dict of outcome arrays; for a backend with
+    Returns (fn, shardings) where fn(params) -> (:class:`~lipmjax.io.results.TableOutcome`,
+    delivered impulse), batched: only what the tables read; for a backend with
     ``one_program`` fn(params, index) runs method ``cfg.sweep.methods[index]`` (a traced
     scalar: one program for every method, :func:`lipmjax.core.stepping.switch`; unbatched, so each
     chunk runs one method's branch only) and ``method_name`` is not used.
@@ -172,7 +174,7 @@ def make_chunk_fn(cfg: SweepConfig, method_name: str, n_steps: int, in_axes, pla
         method = (Method[method_name.upper()] if index is None
                   else stepping.switch(tuple(cfg.sweep.methods), index))
         _, out, _ = rollout(params, method, n_steps, *extra)
-        return out, impulse(params)
+        return TableOutcome.of(out), impulse(params)
 
     batched = row_sharding(plan.devices)
     mesh = batched.mesh
@@ -195,7 +197,7 @@ def make_chunk_fn(cfg: SweepConfig, method_name: str, n_steps: int, in_axes, pla
             # cache-sized blocks (xla on CPU; one vmap on GPUs)
             _, out = batched_rollout(params, in_axes, Method[method_name.upper()], n_steps,
                                      plan.engine, block=block, final_state=False)
-            return out, jax.vmap(impulse, in_axes=(in_axes,))(params)
+            return TableOutcome.of(out), jax.vmap(impulse, in_axes=(in_axes,))(params)
 
         specs = jax.tree_util.tree_map(lambda s: s.spec, shardings)
         fn = jax.shard_map(local_chunk, mesh=mesh, in_specs=(specs,),
