@@ -157,6 +157,21 @@ def test_figure_workers_draw_what_the_main_process_draws(small_run, tmp_path, mo
     assert figure_pool.workers_for(1) <= 1 and figure_pool.workers_for(0) == 0
 
 
+def test_figure_workers_never_hold_the_process_open(monkeypatch):
+    """stop() does not wait for a worker's warm-up (a new process importing matplotlib: seconds
+    on a loaded machine), which would hold a finished sweep's process open: right after start()
+    it terminates the workers (exit code -SIGTERM) instead of letting them finish it."""
+    import signal
+
+    from lipmjax.viz import figure_pool
+
+    monkeypatch.setenv("LIPMJAX_FIGURE_WORKERS", "2")
+    assert figure_pool.start(2) == 2
+    procs = list(figure_pool._pool._processes.values())
+    figure_pool.stop()
+    assert procs and all(p.exitcode == -signal.SIGTERM for p in procs), [p.exitcode for p in procs]
+
+
 def test_determinism(small_run, tmp_path):
     cfg, out = small_run
     again = tmp_path / "again"

@@ -25,7 +25,7 @@ a Python session (tests, notebooks) start none unless they call :func:`start`, s
 from __future__ import annotations
 
 import os
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
@@ -38,6 +38,8 @@ DPI = 130
 
 _pool: ProcessPoolExecutor | None = None
 _workers = 0
+# the figures handed to the workers since the pool started (stop() lets them finish)
+_figures: list[Future] = []
 # figure stem -> the process id that drew it, for the last draw() (tests, diagnostics)
 DRAWN_BY: dict[str, int] = {}
 
@@ -104,14 +106,21 @@ def start(n_figures: int) -> int:
 
 
 def stop(kill: bool = False) -> None:
-    """Stop the drawing processes (idempotent); ``kill``: at once, without waiting for the
-    figure or the imports in progress (the sweep failed or was interrupted)."""
+    """Stop the drawing processes (idempotent): a figure still being drawn is finished, then
+    the workers are terminated, so that none holds the process open. What a worker may still
+    be doing then is its warm-up (:func:`start` began it; importing matplotlib took 10 s on
+    this project's loaded 2-core machine), which a plain shutdown of the pool waited for after
+    the sweep's tables and figures were written (BENCHMARKS.md). ``kill``: at once, without
+    waiting for a figure in progress either (the sweep failed or was interrupted)."""
     global _pool, _workers
     if _pool is not None:
-        if kill:  # the executor has no public way before Python 3.14 (terminate_workers)
-            for proc in list((getattr(_pool, "_processes", None) or {}).values()):
-                proc.terminate()
+        if not kill:
+            wait(_figures)  # draw() waits for its figures: none is left unless it was cut short
+        # the executor has no public way before Python 3.14 (terminate_workers)
+        for proc in list((getattr(_pool, "_processes", None) or {}).values()):
+            proc.terminate()
         _pool.shutdown(wait=True, cancel_futures=True)
+    _figures.clear()
     _pool, _workers = None, 0
 
 
@@ -139,6 +148,7 @@ def draw(jobs: list[Figure], out: Path, formats: list[str]) -> list[str]:
         if _pool is not None and not (here and (i + 1) % here == 0):
             try:
                 futures[i] = _pool.submit(render, job, out, formats)
+                _figures.append(futures[i])
             except BrokenProcessPool:  # a worker died earlier: the rest is drawn here
                 break
     done = {i: render(job, out, formats) for i, job in enumerate(jobs) if i not in futures}
