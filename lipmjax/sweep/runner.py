@@ -325,12 +325,13 @@ def _run_method(run: SweepRun, method: str, ref: dict, done: list[tuple[int, int
     t0, pending = time.perf_counter(), None
     with writer:
         for start, stop in mine:
-            # scenarios mode: the identity columns of the table (and the exact float64 check
-            # of the pushes); the leaves come from the devices either way
-            rows = None if cells_mode else resolve_rows(grid.rows(start, stop), ref, cfg, method)
             params, bad = decoder(start, stop)
             out, impulse = runner(params, decoder.in_axes)
             result = runner.reduce(out, impulse, start, stop) if cells_mode else (out, impulse)
+            # scenarios mode: the identity columns of the table (and the exact float64 check
+            # of the pushes), built while the devices run the chunk (about 2 us per row on
+            # this project's 2-core CPU; the leaves come from the devices either way)
+            rows = None if cells_mode else resolve_rows(grid.rows(start, stop), ref, cfg, method)
             if pending is not None:
                 finish(*pending)
             pending = (start, stop, rows, result, bad)
