@@ -11,7 +11,9 @@ function (``lipmjax.sweep.program.compile_chunk_fn``: the program a sweep runs, 
 included) for ``--batch`` scenarios x ``--steps`` ticks on one XLA CPU device per core, and
 times ``--repeats`` calls after a warm-up (median). The variants alternate round by round, so
 that the load of a shared machine falls on all of them alike. Prints per variant and method the
-median over rounds of scenario-steps/s and the ratio to the first variant.
+median over rounds of scenario-steps/s and the ratio to the first variant, and the same per
+second of the child's CPU time (``time.process_time``: less moved by other processes' load on a
+shared machine than the wall time, though it counts the XLA threads' spinning too).
 """
 
 from __future__ import annotations
@@ -61,14 +63,17 @@ def child(args) -> dict:
         compile_s = time.perf_counter() - t0
         p = jax.device_put(params, shardings)
         jax.block_until_ready(fn(p))
-        times = []
+        times, cpu = [], []
         for _ in range(args.repeats):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             jax.block_until_ready(fn(p))
             times.append(time.perf_counter() - t0)
-        run_s = float(np.median(times))
+            cpu.append(time.process_time() - c0)
+        run_s, cpu_s = float(np.median(times)), float(np.median(cpu))
         out[method] = {"compile_s": compile_s, "run_s": run_s, "run_s_all": times,
-                       "scenario_steps_per_s": b * args.steps / run_s}
+                       "cpu_s": cpu_s, "cpu_s_all": cpu,
+                       "scenario_steps_per_s": b * args.steps / run_s,
+                       "scenario_steps_per_cpu_s": b * args.steps / cpu_s}
     return out
 
 
@@ -109,26 +114,31 @@ def main() -> int:
                 return 1
             runs[i].append(json.loads(res.stdout.strip().splitlines()[-1]))
             print(f"round {len(runs[i])}, {repo.name} {flags or '(default)'}: " + ", ".join(
-                f"{m} {r['scenario_steps_per_s']:.3g}" for m, r in runs[i][-1].items()),
-                file=sys.stderr, flush=True)
+                f"{m} {r['scenario_steps_per_s']:.3g} ({r['scenario_steps_per_cpu_s']:.3g} per "
+                "CPU second)" for m, r in runs[i][-1].items()), file=sys.stderr, flush=True)
     result = {"date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
               "host": platform.node(), "cpu_count": os.cpu_count(),
               "python": platform.python_version(), "jax": jax.__version__,
               "command": " ".join(sys.argv), "variants": []}
     base = {}
+    cpu_base: dict = {}
     print(f"| variant (repo, XLA_FLAGS) | method | scenario-steps/s (median of {args.rounds}) "
-          "| per round | ratio |")
-    print("|---|---|---|---|---|")
+          "| per round | ratio | per CPU second (median) | ratio |")
+    print("|---|---|---|---|---|---|---|")
     for i, (repo, flags) in enumerate(variants):
         for m in args.methods:
             rates = [r[m]["scenario_steps_per_s"] for r in runs[i]]
-            med = float(np.median(rates))
+            cpu_rates = [r[m]["scenario_steps_per_cpu_s"] for r in runs[i]]
+            med, cpu_med = float(np.median(rates)), float(np.median(cpu_rates))
             base.setdefault(m, med)
+            cpu_base.setdefault(m, cpu_med)
             result["variants"].append({"repo": str(repo), "flags": flags, "method": m,
                                        "rates": rates, "median": med,
-                                       "ratio": med / base[m]})
+                                       "ratio": med / base[m], "cpu_rates": cpu_rates,
+                                       "cpu_median": cpu_med, "cpu_ratio": cpu_med / cpu_base[m]})
             print(f"| {repo.name} {flags or '(default)'} | {m} | {med:.3g} | "
-                  f"{', '.join(f'{x:.3g}' for x in rates)} | {med / base[m]:.2f} |")
+                  f"{', '.join(f'{x:.3g}' for x in rates)} | {med / base[m]:.2f} | "
+                  f"{cpu_med:.3g} | {cpu_med / cpu_base[m]:.2f} |")
     if args.out:
         args.out.write_text(json.dumps(result, indent=1))
     return 0
