@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 
 from lipmjax.backends import kernel
-from lipmjax.core import dynamics, oscillator, push, stepping, support, vec
+from lipmjax.core import dynamics, oscillator, plant, push, stepping, support, vec
 from lipmjax.core import outcome as outcome_lib
 from lipmjax.core.controller import Command, Feet, Method, Stance, control_stance, nominal_stance
 from lipmjax.core.outcome import Outcome
@@ -41,6 +41,8 @@ class State(Struct):
       push_dir: Vec2 [-] world, unit direction of the push (fixed at its onset).
       tick: () int32, number of ticks done; time is tick * dt (no float accumulation).
       outcome: the :class:`~lipmjax.core.outcome.Outcome` accumulated so far.
+      plant: the :class:`~lipmjax.core.plant.PlantState` of the optional plant terms
+        (``params.plant``), None without them (the paper's model).
     """
 
     com_pos: Vec2
@@ -49,6 +51,7 @@ class State(Struct):
     push_dir: Vec2
     tick: jnp.ndarray
     outcome: Outcome
+    plant: plant.PlantState | None = None
 
     @property
     def feet(self) -> Feet:
@@ -85,18 +88,22 @@ def init(params: Params) -> State:
     """Feet grounded at their nominal positions, COM at ``params.initial``."""
     com_pos = Vec2.of(params.initial.com_pos)
     dtype = com_pos.x.dtype
+    com_vel = Vec2.of(params.initial.com_vel).astype(dtype)
     return State(
         com_pos=com_pos,
-        com_vel=Vec2.of(params.initial.com_vel).astype(dtype),
+        com_vel=com_vel,
         stance=nominal_stance(params, dtype),
         push_dir=push.fixed_direction(params.push).astype(dtype),
         tick=jnp.array(0, jnp.int32),
         outcome=outcome_lib.init_outcome(dtype),
+        plant=None if params.plant is None else plant.init(com_pos, com_vel),
     )
 
 
 def step(params: Params, state: State, method: MethodLike, record: bool = False):
-    """One control tick: controller -> push -> exact LIPM step -> outcome.
+    """One control tick: observe -> controller -> realised ZMP -> push -> exact LIPM step ->
+    outcome. The plant terms (``params.plant``, :mod:`lipmjax.core.plant`) are off by default:
+    the controller then sees the true COM state and the plant realises its ZMP at once.
 
     Returns (State, Trace or None); the trace (``record``) is built only when asked for.
     """
@@ -104,7 +111,19 @@ def step(params: Params, state: State, method: MethodLike, record: bool = False)
     zeta0 = dynamics.zeta(robot.g, robot.z0)
     tick = state.tick.astype(jnp.result_type(dt))
 
-    stance, cmd = control_stance(params, method, state.com_pos, state.com_vel, state.stance)
+    # observe: the true COM state, or the observer's (the optional plant terms are a static
+    # choice: without them the program is the paper's model, unchanged)
+    terms, pstate = params.plant, state.plant
+    obs_pos, obs_vel = state.com_pos, state.com_vel
+    if terms is not None and pstate is not None:
+        obs_pos, obs_vel = plant.observe(terms, dt, pstate, state.com_pos, state.com_vel)
+    stance, cmd = control_stance(params, method, obs_pos, obs_vel, state.stance)
+    zmp = cmd.zmp
+    if terms is not None and pstate is not None:
+        # the realised ZMP; the observer's prediction of the next tick
+        zmp = plant.realised_zmp(terms, dt, pstate.zmp, cmd.zmp, cmd.region,
+                                 state.com_pos - obs_pos, state.com_vel - obs_vel, zeta0)
+        pstate = plant.predict(obs_pos, obs_vel, cmd.zmp, zmp, robot.mass, zeta0, dt)
 
     # push (its direction rule sees the soles at the tick's start, labelled by this tick's
     # pivot), then the exact integration of eqs. (1)-(2) with the ZMP and force held
@@ -113,8 +132,9 @@ def step(params: Params, state: State, method: MethodLike, record: bool = False)
     push_dir, f = push.tick_push(params.push, state.push_dir, stance.pivot == support.LEFT,
                                  vec.where(old_left, old.pivot_xy, old.swing_pos.xy),
                                  vec.where(old_left, old.swing_pos.xy, old.pivot_xy), tick, dt)
+    felt = f if terms is None else plant.push_lever(terms, f, robot.z0)  # pushed above the COM
     com_pos, com_vel = vec.materialize(
-        dynamics.lipm_step(state.com_pos, state.com_vel, cmd.zmp, f, robot.mass, zeta0, dt))
+        dynamics.lipm_step(state.com_pos, state.com_vel, zmp, felt, robot.mass, zeta0, dt))
 
     # outcome
     swing_grounded = support.grounded(stance.swing_pos.z)
@@ -128,7 +148,7 @@ def step(params: Params, state: State, method: MethodLike, record: bool = False)
         params=params,
     )
     new = State(com_pos=com_pos, com_vel=com_vel, stance=stance, push_dir=push_dir,
-                tick=state.tick + 1, outcome=out)
+                tick=state.tick + 1, outcome=out, plant=pstate)
     # after a fall the state is frozen (failure is data; no NaN from a diverging COM)
     new = vec.where(state.outcome.fell, state, new)
     new = new.replace(tick=state.tick + 1)

@@ -239,6 +239,38 @@ class FallCriteria(Struct):
     step_shift: Leaf = real(0.02, "m", low=0.0)
 
 
+@pytree_dataclass
+class Plant(Struct):
+    """Optional terms of a rigid robot that the paper's point mass does not have (docs/model.md,
+    "Plant terms"; :mod:`lipmjax.core.plant`). Point-mass backend only (the MJX backend has the
+    real ones). An optional section: ``Params().plant`` is None, the paper's model, whose
+    program has no plant stage at all (so its tables stay bit for bit what they were); setting
+    any ``plant.*`` leaf (``--set``, ``[params]``, a sweep axis) adds the section with its other
+    terms at 0, which is off.
+
+    Attributes:
+      obs_tau: () [s] the controller sees an observer's COM state: the COM-ZMP model's own
+        prediction (eqs. 1-2 with the commanded ZMP, no push) pulled toward the true state with
+        this time constant, as the MJX backend's observer (``obs_tau_pos`` = ``obs_tau_vel``,
+        0.2 s there). 0: the true COM state.
+      track_omega: () [1/s] the servos' tracking of the observer's model: the realised ZMP is
+        the commanded one plus the correction that makes the COM's error from the model decay
+        with a double pole at -track_omega (kept in the support region;
+        :func:`lipmjax.core.plant.tracking_gains`). Meaningful with ``obs_tau`` > 0 (with
+        the true state observed there is no error). 0: no tracking.
+      zmp_tau: () [s] time constant of a first-order lag of the realised ZMP behind the
+        commanded one (kept in the support region). 0: the commanded ZMP, at once.
+      push_height: () [m] height of the push's point of application above the COM (the MJX
+        backend pushes the torso's COM, about 0.1 m above the whole-body COM); the COM then feels
+        the force times 1 + push_height / z0. 0: the push acts at the COM.
+    """
+
+    obs_tau: Leaf = real(0.0, "s", low=0.0, high=10.0)
+    track_omega: Leaf = real(0.0, "1/s", low=0.0, high=1000.0)
+    zmp_tau: Leaf = real(0.0, "s", low=0.0, high=10.0)
+    push_height: Leaf = real(0.0, "m", low=0.0, high=1.0)
+
+
 @jax.tree_util.register_pytree_node_class
 class Gains(Mapping):
     """The gain sections of the stepping methods, by method name, in registry order (a pytree
@@ -296,8 +328,8 @@ class Params(Struct):
     """Everything one rollout needs; any numeric leaf may carry a batch axis.
 
     Attributes:
-      robot, oscillator, reference, reach, swing, landing, push, initial, falls: see their
-        classes.
+      robot, oscillator, reference, reach, swing, landing, push, initial, falls, plant: see
+        their classes (``plant``: the optional rigid-robot terms, off by default).
       gains: :class:`Gains`, one section per registered stepping method with gains, read as
         attributes: ``params.previous`` (:class:`lipmjax.methods.previous.PreviousGains`),
         ``params.proposed`` (:class:`lipmjax.methods.proposed.ProposedGains`); their leaves are the
@@ -316,6 +348,7 @@ class Params(Struct):
     push: Push = dataclasses.field(default_factory=Push)
     initial: Initial = dataclasses.field(default_factory=Initial)
     falls: FallCriteria = dataclasses.field(default_factory=FallCriteria)
+    plant: Plant | None = None  # optional (:data:`OPTIONAL`)
     dt: Leaf = real(0.01, "s", low=0.0, low_open=True)
 
     def __getattr__(self, name: str) -> Any:
@@ -335,6 +368,17 @@ class Params(Struct):
         return dataclasses.replace(self, **changes)
 
 
+# Optional sections of Params: None by default (no leaves, no stage in the program), created
+# with their defaults when one of their leaves is set (:func:`set_by_name`).
+OPTIONAL: dict[str, type] = {"plant": Plant}
+
+
+def _full() -> Params:
+    """Params with every optional section present: where the dotted names, their metadata and
+    shapes are read from."""
+    return Params(**{name: cls() for name, cls in OPTIONAL.items()})
+
+
 class ParameterError(ValueError):
     """A parameter value is out of its allowed range, non-finite or unknown."""
 
@@ -348,6 +392,8 @@ def iter_fields(params: Params) -> Iterator[tuple[str, Any, dict]]:
             if f.metadata.get("static"):  # pytree metadata, not a leaf (lipmjax.core.struct)
                 continue
             value = getattr(obj, f.name)
+            if value is None and f.name in OPTIONAL:  # an optional section left out
+                continue
             if isinstance(value, Gains):  # the methods' sections, named after their methods
                 for name, section in value.items():
                     yield from walk(section, f"{prefix}{name}.")
@@ -367,12 +413,12 @@ def iter_leaves(params: Params) -> Iterator[tuple[str, Any]]:
 
 def leaf_names() -> list[str]:
     """Every dotted parameter name, e.g. ``proposed.k_p``."""
-    return [name for name, _ in iter_leaves(Params())]
+    return [name for name, _ in iter_leaves(_full())]
 
 
 def field_meta(name: str) -> dict:
     """The metadata (kind, unit, range or enum) of the leaf at dotted ``name``."""
-    for n, _, meta in iter_fields(Params()):
+    for n, _, meta in iter_fields(_full()):
         if n == name:
             return meta
     raise ParameterError(_unknown(name))
@@ -431,7 +477,7 @@ def decode(name: str, codes: Any) -> Any:
 def field_shape(name: str) -> tuple[int, ...]:
     """The shape of one (unbatched) value of the leaf at dotted ``name``: ``()`` for a
     scalar, ``(2,)`` for a vector such as ``robot.sole_half`` (the shape of its default)."""
-    for n, value, _ in iter_fields(Params()):
+    for n, value, _ in iter_fields(_full()):
         if n == name:
             return np.shape(value)
     raise ParameterError(_unknown(name))
@@ -506,7 +552,7 @@ def validate(params: Params, batched: bool = False) -> Params:
     ``replay``, ``--params`` files, ``[params]`` tables) validates through this function and
     :func:`check_model`.
     """
-    shapes = {n: np.shape(v) for n, v, _ in iter_fields(Params())}
+    shapes = {n: np.shape(v) for n, v, _ in iter_fields(_full())}
     for name, value, meta in iter_fields(params):
         if name in shapes:  # a field of Params (not of an extension such as MjxParams)
             _check_shape(name, value, shapes[name], batched)
@@ -570,7 +616,10 @@ def getattr_path(params: Params, name: str) -> Any:
     """The value of the leaf at dotted ``name``."""
     obj: Any = params
     for part in name.split("."):
-        obj = getattr(obj, part)
+        nxt = getattr(obj, part)
+        if nxt is None and isinstance(obj, Params) and part in OPTIONAL:
+            nxt = OPTIONAL[part]()  # an optional section left out: its defaults
+        obj = nxt
     return obj
 
 
@@ -612,7 +661,10 @@ def set_by_name(params: Params, name: str, value: Any) -> Params:
 
 def _replace_path(obj: Any, path: list[str], value: Any) -> Any:
     head, rest = path[0], path[1:]
-    new = _replace_path(getattr(obj, head), rest, value) if rest else value
+    section = getattr(obj, head)
+    if section is None and isinstance(obj, Params) and head in OPTIONAL:
+        section = OPTIONAL[head]()  # an optional section, added with its defaults
+    new = _replace_path(section, rest, value) if rest else value
     return obj.replace(**{head: new})
 
 

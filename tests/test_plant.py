@@ -1,0 +1,161 @@
+"""The optional plant terms of the point mass (lipmjax/core/plant.py, ``params.plant``;
+docs/model.md "Plant terms"): off they leave the paper's model as it was, on they follow their
+closed forms, and bad values are refused naming the field."""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from lipmjax.backends.point_mass import rollout
+from lipmjax.core import plant, support
+from lipmjax.core.params import (
+    ParameterError,
+    Params,
+    as_arrays,
+    leaf_names,
+    set_by_name,
+    validate,
+)
+from lipmjax.core.vec import Vec2
+from lipmjax.methods import Method
+
+# the 5 s horizon of the CLI's short rollouts
+N_TICKS = 500
+# [m] float32 rounding of COM positions of order 0.1 m over a few hundred ticks of the same
+# arithmetic in a different program (fusion and operation order differ)
+COM_EPS = 1e-5
+# [-] float64 rounding of the lag's recursion over 50 ticks
+LAG_EPS = 1e-12
+PLANT = ("plant.obs_tau", "plant.track_omega", "plant.zmp_tau", "plant.push_height")
+
+
+def _pushed(**plant_terms) -> Params:
+    p = set_by_name(Params(), "push.toward_swing", True)
+    for name, value in {"push.onset": 2.3, "push.duration": 0.1, "push.magnitude": 15.0}.items():
+        p = set_by_name(p, name, value)
+    for name, value in plant_terms.items():
+        p = set_by_name(p, f"plant.{name}", value)
+    return p
+
+
+_ROLLOUT = jax.jit(lambda p: rollout(p, Method.PROPOSED, N_TICKS)[:2])
+
+
+def test_the_section_is_optional_and_its_leaves_are_parameters():
+    assert Params().plant is None
+    assert set(PLANT) <= set(leaf_names())
+    p = set_by_name(Params(), "plant.zmp_tau", 0.03)
+    assert float(p.plant.zmp_tau) == 0.03
+    assert float(p.plant.obs_tau) == 0.0 and float(p.plant.push_height) == 0.0
+
+
+@pytest.mark.parametrize("name,value,allowed", [
+    ("plant.zmp_tau", -0.01, "in [0, 10]"),
+    ("plant.obs_tau", 11.0, "in [0, 10]"),
+    ("plant.track_omega", -1.0, "in [0, 1000]"),
+    ("plant.push_height", 2.0, "in [0, 1]"),
+])
+def test_out_of_range_values_are_refused_naming_field_value_and_range(name, value, allowed):
+    with pytest.raises(ParameterError) as err:
+        validate(set_by_name(Params(), name, value))
+    assert str(err.value) == f"parameter '{name}' = {value:g}: must be {allowed}"
+
+
+def test_terms_at_zero_are_the_paper_model():
+    """The section with every term at 0 gives the default rollout: the same label, steps and
+    criterion, and the same final COM up to float32 rounding of a different program."""
+    ref_state, ref = _ROLLOUT(as_arrays(_pushed()))
+    state, out = _ROLLOUT(as_arrays(_pushed(obs_tau=0.0, zmp_tau=0.0, push_height=0.0)))
+    assert state.plant is not None and ref_state.plant is None
+    assert bool(out.fell) == bool(ref.fell) and int(out.steps) == int(ref.steps)
+    assert int(out.criterion) == int(ref.criterion)
+    np.testing.assert_allclose(state.com_pos.array(), ref_state.com_pos.array(), atol=COM_EPS)
+
+
+def test_unpushed_observer_sees_the_true_state():
+    """Without a push the observer's model is the plant: its prediction stays on the true
+    state, so the unpushed gait is the paper's (up to float rounding)."""
+    base = set_by_name(Params(), "push.magnitude", 0.0)
+    ref_state, ref = _ROLLOUT(as_arrays(base))
+    state, out = _ROLLOUT(as_arrays(set_by_name(base, "plant.obs_tau", 0.2)))
+    assert int(out.steps) == int(ref.steps) and not bool(out.fell)
+    np.testing.assert_allclose(state.com_pos.array(), ref_state.com_pos.array(), atol=COM_EPS)
+    np.testing.assert_allclose(state.plant.pred_pos.array(), state.com_pos.array(), atol=COM_EPS)
+
+
+def test_observer_lag_weakens_and_tracking_restores():
+    """A 15 N x 0.1 s push that the paper's model recovers: seen through a 0.2 s observer alone
+    the error grows with the LIPM's divergent mode (exp(zeta dt) (1 - dt / tau) > 1 per tick)
+    and the point mass falls; with the servos tracking the observer's model it recovers."""
+    assert not bool(_ROLLOUT(as_arrays(_pushed()))[1].fell)
+    assert bool(_ROLLOUT(as_arrays(_pushed(obs_tau=0.2)))[1].fell)
+    assert not bool(_ROLLOUT(as_arrays(_pushed(obs_tau=0.2, track_omega=30.0)))[1].fell)
+
+
+def test_push_height_is_a_scaled_force():
+    """A push h above the COM moves the COM as the force times 1 + h / z0 at the COM."""
+    h = 0.096
+    scale = 1.0 + h / float(Params().robot.z0)
+    lever_state, lever = _ROLLOUT(as_arrays(_pushed(push_height=h)))
+    scaled = set_by_name(_pushed(), "push.magnitude", 15.0 * scale)
+    scaled = set_by_name(scaled, "plant.obs_tau", 0.0)  # the same program, terms off
+    ref_state, ref = _ROLLOUT(as_arrays(scaled))
+    assert bool(lever.fell) == bool(ref.fell) and int(lever.steps) == int(ref.steps)
+    np.testing.assert_allclose(lever_state.com_pos.array(), ref_state.com_pos.array(),
+                               atol=COM_EPS)
+
+
+def test_zmp_lag_step_response_is_the_closed_form(x64):
+    """A step of the commanded ZMP inside the support region is realised after k ticks as
+    1 - exp(-(k + 1) dt / tau) of the step (the exact first-order lag, sampled at tick ends)."""
+    tau, dt, n = 0.03, 0.01, 50
+    terms = set_by_name(Params(), "plant.zmp_tau", tau).plant
+    terms = as_arrays(Params().replace(plant=terms)).plant
+    one = jnp.float64(1.0)
+    region = support.support_region(Vec2(one * 0.0, one * 0.1), Vec2(one * 0.0, one * -0.1),
+                                    jnp.bool_(True), Vec2(one * 0.05, one * 0.04))
+    zero = Vec2(one * 0.0, one * 0.0)
+    cmd = Vec2(one * 0.02, one * 0.05)
+    z = zero
+    for k in range(n):
+        z = plant.realised_zmp(terms, dt, z, cmd, region, zero, zero, 1.0)
+        frac = 1.0 - math.exp(-(k + 1) * dt / tau)
+        assert abs(float(z.x) - 0.02 * frac) < LAG_EPS and abs(float(z.y) - 0.05 * frac) < LAG_EPS
+
+
+def test_realised_zmp_stays_in_the_support_region(x64):
+    """Tracking may ask for a ZMP beyond the sole: the plant realises the nearest point of S."""
+    terms = as_arrays(set_by_name(Params(), "plant.track_omega", 30.0)).plant
+    one = jnp.float64(1.0)
+    centre = Vec2(one * 0.0, one * 0.0)
+    region = support.support_region(centre, centre, jnp.bool_(False), Vec2(one * 0.05, one * 0.04))
+    z = plant.realised_zmp(terms, 0.01, centre, centre, region, Vec2(one * 0.0, one * 0.1),
+                           Vec2(one * 0.0, one * 0.0), math.sqrt(9.8 / 0.26))
+    assert float(z.y) == pytest.approx(0.04) and float(z.x) == 0.0
+
+
+def test_tracking_gains_place_a_double_pole():
+    """s^2 + zeta^2 c_d s + zeta^2 (c_p - 1) = (s + omega)^2."""
+    zeta, omega = math.sqrt(9.8 / 0.26), 30.0
+    c_p, c_d = plant.tracking_gains(omega, zeta)
+    assert zeta**2 * c_d == pytest.approx(2 * omega)
+    assert zeta**2 * (c_p - 1.0) == pytest.approx(omega**2)
+
+
+def test_observe_is_the_first_order_pull(x64):
+    """One tick of the observer: pred + (1 - exp(-dt / tau)) (true - pred)."""
+    tau, dt = 0.2, 0.01
+    terms = as_arrays(set_by_name(Params(), "plant.obs_tau", tau)).plant
+    one = jnp.float64(1.0)
+    state = plant.init(Vec2(one * 0.0, one * 0.0), Vec2(one * 0.1, one * 0.0))
+    pos, vel = plant.observe(terms, dt, state, Vec2(one * 0.01, one * 0.02),
+                             Vec2(one * 0.3, one * -0.1))
+    k = 1.0 - math.exp(-dt / tau)
+    assert float(pos.x) == pytest.approx(0.01 * k, rel=1e-12)
+    assert float(vel.x) == pytest.approx(0.1 + (0.3 - 0.1) * k, rel=1e-12)
+    assert float(vel.y) == pytest.approx(-0.1 * k, rel=1e-12)
