@@ -59,6 +59,10 @@ class MjxParams(Struct):
       joint_limits: static bool, the joint position limits of the MJCF (``range`` of every
         hinge) are enforced: one more constraint row per hinge in every physics step.
       substeps: static int, physics steps per control tick (timestep = dt / substeps).
+      push_at_com: static bool, the push acts at the whole-body COM (as on the point mass)
+        instead of the torso's COM, about 0.1 m higher (the torso also gets the force's torque
+        about its own COM): the rigid side of the push-point mechanism (docs/results.md, "What
+        decides the gap"). Off by default.
     """
 
     kp: Any = _vec(800.0, 800.0, 800.0, 800.0, 800.0)
@@ -76,6 +80,7 @@ class MjxParams(Struct):
     torque_max: Any = _vec(*[np.inf] * 5)
     joint_limits: bool = static_field(default=False)
     substeps: int = static_field(default=4)
+    push_at_com: bool = static_field(default=False)
 
     def with_limits(self) -> MjxParams:
         """These parameters with mighty's limits on (docs/mjx.md, "The robot's limits"): the

@@ -53,17 +53,20 @@ def sole_contact(m: mjx.Model, d: mjx.Data):
     return f.sum(-1), f @ con.pos[:, :2]
 
 
-def physics(m: mjx.Model, d: mjx.Data, ctrl_seq, force):
+def physics(m: mjx.Model, d: mjx.Data, ctrl_seq, force, at_com: bool = False):
     """One control tick of MJX physics: one ``mjx.step`` per row of ``ctrl_seq``.
 
-    The push ``force`` (2,) [N] acts on the torso's COM (``xfrc_applied``) over the whole tick.
+    The push ``force`` (2,) [N] acts on the torso's COM (``xfrc_applied``) over the whole tick;
+    ``at_com`` (static, ``MjxParams.push_at_com``): at the whole-body COM instead (the torso
+    also gets the torque of that force about its own COM), as the point mass is pushed.
     Returns (data, f_n (2,) summed over the substeps, sum f_n p_xy (2, 2) summed likewise).
     """
     zeros = (jnp.zeros(2, force.dtype), jnp.zeros((2, 2), force.dtype))
-    return _substeps(lambda d, ctrl: _substep(m, d, ctrl), _pushed(d, force), ctrl_seq, zeros)
+    return _substeps(lambda d, ctrl: _substep(m, d, ctrl), _pushed(d, force, at_com), ctrl_seq,
+                     zeros)
 
 
-def physics_batch(model_of, params, d: mjx.Data, ctrl_seq, force):
+def physics_batch(model_of, params, d: mjx.Data, ctrl_seq, force, at_com: bool = False):
     """:func:`physics` of a batch: a leading row axis on ``params``, ``d``, ``ctrl_seq`` and
     ``force``; row i's model is ``model_of(params_i)``. The substeps are one scan over a
     vmapped ``mjx.step``: the same computation as ``vmap(physics)``, traced faster (vmapping a
@@ -71,12 +74,24 @@ def physics_batch(model_of, params, d: mjx.Data, ctrl_seq, force):
     n = force.shape[0]
     zeros = (jnp.zeros((n, 2), force.dtype), jnp.zeros((n, 2, 2), force.dtype))
     step = jax.vmap(lambda p, d, ctrl: _substep(model_of(p), d, ctrl))
-    return _substeps(lambda d, ctrl: step(params, d, ctrl), jax.vmap(_pushed)(d, force),
+    return _substeps(lambda d, ctrl: step(params, d, ctrl),
+                     jax.vmap(lambda d, f: _pushed(d, f, at_com))(d, force),
                      jnp.swapaxes(ctrl_seq, 0, 1), zeros)
 
 
-def _pushed(d: mjx.Data, force) -> mjx.Data:
-    return d.replace(xfrc_applied=d.xfrc_applied.at[geometry().torso, :2].set(force))
+def _lever_torque(com, torso_com, force, xp=jnp):
+    """[N m] the torque about the torso's COM of a horizontal ``force`` (2,) applied at the
+    whole-body COM ``com`` (3,): (com - torso_com) x (F_x, F_y, 0)."""
+    return xp.cross(com - torso_com, xp.concatenate([force, xp.zeros(1, force.dtype)]))
+
+
+def _pushed(d: mjx.Data, force, at_com: bool = False) -> mjx.Data:
+    torso = geometry().torso
+    d = d.replace(xfrc_applied=d.xfrc_applied.at[torso, :2].set(force))
+    if at_com:  # (the kinematics of d are those of the tick's start: measure)
+        torque = _lever_torque(d.subtree_com[torso], d.xipos[torso], force)
+        d = d.replace(xfrc_applied=d.xfrc_applied.at[torso, 3:].set(torque))
+    return d
 
 
 def _substep(m: mjx.Model, d: mjx.Data, ctrl):
@@ -97,12 +112,15 @@ def _substeps(substep, d, ctrl_seq, zeros):
     return d, f_sum, m_sum
 
 
-def physics_c(m: mujoco.MjModel, d: mujoco.MjData, ctrl_seq, force):
+def physics_c(m: mujoco.MjModel, d: mujoco.MjData, ctrl_seq, force, at_com: bool = False):
     """:func:`physics` in MuJoCo C (``mj_step``; ``mj_contactForce``). Modifies ``d``."""
     geo = geometry()
     left = set(int(g) for g in geo.sole_geoms[0])
     d.xfrc_applied[:] = 0.0
     d.xfrc_applied[geo.torso, :2] = force
+    if at_com:
+        d.xfrc_applied[geo.torso, 3:] = _lever_torque(
+            d.subtree_com[geo.torso], d.xipos[geo.torso], np.asarray(force, np.float64), np)
     f_sum, m_sum, wrench = np.zeros(2), np.zeros((2, 2)), np.zeros(6)
     for ctrl in np.asarray(ctrl_seq, np.float64):
         d.ctrl[:] = ctrl

@@ -239,7 +239,8 @@ def step(params: Params, state: MjxState, method: MethodLike, record: bool = Fal
     :func:`complete_tick`. Same signature as :func:`lipmjax.backends.point_mass.step` (plus ``mparams``):
     returns (MjxState, MjxTrace or None); the trace only with ``record`` (static)."""
     pl = plan(params, state, method, mparams)
-    data, f_sum, m_sum = physics(model_for(params, mparams), state.data, pl.ctrl_seq, pl.force)
+    data, f_sum, m_sum = physics(model_for(params, mparams), state.data, pl.ctrl_seq, pl.force,
+                                 mparams.push_at_com)
     return _after_physics(params, state, pl, data, f_sum, m_sum, record, mparams)
 
 
@@ -256,7 +257,7 @@ def _step_batch(params, state, method_of, extra, record, mparams):
     :func:`physics_batch`: the same computation as ``vmap(step)``, traced faster."""
     pl = jax.vmap(lambda p, e, s: plan(p, s, method_of(p, e), mparams))(params, extra, state)
     data, f_sum, m_sum = physics_batch(lambda p: model_for(p, mparams), params, state.data,
-                                       pl.ctrl_seq, pl.force)
+                                       pl.ctrl_seq, pl.force, mparams.push_at_com)
     return jax.vmap(lambda *a: _after_physics(*a, record, mparams))(
         params, state, pl, data, f_sum, m_sum)
 
@@ -404,7 +405,8 @@ def rollout_c(params: Params, method: MethodLike, n_steps: int, mparams: MjxPara
         if bool(state.outcome.fell):  # frozen in MJX; keep the C physics frozen as well
             f_sum, m_sum = np.zeros(2), np.zeros((2, 2))
         else:
-            f_sum, m_sum = physics_c(mc, dc, pl.ctrl_seq, np.asarray(pl.force, np.float64))
+            f_sum, m_sum = physics_c(mc, dc, pl.ctrl_seq, np.asarray(pl.force, np.float64),
+                                     mparams.push_at_com)
         meas = jax.tree_util.tree_map(lambda x: np.asarray(x, dtype), measure_c(mc, dc))
         finite = bool(_finite(dc.qpos, dc.qvel, dc.qacc, dc.qacc_warmstart, xp=np))
         data = state.data.replace(qpos=np.asarray(dc.qpos, dtype), qvel=np.asarray(dc.qvel, dtype))
