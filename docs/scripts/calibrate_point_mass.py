@@ -1,0 +1,229 @@
+"""Calibrate the point mass's plant terms (``params.plant``: docs/model.md, "Plant terms")
+against the rigid body's fall labels, and report the label agreement on held-out pushes.
+
+    PYTHONPATH=. python docs/scripts/calibrate_point_mass.py \
+        --out docs/maps/mjx_paper/calibration.json
+
+The rigid labels are ``docs/maps/mjx_paper/rigid_labels.parquet``: the 8,192 MJX rollouts of
+``sweeps/mjx_paper.toml`` (limits off; method, landing rule, impulse, duration, onset phase,
+``fell``). Every candidate runs the same pushes on the point mass as ``lipmjax sweep
+sweeps/mjx_paper.toml --set sweep.backend=point_mass --set params.plant.NAME=VALUE`` would (the
+sweep's own grid and onset machinery: onset phases on the candidate's own unpushed cycle), and
+its labels are matched to the rigid ones on (method, landing rule, impulse, duration, onset
+phase).
+
+Split (``--split``): ``phase`` (default) trains on the even onset phases (16 of 32) and holds
+out the odd ones; ``random`` holds out a random half of the pushes (``--seed``; the same
+half for both methods and rules). The search maximises the training agreement by coordinate
+search over each term's grid (:data:`GRID`), ``--rounds`` passes from ``--start``; it reports
+the agreement of the default point mass, of each term alone at its measured value
+(:data:`MEASURED`), and of the calibrated one, on the training and the held-out pushes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parents[2]
+LABELS = ROOT / "docs/maps/mjx_paper/rigid_labels.parquet"
+CONFIG = ROOT / "sweeps/mjx_paper.toml"
+KEYS = ["method", "landing.target", "impulse", "duration", "onset_phase"]
+
+# The values of each term measured on (or set in) the rigid body, docs/results.md ("What
+# decides the gap"): the MJX observer's time constant (MjxParams.obs_tau_pos = obs_tau_vel);
+# the servos' tracking, a double pole at 30 1/s (a pelvis-target step settles in about
+# 0.15 s: docs/mjx.md "Settings", 5.8 / 0.15 ~ 40 1/s for 2 %; 30 rounded down); the push point,
+# the torso's COM 0.096 m above the whole-body COM in the standing pose (MuJoCo C kinematics of
+# init's pose); the ZMP lag has no direct measurement here (its row is calibrated alone).
+MEASURED = {
+    "observer + tracking": {"plant.obs_tau": 0.2, "plant.track_omega": 30.0},
+    "observer alone": {"plant.obs_tau": 0.2},
+    "push point": {"plant.push_height": 0.096},
+}
+# The grid of each term for the coordinate search (0 is off), in search order; and two of the
+# point mass's own leaves that a rigid leg limits sooner: how far out a foot may land
+# (reach.width_max, default 0.242 m) and how far the COM may get from a grounded sole
+# (robot.com_reach, default 0.169 m: the TORSO_LOW falls of the rigid body are legs splaying)
+GRID = {
+    "plant.push_height": [0.0, 0.05, 0.075, 0.096, 0.125, 0.15],
+    "plant.obs_tau": [0.0, 0.1, 0.15, 0.2, 0.25, 0.3],
+    "plant.track_omega": [0.0, 10.0, 20.0, 30.0, 60.0],
+    "plant.zmp_tau": [0.0, 0.01, 0.02, 0.04],
+    "reach.width_max": [0.12, 0.15, 0.18, 0.21, 0.242],
+    "robot.com_reach": [0.11, 0.13, 0.15, 0.169],
+}
+DEFAULTS = {"reach.width_max": 0.242, "robot.com_reach": 0.169}  # (left out of a setting)
+
+
+class PointMass:
+    """The point mass on the pushes of ``config``, one compiled rollout per method (the plant
+    terms are traced leaves, so every candidate reuses it)."""
+
+    def __init__(self, config: Path):
+        import tomllib
+
+        self.raw = tomllib.loads(config.read_text())
+        self.raw["sweep"]["backend"] = "point_mass"
+        self.raw["sweep"]["output"] = "-"
+        self.compiled: dict = {}
+
+    def labels(self, setting: dict[str, float]) -> pd.DataFrame:
+        import jax
+
+        from lipmjax.backends import point_mass
+        from lipmjax.scenarios.config import parse_config
+        from lipmjax.scenarios.grid import scenario_grid
+        from lipmjax.sweep.program import batched_params, swept_leaf_columns
+        from lipmjax.sweep.reference import method_reference, resolve_rows
+
+        raw = {**self.raw, "params": {**self.raw.get("params", {}), **setting}}
+        cfg = parse_config(raw, source="calibration")
+        grid = scenario_grid(cfg)
+        n_steps = int(round(cfg.sweep.horizon / float(cfg.base_params().dt)))
+        parts = []
+        for method in cfg.sweep.methods:
+            ref, _ = method_reference(cfg, method, np.float32)
+            table = resolve_rows(grid, ref, cfg, method)
+            params, in_axes = batched_params(cfg, swept_leaf_columns(table, cfg), np.float32)
+            key = (method, str(jax.tree_util.tree_structure(params)))
+            if key not in self.compiled:
+                self.compiled[key] = jax.jit(lambda p, m=method, a=in_axes: point_mass.batched_rollout(
+                    p, a, m, n_steps, final_state=False)[1].fell)
+            fell = np.asarray(self.compiled[key](params))
+            part = table.copy()
+            part["method"] = method
+            part["fell"] = fell
+            parts.append(part)
+        out = pd.concat(parts, ignore_index=True)
+        out["landing.target"] = out["landing.target"].astype(str)
+        return out[KEYS + ["fell"]]
+
+
+def split_mask(rigid: pd.DataFrame, split: str, seed: int) -> np.ndarray:
+    """True for the held-out rows of ``rigid``."""
+    if split == "phase":
+        phases = np.sort(rigid["onset_phase"].unique())
+        held = set(phases[1::2])
+        return rigid["onset_phase"].isin(held).to_numpy()
+    push = rigid[["impulse", "duration", "onset_phase"]].drop_duplicates()
+    rng = np.random.default_rng(seed)
+    push = push.assign(held=rng.random(len(push)) < 0.5)
+    return rigid.merge(push, on=["impulse", "duration", "onset_phase"], how="left")["held"].to_numpy()
+
+
+def agreement(rigid: pd.DataFrame, pm: pd.DataFrame, held: np.ndarray) -> dict:
+    both = rigid[KEYS + ["fell"]].merge(pm, on=KEYS, suffixes=("_rigid", "_pm"), how="left",
+                                        validate="one_to_one")
+    if both["fell_pm"].isna().any():
+        raise SystemExit("calibration: some rigid pushes have no point-mass twin")
+    same = (both["fell_rigid"] == both["fell_pm"].astype(bool)).to_numpy()
+    pm_only = (~both["fell_pm"].astype(bool) & both["fell_rigid"]).to_numpy()
+    res = {"train": float(same[~held].mean()), "held_out": float(same[held].mean()),
+           "held_out_pm_stands_rigid_falls": int(pm_only[held].sum()),
+           "held_out_pm_falls_rigid_stands": int((~same & ~pm_only)[held].sum()),
+           "held_out_by_group": {}}
+    for (method, rule), g in both[held].groupby(["method", "landing.target"]):
+        res["held_out_by_group"][f"{method} / {rule}"] = float(
+            (g["fell_rigid"] == g["fell_pm"].astype(bool)).mean())
+    return res
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--labels", type=Path, default=LABELS)
+    ap.add_argument("--config", type=Path, default=CONFIG)
+    ap.add_argument("--split", choices=("phase", "random"), default="phase")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--start", default="plant.obs_tau=0.2,plant.track_omega=30",
+                    help="the search's start, NAME=VALUE,... (default: the measured observer)")
+    ap.add_argument("--out", type=Path)
+    ap.add_argument("--labels-out", type=Path,
+                    help="folder for the point-mass labels of each reported row (parquet)")
+    ap.add_argument("--measured-only", action="store_true",
+                    help="no search: the default and the measured rows only")
+    args = ap.parse_args(argv)
+
+    from lipmjax.runtime import export_cache
+
+    export_cache.use_default_cache()  # the rollouts' programs, kept across runs
+    t_start = time.time()
+    rigid = pd.read_parquet(args.labels)
+    rigid["landing.target"] = rigid["landing.target"].astype(str)
+    rigid["method"] = rigid["method"].astype(str)
+    held = split_mask(rigid, args.split, args.seed)
+    pm = PointMass(args.config)
+    cache: dict = {}
+    tables: dict = {}
+
+    from lipmjax.scenarios.config import ConfigError
+
+    def score(setting: dict) -> dict:
+        key = tuple(sorted(setting.items()))
+        if key not in cache:
+            try:
+                tables[key] = pm.labels(setting)
+            except ConfigError as err:  # e.g. no steady unpushed gait: not a candidate
+                print(f"refused {json.dumps(setting)}: {err}", flush=True)
+                cache[key] = {"train": -1.0, "held_out": -1.0}
+                return cache[key]
+            cache[key] = agreement(rigid, tables[key], held)
+        return cache[key]
+
+    rows = {"default point mass": ({}, score({}))}
+    for name, setting in MEASURED.items():
+        rows[name] = (setting, score(setting))
+        print(f"{name}: {json.dumps(setting)} train {rows[name][1]['train']:.3f} "
+              f"held-out {rows[name][1]['held_out']:.3f}", flush=True)
+
+    best = {k: float(v) for k, v in (item.split("=") for item in args.start.split(",") if item)}
+    best_score = score(best)["train"]
+    for rnd in range(0 if args.measured_only else args.rounds):
+        for name, values in GRID.items():
+            for value in values:
+                cand = {**best, name: value}
+                cand = {k: v for k, v in cand.items() if v != DEFAULTS.get(k, 0.0)}
+                s = score(cand)["train"]
+                if s > best_score + 1e-12:
+                    best, best_score = cand, s
+            print(f"round {rnd + 1}, {name}: best {json.dumps(best)} train {best_score:.4f} "
+                  f"({len(cache)} candidates, {time.time() - t_start:.0f} s)", flush=True)
+    rows["calibrated"] = (best, score(best))
+
+    print(f"\nsplit: {args.split}; held-out pushes {int(held.sum())} of {len(held)}")
+    print("| point mass | plant terms | train agreement | held-out agreement |")
+    print("|---|---|---|---|")
+    for name, (setting, s) in rows.items():
+        terms = ", ".join(f"{k.split('.')[1]} = {v:g}" for k, v in setting.items()) or "none"
+        print(f"| {name} | {terms} | {100 * s['train']:.1f} % | {100 * s['held_out']:.1f} % |")
+    s = rows["calibrated"][1]
+    print("held-out, calibrated, by method / rule: " + ", ".join(
+        f"{k} {100 * v:.1f} %" for k, v in s["held_out_by_group"].items()))
+    print(f"held-out disagreements: point mass stands and rigid falls "
+          f"{s['held_out_pm_stands_rigid_falls']}, the reverse {s['held_out_pm_falls_rigid_stands']}")
+    if args.labels_out:
+        args.labels_out.mkdir(parents=True, exist_ok=True)
+        for name, (setting, _) in rows.items():
+            tables[tuple(sorted(setting.items()))].to_parquet(
+                args.labels_out / (name.replace(" ", "_").replace("+", "and") + ".parquet"),
+                index=False)
+    wall = time.time() - t_start
+    print(f"{len(cache)} candidates in {wall:.0f} s")
+    if args.out:
+        args.out.write_text(json.dumps({
+            "argv": sys.argv, "split": args.split, "seed": args.seed,
+            "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "wall_s": wall,
+            "candidates": len(cache),
+            "rows": {k: {"setting": v[0], **v[1]} for k, v in rows.items()}}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
