@@ -159,3 +159,14 @@ def test_observe_is_the_first_order_pull(x64):
     assert float(pos.x) == pytest.approx(0.01 * k, rel=1e-12)
     assert float(vel.x) == pytest.approx(0.1 + (0.3 - 0.1) * k, rel=1e-12)
     assert float(vel.y) == pytest.approx(-0.1 * k, rel=1e-12)
+
+
+def test_rigid_push_at_the_com_adds_the_lever_torque():
+    """``MjxParams.push_at_com``: a push toward +y applied 0.1 m below the torso's COM (at the
+    whole-body COM) gives the torso the torque (0.1 F, 0, 0) about its own COM, which tips its
+    top toward -y, against the tip of the same force at the torso's COM."""
+    from lipmjax.backends.mjx.physics import _lever_torque
+
+    torque = _lever_torque(np.array([0.0, 0.0, 0.26]), np.array([0.0, 0.0, 0.36]),
+                           np.array([0.0, 20.0]), np)
+    np.testing.assert_allclose(torque, [2.0, 0.0, 0.0], atol=1e-12)

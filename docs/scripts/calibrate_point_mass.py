@@ -59,7 +59,19 @@ GRID = {
     "reach.width_max": [0.12, 0.15, 0.18, 0.21, 0.242],
     "robot.com_reach": [0.11, 0.13, 0.15, 0.169],
 }
-DEFAULTS = {"reach.width_max": 0.242, "robot.com_reach": 0.169}  # (left out of a setting)
+# ``--fine``: a finer grid about the first search's result, and the swing leg's speed and
+# shortest swing time (the rigid leg follows its references through servos)
+FINE = {
+    "plant.push_height": [0.035, 0.05, 0.06, 0.075],
+    "plant.obs_tau": [0.15, 0.175, 0.2, 0.225, 0.25],
+    "plant.track_omega": [5.0, 7.5, 10.0, 15.0, 20.0],
+    "plant.zmp_tau": [0.0, 0.005, 0.01, 0.015, 0.02],
+    "reach.width_max": [0.1, 0.11, 0.12, 0.13, 0.14],
+    "swing.v_max": [0.8, 1.0, 1.2, 1.6],
+    "swing.t_min": [0.1, 0.15, 0.2],
+}
+DEFAULTS = {"reach.width_max": 0.242, "robot.com_reach": 0.169, "swing.v_max": 1.6,
+            "swing.t_min": 0.1}  # (the point mass's own defaults: left out of a setting)
 
 
 class PointMass:
@@ -147,6 +159,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path)
     ap.add_argument("--labels-out", type=Path,
                     help="folder for the point-mass labels of each reported row (parquet)")
+    ap.add_argument("--fine", action="store_true", help="search the finer grid FINE")
     ap.add_argument("--measured-only", action="store_true",
                     help="no search: the default and the measured rows only")
     args = ap.parse_args(argv)
@@ -186,7 +199,7 @@ def main(argv=None) -> int:
     best = {k: float(v) for k, v in (item.split("=") for item in args.start.split(",") if item)}
     best_score = score(best)["train"]
     for rnd in range(0 if args.measured_only else args.rounds):
-        for name, values in GRID.items():
+        for name, values in (FINE if args.fine else GRID).items():
             for value in values:
                 cand = {**best, name: value}
                 cand = {k: v for k, v in cand.items() if v != DEFAULTS.get(k, 0.0)}

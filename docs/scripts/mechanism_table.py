@@ -41,10 +41,13 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path)
     args = ap.parse_args(argv)
 
-    base = pd.read_parquet(args.rigid / "base.parquet")
-    for t in [base]:
-        t["method"] = t["method"].astype(str)
-        t["landing.target"] = t["landing.target"].astype(str)
+    if (args.rigid / "base.parquet").exists():  # the default rigid body, rerun with the variants
+        base = pd.read_parquet(args.rigid / "base.parquet")
+    else:  # the labels the sweep stored for the same pushes
+        base = pd.read_parquet(next(iter(sorted(args.rigid.glob("*.parquet")))))
+        base["fell"] = base["stored_fell"]
+    base["method"] = base["method"].astype(str)
+    base["landing.target"] = base["landing.target"].astype(str)
     pm = {}
     for f in sorted(args.point_mass.glob("*.parquet")):
         t = pd.read_parquet(f)
