@@ -1,7 +1,8 @@
 """The point-mass backend: ``init`` / ``step`` / ``rollout`` of the biped on the LIPM.
 
 The paper's own simulation model: all mass at the COM, the real ZMP equal to the saturated
-desired ZMP, held over each control period, the feet where the controller puts them. A tick
+desired ZMP, held over each control period, the feet where the controller puts them (unless the
+optional plant terms of ``params.plant`` are set: :mod:`lipmjax.core.plant`). A tick
 is the controller (:func:`lipmjax.core.controller.control`: observe -> desired ZMP -> saturate
 -> potential/phase -> foot references -> foot tracking) followed by the push, the exact
 integration of eqs. (1)-(2) and the outcome stage.
