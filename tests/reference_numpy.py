@@ -170,6 +170,14 @@ def reference_rollout(params, method: str, n_steps: int) -> dict:
     step_lift, step_shift = _f(params.falls.step_lift), _f(params.falls.step_shift)
     t_min, v_leg = _f(params.swing.t_min), _f(params.swing.v_max)  # what the legs allow
     zeta = math.sqrt(g / z0)  # eq. (3)
+    # the optional plant terms (model.md "Plant terms"); an absent section is all off
+    pl = params.plant
+    obs_tau, track_omega, zmp_tau, push_height = (
+        (0.0, 0.0, 0.0, 0.0) if pl is None else
+        (_f(pl.obs_tau), _f(pl.track_omega), _f(pl.zmp_tau), _f(pl.push_height)))
+    k_obs = 1.0 - math.exp(-dt / obs_tau) if obs_tau > 0.0 else 1.0
+    k_zmp = 1.0 - math.exp(-dt / zmp_tau) if zmp_tau > 0.0 else 1.0
+    c_p, c_d = 1.0 + track_omega**2 / zeta**2, 2.0 * track_omega / zeta**2
 
     # state (model.md "State")
     com = list(_v2(params.initial.com_pos))
@@ -189,10 +197,16 @@ def reference_rollout(params, method: str, n_steps: int) -> dict:
     td_icp = []  # lateral ICP offset from d_y at each touchdown, oldest first
     sat_time, peak_icp_out = 0.0, 0.0
 
+    pred_com, pred_vel, real_zmp = list(com), list(vel), list(com)  # the plant terms' state
     rec_com, rec_vel, rec_feet = [tuple(com)], [tuple(vel)], [[list(f) for f in feet]]
     rec_zmp, rec_zdes, rec_pivot, rec_force = [], [], [], []
 
     for tick in range(n_steps):
+        # 0. what the controller sees: the true COM state, or the observer's (plant.obs_tau)
+        true_com, true_vel = com, vel
+        if obs_tau > 0.0:
+            com = [pred_com[j] + k_obs * (true_com[j] - pred_com[j]) for j in range(2)]
+            vel = [pred_vel[j] + k_obs * (true_vel[j] - pred_vel[j]) for j in range(2)]
         # 1. observe
         grounded = [feet[0][2] <= 0.0, feet[1][2] <= 0.0]
         icp = (com[0] + vel[0] / zeta, com[1] + vel[1] / zeta)  # eqs. (19)-(20)
@@ -353,11 +367,26 @@ def reference_rollout(params, method: str, n_steps: int) -> dict:
         frac = min(max(min(tick + 1.0, _ticks(onset + duration, dt)) - max(float(tick), _ticks(onset, dt)), 0.0), 1.0)
         force = (magnitude * frac * new_dir[0], magnitude * frac * new_dir[1])
 
-        # 11. exact integration of eqs. (1)-(2) with the ZMP and force held
+        # 11. the realised ZMP (plant.track_omega, plant.zmp_tau: tracking of the observer's
+        # model, a lag, then the nearest point of S), the push felt (plant.push_height), and
+        # the exact integration of eqs. (1)-(2) of the true state with them held
+        realised = zmp
+        if track_omega > 0.0 or zmp_tau > 0.0:
+            wanted = list(zmp)
+            if track_omega > 0.0:
+                wanted = [zmp[j] + c_p * (true_com[j] - com[j]) + c_d * (true_vel[j] - vel[j])
+                          for j in range(2)]
+            lagged = [real_zmp[j] + k_zmp * (wanted[j] - real_zmp[j]) for j in range(2)]
+            realised, _ = _project(lagged, region)
+        felt = force if push_height == 0.0 else tuple(f * (1.0 + push_height / z0) for f in force)
         ncom, nvel = [0.0, 0.0], [0.0, 0.0]
+        npred, npred_vel = [0.0, 0.0], [0.0, 0.0]
         for j in range(2):
-            u = zmp[j] - force[j] / (mass * zeta * zeta)
-            ncom[j], nvel[j] = lipm_step_modes(com[j], vel[j], u, zeta, dt)
+            u = realised[j] - felt[j] / (mass * zeta * zeta)
+            ncom[j], nvel[j] = lipm_step_modes(true_com[j], true_vel[j], u, zeta, dt)
+            # the observer's prediction: from what it saw, the commanded ZMP, no push
+            npred[j], npred_vel[j] = lipm_step_modes(com[j], vel[j], zmp[j], zeta, dt)
+        com, vel = true_com, true_vel
 
         rec_zmp.append(tuple(zmp))
         rec_zdes.append(tuple(zdes))
@@ -393,6 +422,7 @@ def reference_rollout(params, method: str, n_steps: int) -> dict:
                        and abs(new_feet[0][1] - new_feet[1][1]) < 2.0 * half[1])
             code = 1 if not reach_ok else 2 if overlap else 0
             com, vel, feet, fvel = ncom, nvel, new_feet, new_fvel
+            pred_com, pred_vel, real_zmp = npred, npred_vel, list(realised)
             pivot, push_dir, air = new_pivot, new_dir, new_air
             if code:
                 fell, fall_time, criterion = True, t1, code

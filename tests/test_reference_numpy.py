@@ -15,7 +15,7 @@ from reference_numpy import lipm_step_modes, reference_rollout
 from lipmjax.backends.point_mass import rollout
 from lipmjax.core import stepping
 from lipmjax.core.controller import Method
-from lipmjax.core.params import Params, Push, as_arrays
+from lipmjax.core.params import Params, Plant, Push, as_arrays
 
 # [m] agreement of COM, feet and ZMP between the JAX and NumPy rollouts, both in float64.
 # The two evaluate the same formulas in a different order (hull vs hexagon projection, mode
@@ -119,6 +119,22 @@ def test_jax_matches_reference(jax_rollouts, scenario, method, name):
             assert np.array_equal(ref[key][k:], np.broadcast_to(ref[key][k], ref[key][k:].shape))
     else:
         assert not ref["fell"] and ref["steps"] >= 4
+
+
+# (e) a 15 N toward-swing push on a point mass with every plant term on (docs/model.md "Plant
+# terms"): the observer, the servos' tracking of its model, the ZMP lag and the lever arm
+PLANT = Params(push=PUSH_TOWARD_SWING.replace(magnitude=15.0), plant=Plant(obs_tau=0.2, track_omega=20.0, zmp_tau=0.02,
+                                                   push_height=0.05))
+
+
+@pytest.mark.parametrize("method,name", METHODS, ids=[n for _, n in METHODS])
+def test_jax_matches_reference_with_the_plant_terms(jax_rollouts, method, name):
+    ref = reference_rollout(PLANT, name, N_TICKS)
+    _assert_agree(jax_rollouts(PLANT, method), ref)
+    assert not ref["fell"] and ref["steps"] >= 4
+    # the terms act: the COM's path differs from the paper's model by far more than rounding
+    paper = reference_rollout(PLANT.replace(plant=None), name, N_TICKS)
+    assert np.abs(ref["com_pos"] - paper["com_pos"]).max() > 1e-3
 
 
 @pytest.mark.parametrize("method,name", METHODS, ids=[n for _, n in METHODS])
