@@ -52,6 +52,11 @@ def main(argv=None) -> int:
     ap.add_argument("--every", type=int, default=4)
     ap.add_argument("--batch", type=int, default=256)
     ap.add_argument("--variant", action="append", required=True)
+    ap.add_argument("--horizon", type=float, default=HORIZON,
+                    help="[s] rollout length (the sweep's 4.5 s by default)")
+    ap.add_argument("--unsettled", action="store_true",
+                    help="instead of --rule / --every: every row the sweep left unsettled at its "
+                    "horizon (no fall, but not regained), both rules, all phases")
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args(argv)
 
@@ -69,11 +74,15 @@ def main(argv=None) -> int:
     from lipmjax.core.params import LandingTarget, Params, as_arrays
 
     export_cache.use_default_cache()
-    rows = subset(pd.read_parquet(args.labels), args.rule, args.every)
+    labels = pd.read_parquet(args.labels)
+    if args.unsettled:
+        rows = labels[~labels["fell"] & ~labels["regained"]].sort_values(
+            ["method", "landing.target", "impulse", "duration", "onset_phase"]).reset_index(drop=True)
+    else:
+        rows = subset(labels, args.rule, args.every)
     n = len(rows)
     base = Params()
-    target = int(LandingTarget[args.rule.upper()])
-    n_steps = int(round(HORIZON / float(base.dt)))
+    n_steps = int(round(args.horizon / float(base.dt)))
 
     def batch_params(part):
         k = len(part)
@@ -83,8 +92,9 @@ def main(argv=None) -> int:
                               onset=jnp.asarray(part["onset"].to_numpy(), jnp.float32),
                               direction=jnp.full(k, 90.0), toward_swing=jnp.ones(k, bool))
         p = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (k, *jnp.shape(x))), p)
+        target = [int(LandingTarget[str(t).upper()]) for t in part["landing.target"]]
         return p.replace(push=push, landing=p.landing.replace(
-            target=jnp.full(k, target, jnp.int32)))
+            target=jnp.asarray(target, jnp.int32)))
 
     def run(params, index, mparams):
         out, _ = _scan_vmapped(params, lambda p, i: stepping.switch(METHODS, i), index,
@@ -108,13 +118,16 @@ def main(argv=None) -> int:
         fell, crit = [], []
         for start in range(0, n, args.batch):
             part = rows.iloc[start:start + args.batch]
+            k = len(part)  # a short last batch is padded (one program for every batch)
+            part = pd.concat([part] + [part.iloc[-1:]] * (args.batch - k)) if n > args.batch else part
             index = jnp.asarray([METHODS.index(m) for m in part["method"]], jnp.int32)
             f, c = run(batch_params(part), index, mparams)
-            fell.append(np.asarray(f))
-            crit.append(np.asarray(c))
-            print(f"{name}: {start + len(part)}/{n} rollouts, {time.time() - t0:.0f} s", flush=True)
+            fell.append(np.asarray(f)[:k])
+            crit.append(np.asarray(c)[:k])
+            print(f"{name}: {start + k}/{n} rollouts, {time.time() - t0:.0f} s", flush=True)
         res = rows[["method", "landing.target", "impulse", "duration", "onset_phase", "magnitude",
                     "onset"]].copy()
+        res["horizon"] = args.horizon
         res["fell"] = np.concatenate(fell)
         res["criterion"] = [Criterion(int(c)).name.lower() for c in np.concatenate(crit)]
         res["stored_fell"] = rows["fell"].to_numpy()

@@ -78,11 +78,13 @@ class PointMass:
     """The point mass on the pushes of ``config``, one compiled rollout per method (the plant
     terms are traced leaves, so every candidate reuses it)."""
 
-    def __init__(self, config: Path):
+    def __init__(self, config: Path, horizon: float | None = None):
         import tomllib
 
         self.raw = tomllib.loads(config.read_text())
         self.raw["sweep"]["backend"] = "point_mass"
+        if horizon is not None:
+            self.raw["sweep"]["horizon"] = horizon
         self.raw["sweep"]["output"] = "-"
         self.compiled: dict = {}
 
@@ -160,6 +162,11 @@ def main(argv=None) -> int:
     ap.add_argument("--labels-out", type=Path,
                     help="folder for the point-mass labels of each reported row (parquet)")
     ap.add_argument("--fine", action="store_true", help="search the finer grid FINE")
+    ap.add_argument("--horizon", type=float,
+                    help="[s] the point mass's horizon (default: the config's, 4.5 s)")
+    ap.add_argument("--settled", type=Path,
+                    help="labels of a longer rigid run of some rows (benchmarks/mjx_mechanisms.py "
+                    "--unsettled --horizon H): they replace those rows' fell")
     ap.add_argument("--measured-only", action="store_true",
                     help="no search: the default and the measured rows only")
     args = ap.parse_args(argv)
@@ -171,8 +178,16 @@ def main(argv=None) -> int:
     rigid = pd.read_parquet(args.labels)
     rigid["landing.target"] = rigid["landing.target"].astype(str)
     rigid["method"] = rigid["method"].astype(str)
+    if args.settled:  # the rows the sweep's horizon left unsettled, run longer on the rigid body
+        longer = pd.read_parquet(args.settled)[KEYS + ["fell"]]
+        for c in ("method", "landing.target"):
+            longer[c] = longer[c].astype(str)
+        rigid = rigid.merge(longer, on=KEYS, how="left", suffixes=("", "_longer"))
+        print(f"settled: {int(longer['fell'].sum())} of {len(longer)} unsettled rigid rows fall "
+              "within the longer horizon", flush=True)
+        rigid["fell"] = rigid["fell_longer"].fillna(rigid["fell"]).astype(bool)
     held = split_mask(rigid, args.split, args.seed)
-    pm = PointMass(args.config)
+    pm = PointMass(args.config, args.horizon)
     cache: dict = {}
     tables: dict = {}
 
