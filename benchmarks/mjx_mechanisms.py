@@ -8,9 +8,10 @@ docs/results.md ("What decides the gap").
 Pushes: the rows of ``docs/maps/mjx_paper/rigid_labels.parquet`` (the 8,192 rollouts of
 ``sweeps/mjx_paper.toml``: method, landing rule, impulse, duration, onset phase and each row's
 absolute onset on the rigid body's own cycle), of landing rule ``--rule``, every ``--every``-th
-onset phase. Both methods run through one compiled program (the method index traced,
-:func:`lipmjax.core.stepping.switch`), in batches of ``--batch`` (below the batch of 384 at which
-JAX 0.10 on CPU can deadlock); ``MjxParams`` is an argument of the program, so every variant
+onset phase (``--unsettled``: instead every row that did not fall but had not regained the
+gait at the sweep's horizon, to be run for a longer ``--horizon``). Both methods run through
+one compiled program (the method index traced, :func:`lipmjax.core.stepping.switch`), in
+batches of ``--batch`` (below the batch of 384 at which JAX 0.10 on CPU can deadlock); ``MjxParams`` is an argument of the program, so every variant
 reuses the compilation. Writes ``OUT/<variant>.parquet`` (the pushes and ``fell``,
 ``criterion``) and ``OUT/timing.json``.
 """
