@@ -385,3 +385,25 @@ def test_cells_table_from_before_leg_collision_still_reads():
     rows = cells_as_rows(old)
     assert rows["fell"].tolist() == [False, True, True]
     assert rows["criterion"].tolist() == ["none", "tilt", "torso_low"]
+
+
+@pytest.mark.timeout(60)
+def test_rigid_body_sweep_refuses_the_point_mass_plant_terms(tmp_path):
+    """The point mass's optional plant terms (``params.plant``) mean nothing to the rigid body
+    (``Backend.ignores``): set in ``[params]``, swept as an axis or varied as a sensitivity
+    gain in an MJX sweep, they are refused naming the leaf, the value and the fix; the same
+    sweep on the point mass takes them."""
+    from lipmjax.scenarios.config import ConfigError, load_config
+
+    cfg = tmp_path / "one.toml"
+    cfg.write_text(ONE_PROGRAM_SWEEP)
+    mjx = {"sweep.backend": "mjx"}
+    for sets, where in (({"params.plant.obs_tau": 0.2}, r"params.plant.obs_tau = 0.2"),
+                        ({"axes.plant.zmp_tau": [0.0, 0.02]}, r"axes.plant.zmp_tau = \[0.0, 0.02\]"),
+                        ({"sensitivity.gains": {"plant.push_height": [0.05]}},
+                         r"sensitivity.gains.plant.push_height = \[0.05\]")):
+        with pytest.raises(ConfigError, match=where + ": backend 'mjx' does not model the "
+                           "'plant' section.*sweep.backend = 'point_mass'"):
+            load_config(cfg, {**mjx, **sets})
+        load_config(cfg, sets)  # the point mass models them
+    assert load_config(cfg, mjx).sweep.backend == "mjx"

@@ -84,6 +84,9 @@ class Backend:
         (e.g. :func:`lipmjax.runtime.xla_flags.avoid_mjx_cpu_deadlock`), or None.
       persistent_cache: its sweeps use the persistent compilation cache by default (programs
         that compile for minutes; docs/sweeps.md).
+      ignores: the :class:`~lipmjax.core.params.Params` sections it does not model (the rigid
+        body has real servos, an observer and a push point, so the point mass's optional
+        ``plant`` terms mean nothing there): a sweep that sets a leaf of one is refused.
     """
 
     name: str
@@ -99,6 +102,7 @@ class Backend:
     limits: bool = False
     setup: Callable[[], object] | None = None
     persistent_cache: bool = False
+    ignores: tuple[str, ...] = ()
 
     def load(self) -> ModuleType:
         """The backend's module (imported on the first call): a :class:`BackendModule`."""
@@ -143,7 +147,8 @@ BACKENDS: dict[str, Backend] = {
     # can deadlock.
     "mjx": Backend(name="mjx", module="lipmjax.backends.mjx", bytes_per_scenario=256 * 1024,
                    cpu_chunk_size=256, one_program=True, label="rigid-body model (MJX)",
-                   fidelity=1, limits=True, setup=avoid_mjx_cpu_deadlock, persistent_cache=True),
+                   fidelity=1, limits=True, setup=avoid_mjx_cpu_deadlock, persistent_cache=True,
+                   ignores=("plant",)),
 }
 
 

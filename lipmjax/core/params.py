@@ -243,7 +243,7 @@ class FallCriteria(Struct):
 class Plant(Struct):
     """Optional terms of a rigid robot that the paper's point mass does not have (docs/model.md,
     "Plant terms"; :mod:`lipmjax.core.plant`). Point-mass backend only (the MJX backend has the
-    real ones). An optional section: ``Params().plant`` is None, the paper's model, whose
+    real ones, and a rigid-body sweep that sets one is refused: ``Backend.ignores``). An optional section: ``Params().plant`` is None, the paper's model, whose
     program has no plant stage at all (so its tables stay bit for bit what they were); setting
     any ``plant.*`` leaf (``--set``, ``[params]``, a sweep axis) adds the section with its other
     terms at 0, which is off.

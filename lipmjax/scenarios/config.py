@@ -202,6 +202,7 @@ class SweepConfig(_Strict):
     @model_validator(mode="after")
     def _check(self):
         _check_axes(self)
+        _check_backend_params(self)
         return self
 
     # -- derived ----------------------------------------------------------------------------
@@ -248,6 +249,35 @@ def _params_with(overrides: str, registry: int) -> Params:
     for key, value in json.loads(overrides).items():
         params = set_by_name(params, key, value)
     return params
+
+
+def _flat(d: dict, prefix: str = "") -> dict[str, Any]:
+    """``{"a": {"b": 1}}`` -> ``{"a.b": 1}`` (dotted keys stay as they are)."""
+    out: dict[str, Any] = {}
+    for key, value in d.items():
+        if isinstance(value, dict):
+            out.update(_flat(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def _check_backend_params(cfg: SweepConfig) -> None:
+    """A leaf of a parameter section the sweep's backend does not model (``Backend.ignores``)
+    may not be set, swept or varied: it would change nothing, silently."""
+    spec = backends.get(cfg.sweep.backend)
+    if not spec.ignores:
+        return
+    used = {f"params.{k}": v for k, v in _flat(cfg.params).items()}
+    used.update({f"axes.{a}": cfg.axis_values(a) for a in cfg.param_axes()
+                 if a in cfg.axes})
+    used.update({f"sensitivity.gains.{g}": v for g, v in cfg.sensitivity.gains.items()})
+    for where, value in used.items():
+        leaf = where.split(".", 1)[1].removeprefix("gains.")
+        if leaf.split(".")[0] in spec.ignores:
+            raise ValueError(f"{where} = {value!r}: backend '{cfg.sweep.backend}' does not model "
+                             f"the '{leaf.split('.')[0]}' section (its own physics has what those "
+                             f"terms approximate); remove it, or run sweep.backend = 'point_mass'")
 
 
 def _check_axes(cfg: SweepConfig) -> None:
