@@ -24,6 +24,8 @@ from typing import Any
 
 import numpy as np
 
+from lipmjax.backends.mjx.model import load_model
+
 # the camera: in front of the robot (azimuth 180: it looks along -x at the robot's front, so the
 # robot's left, +y, is on the right of the picture), slightly from above, at the hips' height
 FRONT = {"azimuth": 180.0, "elevation": -6.0, "distance": 0.95, "lookat": (0.0, 0.0, 0.26)}
@@ -56,8 +58,6 @@ def render_frames(qpos, size: tuple[int, int], camera: dict = FRONT) -> np.ndarr
     ``size`` = (width, height) pixels: (T, height, width, 3) uint8. Runs only in a process
     whose MUJOCO_GL names a working backend (the child of :func:`render_states`)."""
     import mujoco
-
-    from lipmjax.backends.mjx.model import load_model
 
     m = load_model()
     qpos = np.asarray(qpos, np.float64)
