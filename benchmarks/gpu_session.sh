@@ -7,8 +7,16 @@
 #                                          gpu_large cold + warm (and before, from .before/),
 #                                          the default sweep, huge once
 #   bash benchmarks/gpu_session.sh mini    gpu_large cold + warm and huge once (about 4 min)
-# Wheels that the device image lacks (filelock, optax, absl-py, cma) travel in .whl/
-# (docs/performance.md).
+# The packages that the device image (Python 3.12, JAX with CUDA) lacks travel as wheels in .whl/
+# (git-ignored), fetched here with
+#   pip download --no-deps --only-binary=:all: --python-version 3.12 --implementation cp \
+#     --platform manylinux_2_28_x86_64 --platform manylinux_2_27_x86_64 \
+#     --platform manylinux_2_17_x86_64 --platform manylinux2014_x86_64 --platform any -d .whl \
+#     mujoco==4.2.0 mujoco-core==4.2.0 mujoco-mjx==4.2.0 glfw PyOpenGL trimesh \
+#     pydantic==2.14.4 pydantic_core==2.50.5 annotated-types typing-inspection cma
+# and installed there first (the call carries .whl):
+#   python3 -m pip install -q --no-index --no-deps --target /tmp/site .whl/*.whl
+#   export PYTHONPATH=/tmp/site:$PWD; bash benchmarks/gpu_session.sh lite
 set -u
 export PYTHONUNBUFFERED=1
 L="$OUT/log_$1.txt"
