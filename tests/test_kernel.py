@@ -11,7 +11,7 @@ import pytest
 
 from benchmarks import check_engines
 from lipmjax.backends import kernel
-from lipmjax.backends.point_mass import batched_rollout, rollout
+from lipmjax.backends.point_mass import batched_rollout, rollout, shared_prefix
 from lipmjax.core.controller import Method
 from lipmjax.core.struct import Struct, pytree_dataclass
 from lipmjax.core.vec import Vec2
@@ -164,3 +164,47 @@ def test_blocked_xla_engine_equals_one_vmap():
     for name in ("fell", "criterion", "steps", "fall_time", "regained"):
         np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
     np.testing.assert_allclose(b.peak_icp_out, a.peak_icp_out, atol=1e-4)
+
+
+def _shared_and_not(params, axes, method, steps=300):
+    def run(share):
+        fn = jax.jit(lambda p: batched_rollout(p, axes, method, steps, "xla", block=32, share_prefix=share))
+        return jax.tree_util.tree_map(np.asarray, fn(params))
+
+    return run(True), run(False)
+
+
+@pytest.mark.parametrize("method", list(Method))
+def test_shared_prefix_gives_the_same_bits(method):
+    """The ticks before the batch's earliest onset, run once (point_mass.shared_prefix), leave
+    every scenario's final state and outcome bit-identical to running them per scenario; with
+    the pushes the only difference between scenarios (the initial COM batched but equal),
+    the shared ticks are the earliest onset's tick."""
+    params, axes = check_engines.lateral_pushes(70, seed=2)
+    com0 = np.broadcast_to(np.asarray(params.initial.com_pos[0]), (70, 2))
+    params = params.replace(initial=params.initial.replace(com_pos=jnp.asarray(com0)))
+    prefix = jax.jit(lambda p: shared_prefix(p, axes, method, 300))(params)
+    earliest = int(np.floor(np.min(np.asarray(params.push.onset, np.float64)) / 0.01))
+    assert int(prefix.ticks) == earliest > 90
+    assert int(prefix.state.tick) == earliest
+    shared, alone = _shared_and_not(params, axes, method)
+    assert 0 < np.mean(shared[1].fell) < 1  # both outcomes occur
+    for (path, g), w in zip(jax.tree_util.tree_flatten_with_path(shared)[0],
+                            jax.tree_util.tree_leaves(alone)):
+        np.testing.assert_array_equal(g, w, err_msg=jax.tree_util.keystr(path))
+
+
+def test_shared_prefix_shares_nothing_when_scenarios_differ_elsewhere():
+    """A jittered initial COM (or an onset at 0) leaves nothing to share: ticks 0, and the
+    rollout is the per-scenario one."""
+    params, axes = check_engines.lateral_pushes(40, seed=3)  # initial COMs jittered
+    assert int(shared_prefix(params, axes, Method.PROPOSED, 300).ticks) == 0
+    shared, alone = _shared_and_not(params, axes, Method.PROPOSED)
+    for g, w in zip(jax.tree_util.tree_leaves(shared), jax.tree_util.tree_leaves(alone)):
+        np.testing.assert_array_equal(g, w)
+    com0 = np.broadcast_to(np.asarray(params.initial.com_pos[0]), (40, 2))
+    onset = np.asarray(params.push.onset).copy()
+    onset[7] = 0.0
+    same_com = params.replace(initial=params.initial.replace(com_pos=jnp.asarray(com0)),
+                              push=params.push.replace(onset=jnp.asarray(onset)))
+    assert int(shared_prefix(same_com, axes, Method.PROPOSED, 300).ticks) == 0

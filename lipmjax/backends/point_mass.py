@@ -23,9 +23,9 @@ from lipmjax.core.stepping import MethodLike
 from lipmjax.core.struct import Struct, pytree_dataclass
 from lipmjax.core.vec import Vec2
 
-__all__ = ["ENGINES", "XLA_CPU_BLOCK", "Command", "Feet", "Method", "Stance", "State", "Trace",
-           "batched_rollout", "default_block", "finish", "init", "map_blocks", "rollout",
-           "rollout_batch", "rollout_methods", "step"]
+__all__ = ["ENGINES", "XLA_CPU_BLOCK", "Command", "Feet", "Method", "Prefix", "Stance", "State",
+           "Trace", "batched_rollout", "default_block", "finish", "init", "map_blocks", "rollout",
+           "rollout_batch", "rollout_methods", "shared_prefix", "step"]
 
 
 @pytree_dataclass
@@ -264,19 +264,88 @@ def map_blocks(fn, params, in_axes, block: int | None):
     return jax.tree_util.tree_map(lambda o: o.reshape((n_blocks * block,) + o.shape[2:])[:n], out)
 
 
-def _scan_vmapped(params: Params, in_axes, method: MethodLike, n_steps: int):
+@pytree_dataclass
+class Prefix(Struct):
+    """The ticks that every scenario of a batch shares (:func:`shared_prefix`).
+
+    Attributes:
+      state: the :class:`State` after ``ticks`` ticks of the batch's first scenario, unbatched.
+      ticks: () int32, the number of shared ticks (0: nothing shared).
+    """
+
+    state: State
+    ticks: jnp.ndarray
+
+
+# Scenarios that run the shared prefix (:func:`shared_prefix`): a SIMD width of float32
+PREFIX_ROWS = 16
+
+
+def _bits(leaf):
+    """A leaf's bit pattern (so that -0.0 and 0.0 differ and NaN equals itself)."""
+    leaf = jnp.asarray(leaf)
+    if jnp.issubdtype(leaf.dtype, jnp.floating):
+        return jax.lax.bitcast_convert_type(leaf, jnp.dtype(f"int{leaf.dtype.itemsize * 8}"))
+    return leaf
+
+
+def shared_prefix(params: Params, in_axes, method: MethodLike, n_steps: int) -> Prefix:
+    """The unpushed ticks of a batch, run once for all of its scenarios.
+
+    A push acts from the tick that holds its onset: before it, its force is exactly zero and
+    its direction is only held (:func:`lipmjax.core.push.tick_push`), and nothing else in a
+    tick reads ``params.push``. Scenarios whose other parameters are equal bit for bit
+    therefore run the same ticks 0 .. k - 1, where k is the batch's earliest onset tick, and
+    so reach the same state (the sweep's pushes, which differ only in the push, spend a
+    settling time and a phase of the gait there: a third of the default sweep's ticks). This
+    runs those ticks once, on the batch's first scenario; :func:`_scan_vmapped` starts every
+    scenario from that state at tick k, each with its own push direction. The same operations
+    in the same order give the same bits (tests/test_point_mass.py). A batch whose scenarios
+    differ elsewhere (a jittered initial state, a swept gain) shares nothing: ``ticks`` 0."""
+    flat, treedef = jax.tree_util.tree_flatten_with_path(params)
+    axes = treedef.flatten_up_to(in_axes)  # type: ignore[attr-defined]  # (not in jax's stubs)
+    same = jnp.array(True)
+    for (path, leaf), axis in zip(flat, axes):
+        under_push = getattr(path[0], "name", None) == "push"
+        if axis == 0 and not under_push:
+            bits = _bits(leaf)
+            same = same & jnp.all(bits == bits[:1])
+    # the first SIMD-width of scenarios, vmapped as in the batch: XLA CPU's scalar code for
+    # one scenario rounds transcendentals differently from its vector loops
+    rows = jax.tree_util.tree_map(lambda a, leaf: leaf if a is None else leaf[:PREFIX_ROWS],
+                                  in_axes, params, is_leaf=lambda x: x is None)
+    onset_tick = jnp.floor(push.in_ticks(params.push.onset, params.dt))
+    k = jnp.clip(jnp.min(onset_tick), 0, n_steps)
+    k = jnp.where(same & jnp.isfinite(k), k, 0).astype(jnp.int32)
+    tick = jax.vmap(lambda p, s: step(p, s, method)[0], in_axes=(in_axes, 0))
+    state = jax.lax.fori_loop(0, k, lambda _, s: tick(rows, s),
+                              jax.vmap(init, in_axes=(in_axes,))(rows))
+    return Prefix(state=jax.tree_util.tree_map(lambda x: x[0], state), ticks=k)
+
+
+def _scan_vmapped(params: Params, in_axes, method: MethodLike, n_steps: int,
+                  prefix: Prefix | None = None):
     """``vmap(rollout)`` without a trace, as one scan over a vmapped :func:`step`: the same
     operations, traced faster (vmapping a scan batches its body again until the batching of
-    the carry is settled). Returns (final State, Outcome), batched."""
+    the carry is settled). With a :func:`shared_prefix` every scenario starts from its state
+    at its tick, with its own push direction, and runs the remaining ticks. Returns (final
+    State, Outcome), batched."""
     state = jax.vmap(init, in_axes=(in_axes,))(params)
     tick = jax.vmap(lambda p, s: step(p, s, method)[0], in_axes=(in_axes, 0))
-    state, _ = jax.lax.scan(lambda s, _: (tick(params, s), None), state, None, length=n_steps)
+    if prefix is None:
+        state, _ = jax.lax.scan(lambda s, _: (tick(params, s), None), state, None,
+                                length=n_steps)
+    else:
+        shared = prefix.state.replace(push_dir=state.push_dir, tick=state.tick + prefix.ticks)
+        state = vec.where(prefix.ticks > 0, shared, state)
+        state = jax.lax.fori_loop(prefix.ticks, n_steps, lambda _, s: tick(params, s), state)
     return jax.vmap(finish, in_axes=(in_axes, 0))(params, state)
 
 
 def batched_rollout(params: Params, in_axes, method: MethodLike, n_steps: int,
                     engine: str = "xla", interpret: bool = False, block: int | str | None = "auto",
-                    num_warps: int | None = None, final_state: bool = True):
+                    num_warps: int | None = None, final_state: bool = True,
+                    share_prefix: bool | str = "auto"):
     """:func:`rollout` of every scenario of ``params`` (batched where ``in_axes`` is 0, as for
     ``jax.vmap``), without a trace. Returns (final State, Outcome), batched.
 
@@ -291,7 +360,11 @@ def batched_rollout(params: Params, in_axes, method: MethodLike, n_steps: int,
     Static: everything but params. Under ``jit`` on several devices call it inside
     ``jax.shard_map`` (per device), as the sweep runner does. ``final_state=False`` returns
     (None, Outcome): the XLA engine's blocks then return only the outcome (the sweep's chunk,
-    which needs nothing else; docs/performance.md).
+    which needs nothing else; docs/performance.md). ``share_prefix`` (XLA engine): the ticks
+    before the batch's earliest push onset run once for all scenarios that differ only in
+    their push (:func:`shared_prefix`; the same bits). ``"auto"``: on CPU only (measured
+    there, docs/performance.md; on GPUs the loop's data-dependent trip count would read its
+    condition back every tick, unmeasured).
     """
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
@@ -299,11 +372,16 @@ def batched_rollout(params: Params, in_axes, method: MethodLike, n_steps: int,
         block = default_block(engine, jax.default_backend())
     assert not isinstance(block, str), block
     if engine == "xla":
+        if share_prefix == "auto":
+            share_prefix = jax.default_backend() == "cpu"
+        prefix = shared_prefix(params, in_axes, method, n_steps) if share_prefix else None
+
+        def run(p):
+            return _scan_vmapped(p, in_axes, method, n_steps, prefix)
+
         if not final_state:
-            return None, map_blocks(lambda p: _scan_vmapped(p, in_axes, method, n_steps)[1],
-                                    params, in_axes, block)
-        return map_blocks(lambda p: _scan_vmapped(p, in_axes, method, n_steps), params, in_axes,
-                          block)
+            return None, map_blocks(lambda p: run(p)[1], params, in_axes, block)
+        return map_blocks(run, params, in_axes, block)
 
     state0 = jax.vmap(init, in_axes=(in_axes,))(params)
     final = kernel.scan_blocks(lambda p, s: step(p, s, method)[0], params, in_axes, state0,

@@ -195,8 +195,10 @@ def make_chunk_fn(cfg: SweepConfig, method_name: str, n_steps: int, in_axes, pla
         def local_chunk(params):
             # each device runs its shard of the chunk: one kernel (triton) or a lax.map over
             # cache-sized blocks (xla on CPU; one vmap on GPUs)
+            # on CPU the unpushed ticks that the chunk's scenarios share run once
             _, out = batched_rollout(params, in_axes, Method[method_name.upper()], n_steps,
-                                     plan.engine, block=block, final_state=False)
+                                     plan.engine, block=block, final_state=False,
+                                     share_prefix=plan.devices[0].platform == "cpu")
             return TableOutcome.of(out), jax.vmap(impulse, in_axes=(in_axes,))(params)
 
         specs = jax.tree_util.tree_map(lambda s: s.spec, shardings)
