@@ -258,6 +258,10 @@ def main(argv=None) -> int:
                     "stored MJX labels are compared with MuJoCo C's")
     ap.add_argument("--c-rows", metavar="FILE", default=None,
                     help="reuse the MuJoCo C runs of an earlier --out file of the same pushes")
+    ap.add_argument("--iterations", type=int, default=None,
+                    help="Newton iterations per physics step, MJX and C (default: the MJCF's 4)")
+    ap.add_argument("--ls-iterations", type=int, default=None,
+                    help="line-search iterations (default: the MJCF's 8)")
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
     if args.on_only and args.off_only:
@@ -280,9 +284,6 @@ def main(argv=None) -> int:
     else:
         ps = pushes(args.pushes, args.seed, args.max_impulse, tuple(args.onset))
     n_ticks = int(round(args.horizon / 0.01))
-    if args.from_sweep and args.mjx:
-        ap.error("--mjx runs the drawn pushes with one onset for both methods; with "
-                 "--from-sweep compare the sweep's own MJX labels (--labels) instead")
 
     def params_for(x: dict, method: str):
         """A drawn push's parameters; a sweep's push at the method's own onset."""
@@ -290,8 +291,9 @@ def main(argv=None) -> int:
             x = {**x, "onset": x["onset_by_method"][method]}
         return params_of({k: x[k] for k in ("magnitude", "duration", "onset", "target")})
 
-    params = [params_for(x, methods[0]) for x in ps]  # --mjx: one onset for both methods
-    off, on = mb.MjxParams(), mb.MjxParams().with_limits()
+    solver = {"solver_iterations": args.iterations, "ls_iterations": args.ls_iterations}
+    off = mb.MjxParams(**solver)
+    on = off.with_limits()
     rows = []
     t0 = time.perf_counter()
     if args.c_rows:
@@ -300,6 +302,12 @@ def main(argv=None) -> int:
         if [{k: r[k] for k in ps[0]} for r in rows[::len(methods)]] != ps:
             raise SystemExit(f"--c-rows {args.c_rows}: its pushes are not the ones drawn "
                              "(give the same --from-sweep, --pushes and --seed)")
+        with open(args.c_rows) as f:
+            theirs = json.load(f)["args"]
+        for key in ("iterations", "ls_iterations"):
+            if theirs.get(key) != getattr(args, key):
+                raise SystemExit(f"--c-rows {args.c_rows}: its C runs had --{key.replace('_', '-')} "
+                                 f"{theirs.get(key)}, this run {getattr(args, key)}")
     else:
         for x in ps:
             for method in methods:
@@ -325,7 +333,12 @@ def main(argv=None) -> int:
     mjx_s = None
     if args.mjx:
         t0 = time.perf_counter()
-        fell = mjx_labels(params, methods, n_ticks, on, args.mjx_batch)
+        if args.from_sweep:  # each method at its own onset: one program per method
+            fell = np.stack([mjx_labels([params_for(x, m) for x in ps], (m,), n_ticks, on,
+                                        args.mjx_batch)[:, 0] for m in methods], 1)
+        else:  # one onset for both methods: one program
+            fell = mjx_labels([params_for(x, methods[0]) for x in ps], methods, n_ticks, on,
+                              args.mjx_batch)
         mjx_s = time.perf_counter() - t0
         for r in rows:
             i = ps.index({k: r[k] for k in ps[0]})

@@ -63,6 +63,10 @@ class MjxParams(Struct):
         instead of the torso's COM, about 0.1 m higher (the torso also gets the force's torque
         about its own COM): the rigid side of the push-point mechanism (docs/results.md, "What
         decides the gap"). Off by default.
+      solver_iterations: static int or None, the Newton solver's iterations per physics step
+        in both MJX and MuJoCo C (``opt.iterations``); None keeps the MJCF's 4.
+      ls_iterations: static int or None, its line-search iterations (``opt.ls_iterations``);
+        None keeps the MJCF's 8.
     """
 
     kp: Any = _vec(800.0, 800.0, 800.0, 800.0, 800.0)
@@ -81,6 +85,8 @@ class MjxParams(Struct):
     joint_limits: bool = static_field(default=False)
     substeps: int = static_field(default=4)
     push_at_com: bool = static_field(default=False)
+    solver_iterations: int | None = static_field(default=None)
+    ls_iterations: int | None = static_field(default=None)
 
     def with_limits(self) -> MjxParams:
         """These parameters with mighty's limits on (docs/mjx.md, "The robot's limits"): the
@@ -163,17 +169,30 @@ def geometry() -> Geometry:
     return Geometry(load_model())
 
 
-def _limited(m: mujoco.MjModel, joint_limits: bool) -> mujoco.MjModel:
+def _configured(m: mujoco.MjModel, joint_limits: bool, iterations: int | None = None,
+                ls_iterations: int | None = None) -> mujoco.MjModel:
     """``m`` with its hinges' ``range`` enforced (``joint_limits``) or not: the MJCF writes
-    the ranges with ``limited="false"``, so the default model has no limit rows."""
+    the ranges with ``limited="false"``, so the default model has no limit rows; and the
+    solver's iterations where given (None: the MJCF's)."""
     m.jnt_limited[1:] = bool(joint_limits)  # joint 0 is the free joint (no limits)
+    if iterations is not None:
+        m.opt.iterations = int(iterations)
+    if ls_iterations is not None:
+        m.opt.ls_iterations = int(ls_iterations)
     return m
 
 
+def _static_model_args(mparams: MjxParams) -> tuple:
+    """What of ``mparams`` changes the model's structure or its solver's loop counts."""
+    return mparams.joint_limits, mparams.solver_iterations, mparams.ls_iterations
+
+
 @functools.cache
-def _mjx_model(joint_limits: bool = False) -> mjx.Model:
+def _mjx_model(joint_limits: bool = False, iterations: int | None = None,
+               ls_iterations: int | None = None) -> mjx.Model:
     # Concrete arrays even when first called inside a trace (a cached tracer would leak).
-    c = _limited(mujoco.MjModel.from_xml_string(_model_xml()), joint_limits)
+    c = _configured(mujoco.MjModel.from_xml_string(_model_xml()), joint_limits, iterations,
+                    ls_iterations)
     with jax.ensure_compile_time_eval():
         return mjx.put_model(c, impl="jax")
 
@@ -182,7 +201,7 @@ def model_for(params: Params, mparams: MjxParams) -> mjx.Model:
     """The MJX model with the traced numbers of ``params`` / ``mparams`` written in: servo
     gains and effort limits, sole friction and contact solref, and the timestep dt / substeps;
     with the joint limits enforced where ``mparams.joint_limits`` (static)."""
-    m = _mjx_model(mparams.joint_limits)
+    m = _mjx_model(*_static_model_args(mparams))
     kp = jnp.tile(jnp.asarray(mparams.kp), 2)
     kv = jnp.tile(jnp.asarray(mparams.kv), 2)
     gain = m.actuator_gainprm.at[:, 0].set(kp)
@@ -200,7 +219,7 @@ def model_for(params: Params, mparams: MjxParams) -> mjx.Model:
 
 def c_model_for(params: Params, mparams: MjxParams) -> mujoco.MjModel:
     """A fresh MuJoCo C model with the numbers of :func:`model_for` (unbatched params)."""
-    m = _limited(mujoco.MjModel.from_xml_string(_model_xml()), mparams.joint_limits)
+    m = _configured(mujoco.MjModel.from_xml_string(_model_xml()), *_static_model_args(mparams))
     kp = np.tile(np.asarray(mparams.kp, float), 2)
     m.actuator_gainprm[:, 0] = kp
     m.actuator_biasprm[:, 1] = -kp
