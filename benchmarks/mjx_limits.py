@@ -27,6 +27,15 @@ baseline: how often MJX and C part on those pushes without the limits):
         --labels results/mjx_paper --out mjx_limits_sweep.json
     python benchmarks/mjx_limits.py --from-sweep results/mjx_paper --pushes 256 \
         --c-rows mjx_limits_sweep.json --labels results/mjx_paper results/mjx_paper_limits
+
+``--mjx`` with ``--from-sweep`` runs MJX itself (each method at its own onset, the limits on)
+instead of reading a sweep's labels. ``--iterations`` / ``--ls-iterations`` set the Newton
+solver's iterations of both engines (``MjxParams.solver_iterations``; ``--c-rows`` must have
+been run with the same), ``--mjx-iterations`` those of MJX alone (is a disagreement MJX's
+unconverged solve?):
+
+    python benchmarks/mjx_limits.py --from-sweep results/mjx_paper --pushes 128 --on-only \
+        --c-rows c256.json --mjx --mjx-batch 128 --mjx-iterations 16 --out mjx16.json
 """
 
 from __future__ import annotations
@@ -262,6 +271,10 @@ def main(argv=None) -> int:
                     help="Newton iterations per physics step, MJX and C (default: the MJCF's 4)")
     ap.add_argument("--ls-iterations", type=int, default=None,
                     help="line-search iterations (default: the MJCF's 8)")
+    ap.add_argument("--mjx-iterations", type=int, default=None,
+                    help="Newton iterations of the MJX side only (default: --iterations)")
+    ap.add_argument("--x64", action="store_true",
+                    help="MJX in float64 (jax_enable_x64), as MuJoCo C computes")
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
     if args.on_only and args.off_only:
@@ -276,6 +289,8 @@ def main(argv=None) -> int:
     import jax
     import mujoco
 
+    if args.x64:
+        jax.config.update("jax_enable_x64", True)
     from lipmjax.backends import mjx as mb
 
     methods = ("previous", "proposed")
@@ -294,6 +309,7 @@ def main(argv=None) -> int:
     solver = {"solver_iterations": args.iterations, "ls_iterations": args.ls_iterations}
     off = mb.MjxParams(**solver)
     on = off.with_limits()
+    mjx_on = on.replace(solver_iterations=args.mjx_iterations or args.iterations)
     rows = []
     t0 = time.perf_counter()
     if args.c_rows:
@@ -334,11 +350,11 @@ def main(argv=None) -> int:
     if args.mjx:
         t0 = time.perf_counter()
         if args.from_sweep:  # each method at its own onset: one program per method
-            fell = np.stack([mjx_labels([params_for(x, m) for x in ps], (m,), n_ticks, on,
+            fell = np.stack([mjx_labels([params_for(x, m) for x in ps], (m,), n_ticks, mjx_on,
                                         args.mjx_batch)[:, 0] for m in methods], 1)
         else:  # one onset for both methods: one program
-            fell = mjx_labels([params_for(x, methods[0]) for x in ps], methods, n_ticks, on,
-                              args.mjx_batch)
+            fell = mjx_labels([params_for(x, methods[0]) for x in ps], methods, n_ticks,
+                              mjx_on, args.mjx_batch)
         mjx_s = time.perf_counter() - t0
         for r in rows:
             i = ps.index({k: r[k] for k in ps[0]})
@@ -347,6 +363,12 @@ def main(argv=None) -> int:
     if not one_side:
         _print_changes(rows, methods, args)
     if args.mjx:
+        if args.from_sweep:
+            labels = {(r["scenario"], r["method"]): r["mjx_on_fell"] for r in rows}
+            agreement["mjx"] = _print_agreement(
+                rows, f"this run (MJX iterations {mjx_on.solver_iterations or 'of the MJCF'}"
+                f"{', float64' if args.x64 else ''})",
+                "on", labels)
         agree = np.mean([r["mjx_on_fell"] == r["on"]["fell"] for r in rows])
         print(f"\nMJX vs MuJoCo C labels with the limits on: {100 * agree:.1f} % agree "
               f"({len(rows)} rollouts; MJX {mjx_s:.0f} s incl. compilation)")

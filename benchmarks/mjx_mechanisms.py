@@ -4,6 +4,8 @@ docs/results.md ("What decides the gap").
 
     python benchmarks/mjx_mechanisms.py --every 4 --rule icp --variant base \
         --variant obs_fast:obs_tau_pos=0.05,obs_tau_vel=0.05 --out results/mjx_mech
+    python benchmarks/mjx_mechanisms.py --every 4 --rule icp \
+        --variant light_legs:leg_mass_scale=0.1 --out results/mjx_mech   # legs' mass in the torso
 
 Pushes: the rows of ``docs/maps/mjx_paper/rigid_labels.parquet`` (the 8,192 rollouts of
 ``sweeps/mjx_paper.toml``: method, landing rule, impulse, duration, onset phase and each row's
@@ -112,6 +114,9 @@ def main(argv=None) -> int:
         for key, value in changes.items():
             if key == "push_at_com":  # a static field (another program)
                 mp = mp.replace(push_at_com=bool(value[0]))
+                continue
+            if key == "leg_mass_scale":  # static: another model, another program
+                mp = mp.replace(leg_mass_scale=float(value[0]))
                 continue
             mp = mp.replace(**{key: np.asarray(value if len(value) > 1 else value[0], np.float64)})
         mparams = as_arrays(mp)

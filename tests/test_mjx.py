@@ -239,6 +239,38 @@ def test_limits_option():
     assert np.all((q > lo) & (q < hi)), (q, lo, hi)
 
 
+def test_solver_iterations_and_leg_mass_options():
+    """MjxParams' static model options reach the MuJoCo C and the MJX model alike: the Newton
+    solver's iterations, and the legs' mass moved into the torso with the whole body's mass
+    and standing COM kept (computed here from MuJoCo's own subtree COM); a scale outside
+    (0, 1] is refused, naming the field."""
+    from lipmjax.backends.mjx.model import LEG_BODIES, model_for
+
+    p = as_arrays(Params())
+    base = mb.MjxParams()
+    solver = base.replace(solver_iterations=12, ls_iterations=10)
+    c = mb.c_model_for(p, solver)
+    assert (c.opt.iterations, c.opt.ls_iterations) == (12, 10)
+    m = model_for(p, as_arrays(solver))
+    assert (int(m.opt.iterations), int(m.opt.ls_iterations)) == (12, 10)
+    assert mb.c_model_for(p, base).opt.iterations == 4  # the MJCF's
+    light = base.replace(leg_mass_scale=0.1)
+    c0, c1 = mb.c_model_for(p, base), mb.c_model_for(p, light)
+    legs = [mujoco.mj_name2id(c0, mujoco.mjtObj.mjOBJ_BODY, n) for n in LEG_BODIES]
+    np.testing.assert_allclose(c1.body_mass[legs], 0.1 * c0.body_mass[legs])
+    assert c1.body_mass.sum() == pytest.approx(c0.body_mass.sum(), rel=1e-12)
+    coms = []
+    for model in (c0, c1):
+        d = mujoco.MjData(model)
+        mujoco.mj_forward(model, d)
+        coms.append(d.subtree_com[1].copy())
+    np.testing.assert_allclose(coms[1], coms[0], atol=1e-12)
+    np.testing.assert_allclose(np.asarray(model_for(p, as_arrays(light)).body_mass),
+                               c1.body_mass, rtol=1e-6)
+    with pytest.raises(ValueError, match="leg_mass_scale = 0.0: must be in"):
+        mb.c_model_for(p, base.replace(leg_mass_scale=0.0))
+
+
 @pytest.mark.timeout(60)
 def test_leg_collision_criterion():
     """LEG_COLLISION fires when the legs' gap is below ``leg_margin`` (after the other criteria),

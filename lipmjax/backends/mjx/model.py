@@ -67,6 +67,11 @@ class MjxParams(Struct):
         in both MJX and MuJoCo C (``opt.iterations``); None keeps the MJCF's 4.
       ls_iterations: static int or None, its line-search iterations (``opt.ls_iterations``);
         None keeps the MJCF's 8.
+      leg_mass_scale: static float in (0, 1] or None, the fraction of its mass (and inertia)
+        that each leg body keeps; the rest moves into the torso at the legs' COM
+        (:func:`_scale_leg_mass`), so the whole body's mass and standing COM stay and only the
+        legs' own inertia as they swing changes: the rigid side of the swing-leg mechanism
+        (docs/results.md, "What decides the gap"). None: the MJCF's masses.
     """
 
     kp: Any = _vec(800.0, 800.0, 800.0, 800.0, 800.0)
@@ -87,6 +92,7 @@ class MjxParams(Struct):
     push_at_com: bool = static_field(default=False)
     solver_iterations: int | None = static_field(default=None)
     ls_iterations: int | None = static_field(default=None)
+    leg_mass_scale: float | None = static_field(default=None)
 
     def with_limits(self) -> MjxParams:
         """These parameters with mighty's limits on (docs/mjx.md, "The robot's limits"): the
@@ -182,17 +188,66 @@ def _configured(m: mujoco.MjModel, joint_limits: bool, iterations: int | None = 
     return m
 
 
+LEG_BODIES = ("l_thigh", "l_shank", "l_foot", "r_thigh", "r_shank", "r_foot")
+
+
+def _parallel_axis(mass, r):
+    """The diagonal of a point mass's inertia [kg m^2] about a point at offset ``r`` from it."""
+    r = np.asarray(r, np.float64)
+    return np.asarray(mass, np.float64)[..., None] * (np.sum(r ** 2, -1, keepdims=True) - r ** 2)
+
+
+def _scale_leg_mass(m: mujoco.MjModel, keep: float) -> mujoco.MjModel:
+    """Each leg body keeps ``keep`` of its mass and inertia; the rest moves into the torso as
+    point masses at the leg bodies' COMs of the MJCF's zero posture (legs straight), in the
+    torso's frame. The whole body's mass stays, and so does its COM in that posture; what
+    changes is only how much mass the legs carry as they swing. The torso's new inertia is
+    about its new COM along its own axes; the products of inertia that the moved masses add
+    are dropped (they cancel between the legs but for the feet's 7 mm forward offset)."""
+    if not 0.0 < keep <= 1.0:
+        raise ValueError(f"MjxParams.leg_mass_scale = {keep}: must be in (0, 1] (a massless "
+                         "leg body makes the mass matrix singular)")
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    torso = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "torso")
+    legs = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n) for n in LEG_BODIES]
+    if not np.allclose(m.body_iquat[[torso, *legs]], [1.0, 0.0, 0.0, 0.0]):
+        raise ValueError("leg_mass_scale assumes inertial frames aligned with the bodies")
+    moved = (1.0 - keep) * m.body_mass[legs]
+    at = (d.xipos[legs] - d.xpos[torso]) @ d.xmat[torso].reshape(3, 3)  # in the torso frame
+    m_t, c_t = float(m.body_mass[torso]), m.body_ipos[torso].copy()
+    c_new = (m_t * c_t + moved @ at) / (m_t + moved.sum())
+    inertia = (m.body_inertia[torso] + _parallel_axis(m_t, c_t - c_new)
+               + _parallel_axis(moved, at - c_new).sum(0))
+    m.body_mass[torso] = m_t + moved.sum()
+    m.body_ipos[torso] = c_new
+    m.body_inertia[torso] = inertia
+    m.body_mass[legs] *= keep
+    m.body_inertia[legs] *= keep
+    mujoco.mj_setConst(m, d)  # the derived constants (subtree masses, invweights)
+    return m
+
+
 def _static_model_args(mparams: MjxParams) -> tuple:
-    """What of ``mparams`` changes the model's structure or its solver's loop counts."""
-    return mparams.joint_limits, mparams.solver_iterations, mparams.ls_iterations
+    """What of ``mparams`` changes the model's structure, its masses or its solver's loop
+    counts (static: one model each)."""
+    return (mparams.joint_limits, mparams.solver_iterations, mparams.ls_iterations,
+            mparams.leg_mass_scale)
+
+
+def _build(joint_limits: bool, iterations: int | None, ls_iterations: int | None,
+           leg_mass_scale: float | None) -> mujoco.MjModel:
+    m = _configured(mujoco.MjModel.from_xml_string(_model_xml()), joint_limits, iterations,
+                    ls_iterations)
+    return m if leg_mass_scale is None else _scale_leg_mass(m, float(leg_mass_scale))
 
 
 @functools.cache
 def _mjx_model(joint_limits: bool = False, iterations: int | None = None,
-               ls_iterations: int | None = None) -> mjx.Model:
+               ls_iterations: int | None = None,
+               leg_mass_scale: float | None = None) -> mjx.Model:
     # Concrete arrays even when first called inside a trace (a cached tracer would leak).
-    c = _configured(mujoco.MjModel.from_xml_string(_model_xml()), joint_limits, iterations,
-                    ls_iterations)
+    c = _build(joint_limits, iterations, ls_iterations, leg_mass_scale)
     with jax.ensure_compile_time_eval():
         return mjx.put_model(c, impl="jax")
 
@@ -219,7 +274,7 @@ def model_for(params: Params, mparams: MjxParams) -> mjx.Model:
 
 def c_model_for(params: Params, mparams: MjxParams) -> mujoco.MjModel:
     """A fresh MuJoCo C model with the numbers of :func:`model_for` (unbatched params)."""
-    m = _configured(mujoco.MjModel.from_xml_string(_model_xml()), *_static_model_args(mparams))
+    m = _build(*_static_model_args(mparams))
     kp = np.tile(np.asarray(mparams.kp, float), 2)
     m.actuator_gainprm[:, 0] = kp
     m.actuator_biasprm[:, 1] = -kp
