@@ -32,7 +32,9 @@ baseline: how often MJX and C part on those pushes without the limits):
 instead of reading a sweep's labels. ``--iterations`` / ``--ls-iterations`` set the Newton
 solver's iterations of both engines (``MjxParams.solver_iterations``; ``--c-rows`` must have
 been run with the same), ``--mjx-iterations`` those of MJX alone (is a disagreement MJX's
-unconverged solve?):
+unconverged solve?); ``--limits`` the parts of the limits that are on (joint ranges, effort
+limits, the legs' collision; all by default), ``--mjx-limits`` those of MJX alone (which part
+moves MJX's labels?); ``--x64`` runs MJX in float64:
 
     python benchmarks/mjx_limits.py --from-sweep results/mjx_paper --pushes 128 --on-only \
         --c-rows c256.json --mjx --mjx-batch 128 --mjx-iterations 16 --out mjx16.json
@@ -168,6 +170,19 @@ def _print_agreement(rows: list[dict], folder: str, side: str, labels: dict) -> 
     return out
 
 
+LIMIT_PARTS = ("ranges", "efforts", "collision")
+
+
+def limits_on(mparams, parts):
+    """``mparams`` with the named parts of ``MjxParams.with_limits()`` on: the joint
+    ``ranges``, the ``efforts`` limit, the legs' ``collision`` criterion."""
+    full = mparams.with_limits()
+    return mparams.replace(
+        joint_limits=full.joint_limits if "ranges" in parts else mparams.joint_limits,
+        torque_max=full.torque_max if "efforts" in parts else mparams.torque_max,
+        leg_margin=full.leg_margin if "collision" in parts else mparams.leg_margin)
+
+
 def params_of(push: dict):
     from lipmjax.core.params import LandingTarget, Params
 
@@ -273,6 +288,10 @@ def main(argv=None) -> int:
                     help="line-search iterations (default: the MJCF's 8)")
     ap.add_argument("--mjx-iterations", type=int, default=None,
                     help="Newton iterations of the MJX side only (default: --iterations)")
+    ap.add_argument("--limits", nargs="+", choices=LIMIT_PARTS, default=list(LIMIT_PARTS),
+                    help="the parts of the limits that 'on' turns on (default: all)")
+    ap.add_argument("--mjx-limits", nargs="+", choices=LIMIT_PARTS, default=None,
+                    help="the parts on in the MJX runs only (default: --limits)")
     ap.add_argument("--x64", action="store_true",
                     help="MJX in float64 (jax_enable_x64), as MuJoCo C computes")
     ap.add_argument("--out", default=None)
@@ -308,8 +327,9 @@ def main(argv=None) -> int:
 
     solver = {"solver_iterations": args.iterations, "ls_iterations": args.ls_iterations}
     off = mb.MjxParams(**solver)
-    on = off.with_limits()
-    mjx_on = on.replace(solver_iterations=args.mjx_iterations or args.iterations)
+    on = limits_on(off, args.limits)
+    mjx_on = limits_on(off, args.mjx_limits or args.limits).replace(
+        solver_iterations=args.mjx_iterations or args.iterations)
     rows = []
     t0 = time.perf_counter()
     if args.c_rows:
@@ -320,7 +340,8 @@ def main(argv=None) -> int:
                              "(give the same --from-sweep, --pushes and --seed)")
         with open(args.c_rows) as f:
             theirs = json.load(f)["args"]
-        for key in ("iterations", "ls_iterations"):
+        theirs.setdefault("limits", list(LIMIT_PARTS))
+        for key in ("iterations", "ls_iterations", "limits"):
             if theirs.get(key) != getattr(args, key):
                 raise SystemExit(f"--c-rows {args.c_rows}: its C runs had --{key.replace('_', '-')} "
                                  f"{theirs.get(key)}, this run {getattr(args, key)}")

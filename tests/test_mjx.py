@@ -31,7 +31,9 @@ from mjx_common import (  # noqa: F401  (the test_* names are collected here, fo
     test_stands_and_steps_in_place,
     test_swing_foot_clears_floor,
 )
+from mujoco import mjx
 
+from lipmjax.backends.mjx.physics import step as clamp_aware_step
 from lipmjax.core.controller import Method
 from lipmjax.core.params import Params, as_arrays
 
@@ -237,6 +239,45 @@ def test_limits_option():
     q = np.asarray(jax.jit(mb.init)(p, as_arrays(off)).data.qpos[7:])
     lo, hi = c_on.jnt_range[1:, 0], c_on.jnt_range[1:, 1]
     assert np.all((q > lo) & (q < hi)), (q, lo, hi)
+
+
+_SERVO_PENDULUM = """
+<mujoco>
+  <option timestep="0.002" integrator="implicitfast"/>
+  <worldbody>
+    <body>
+      <joint name="j" type="hinge" axis="0 1 0"/>
+      <geom type="capsule" fromto="0 0 0 0 0 -0.3" size="0.02" mass="1"/>
+    </body>
+  </worldbody>
+  <actuator>
+    <position joint="j" kp="200" kv="20" forcelimited="true" forcerange="-{tau} {tau}"/>
+  </actuator>
+</mujoco>
+"""
+
+
+@pytest.mark.parametrize("tau", [0.5, 1e6])
+def test_saturated_servo_integrates_as_in_mujoco_c(tau):
+    """A position servo driven far from its target holds its effort limit: MuJoCo C's
+    implicitfast step then drops the servo's kv from the velocity derivative (its force no
+    longer depends on the velocity); lipmjax.s MJX step (physics.step) does the same, where
+    MJX's own step keeps damping the joint. Unsaturated (tau 1e6) all three agree."""
+    c = mujoco.MjModel.from_xml_string(_SERVO_PENDULUM.format(tau=tau))
+    cd = mujoco.MjData(c)
+    cd.ctrl[:] = 1.5
+    m = mjx.put_model(c, impl="jax")
+    d = mjx.put_data(c, cd)
+    ours = jax.jit(lambda d: jax.lax.fori_loop(0, 150, lambda _, x: clamp_aware_step(m, x), d))(d)
+    theirs = jax.jit(lambda d: jax.lax.fori_loop(0, 150, lambda _, x: mjx.step(m, x), d))(d)
+    for _ in range(150):
+        mujoco.mj_step(c, cd)
+    saturated = abs(cd.actuator_force[0]) >= tau
+    assert saturated == (tau < 1)
+    np.testing.assert_allclose(float(ours.qpos[0]), cd.qpos[0], rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(float(ours.qvel[0]), cd.qvel[0], rtol=1e-4, atol=1e-4)
+    gap = abs(float(theirs.qvel[0]) - cd.qvel[0])
+    assert (gap > 0.05) if saturated else (gap < 1e-4), gap
 
 
 def test_solver_iterations_and_leg_mass_options():

@@ -4,11 +4,15 @@ measured ZMP, the centre of pressure of the sole contact forces (:func:`sole_con
 
 from __future__ import annotations
 
+import contextlib
+
 import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
 from mujoco import mjx
+from mujoco.mjx._src import derivative as _mjx_derivative  # see _clamp_aware_derivative
+from mujoco.mjx._src.types import BiasType, DisableBit, DynType, GainType
 
 from lipmjax.backends.mjx.model import geometry
 
@@ -94,9 +98,62 @@ def _pushed(d: mjx.Data, force, at_com: bool = False) -> mjx.Data:
     return d
 
 
+_MJX_DERIV_SMOOTH_VEL = _mjx_derivative.deriv_smooth_vel
+
+
+def deriv_smooth_vel_clamped(m: mjx.Model, d: mjx.Data):
+    """d qfrc_smooth / d qvel as MuJoCo C computes it for the implicit integrators: MJX's
+    (mujoco-mjx 4.2.0, ``derivative.deriv_smooth_vel``) without the velocity term of every
+    actuator whose force is clamped at its ``forcerange``.
+
+    A clamped actuator's force is pinned at the bound and no longer depends on the velocity,
+    so MuJoCo C's ``mjd_actuator_vel`` skips it (``force <= range[0] || force >= range[1]``;
+    MuJoCo Warp does the same). MJX adds every actuator's ``kv`` to ``qDeriv``: a servo held
+    at its effort limit is still integrated as a damper, which damps the joints of a robot
+    whose servos saturate and made MJX recover pushes that MuJoCo C does not
+    (docs/mjx.md, "MJX against MuJoCo C with the limits on"). Without effort limits
+    (``forcerange`` +-inf) nothing is clamped and the result is MJX's, bit for bit (the
+    subtracted term is exactly zero)."""
+    qderiv = _MJX_DERIV_SMOOTH_VEL(m, d)
+    if (qderiv is None or m.opt.disableflags & DisableBit.ACTUATION
+            or not np.any(np.asarray(m.actuator_forcelimited))):
+        return qderiv
+    f = d.actuator_force
+    lo, hi = m.actuator_forcerange[:, 0], m.actuator_forcerange[:, 1]
+    clamped = jnp.asarray(m.actuator_forcelimited) & ((f <= lo) | (f >= hi))
+    bias_vel = m.actuator_biasprm[:, 2] * (m.actuator_biastype == BiasType.AFFINE)
+    gain_vel = m.actuator_gainprm[:, 2] * (m.actuator_gaintype == GainType.AFFINE)
+    ctrl = d.ctrl.at[m.actuator_dyntype != DynType.NONE].set(d.act)
+    vel = jnp.where(clamped, bias_vel + gain_vel * ctrl, 0.0)
+    moment = d._impl.actuator_moment
+    return qderiv - moment.T @ (moment * vel[:, None])
+
+
+@contextlib.contextmanager
+def _clamp_aware_derivative():
+    """While ``mjx.step`` is traced, MJX's implicit integrator reads the velocity derivative
+    from :func:`deriv_smooth_vel_clamped` (MJX looks ``derivative.deriv_smooth_vel`` up when
+    it traces ``implicit``; the original is back after the trace, so other MJX code in the
+    process is untouched). A private module of MJX, like :func:`_solver_contacts`: a
+    mujoco-mjx upgrade that moves it fails here loudly (tests/test_mjx.py checks a saturated
+    servo against MuJoCo C)."""
+    _mjx_derivative.deriv_smooth_vel = deriv_smooth_vel_clamped
+    try:
+        yield
+    finally:
+        _mjx_derivative.deriv_smooth_vel = _MJX_DERIV_SMOOTH_VEL
+
+
+def step(m: mjx.Model, d: mjx.Data) -> mjx.Data:
+    """``mjx.step`` with MuJoCo C's implicit treatment of clamped actuators
+    (:func:`deriv_smooth_vel_clamped`)."""
+    with _clamp_aware_derivative():
+        return mjx.step(m, d)
+
+
 def _substep(m: mjx.Model, d: mjx.Data, ctrl):
-    """One ``mjx.step`` with servo inputs ``ctrl``: (data, f_n (2,), sum f_n p_xy (2, 2))."""
-    d = mjx.step(m, d.replace(ctrl=ctrl))
+    """One :func:`step` with servo inputs ``ctrl``: (data, f_n (2,), sum f_n p_xy (2, 2))."""
+    d = step(m, d.replace(ctrl=ctrl))
     return (d, *sole_contact(m, d))
 
 
