@@ -278,6 +278,9 @@ def test_saturated_servo_integrates_as_in_mujoco_c(tau):
     np.testing.assert_allclose(float(ours.qvel[0]), cd.qvel[0], rtol=1e-4, atol=1e-4)
     gap = abs(float(theirs.qvel[0]) - cd.qvel[0])
     assert (gap > 0.05) if saturated else (gap < 1e-4), gap
+    if not saturated:  # nothing clamped: MJX's own step, bit for bit
+        for a, b in zip(jax.tree_util.tree_leaves(ours), jax.tree_util.tree_leaves(theirs)):
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
 def test_solver_iterations_and_leg_mass_options():
