@@ -13,8 +13,10 @@ zero-tick chunk, reduction) are timed apart: each call is waited for, its time c
 ``device`` (this removes the overlap of device compute with the host's work that a sweep has,
 so the host figure is an upper bound) and the first call of each as ``compile``.
 
-``host_ns_per_scenario`` = (wall of the run - device - compile) / scenarios (all methods): the
-time the main thread spends on the host's work; the part files are written by a thread of
+``host_ns_per_scenario`` = (wall of the run - device - compile - limits) / scenarios (all
+methods): the time the main thread spends on the host's work (``limits``: the search for each
+cell's ideal-controller limit, :func:`lipmjax.sweep.limits.cell_limits`, a device program of its
+own, timed with its inputs' preparation and its results' copy); the part files are written by a thread of
 their own while the main thread waits for the device (their serial sum is printed too).
 Run 1 starts with an empty persistent cache (``JAX_COMPILATION_CACHE_DIR``: the exported
 programs and the stored unpushed cycles), run 2 reuses it (a second run of the same study).
@@ -34,11 +36,12 @@ import tempfile
 import time
 from pathlib import Path
 
-from lipmjax.sweep import program, reference, store
+from lipmjax.sweep import limits, program, reference, store
 
 # The GPU sweep's chunk on an H100: 4,194,304 scenarios (program.auto_chunk_size)
 GPU_CHUNK = 4_194_304
 WRITER = "part files (writer thread, overlapped)"
+LIMITS = "limits (the cells' ideal-controller search, device)"
 
 
 def child(args) -> dict:
@@ -83,6 +86,9 @@ def child(args) -> dict:
     program.GridDecoder.__call__ = timed("device", program.GridDecoder.__call__, device=True)
     program.GridDecoder.__init__ = timed("decoder setup (tables, base params)",
                                         program.GridDecoder.__init__)
+    # the ideal-controller limit of every cell (lipmjax.sweep.limits, the cells table's limit
+    # columns): a search that runs on the devices, as the chunks do (on a GPU, there)
+    limits.cell_limits = timed(LIMITS, limits.cell_limits)
     # the functions are patched where the runner calls them (it imports them by name)
     runner.method_reference = timed("references (unpushed cycles)", reference.method_reference)
     runner.write_parquet_atomic = timed(WRITER, store.write_parquet_atomic)
@@ -98,7 +104,7 @@ def child(args) -> dict:
     # the part files are written by a thread of their own, beside the main thread's work
     accounted = sum(v for k, v in stages.items() if k != WRITER)
     stages["other (loop, copies, checks)"] = wall - accounted
-    host = wall - stages["device"] - stages["compile"]
+    host = wall - stages["device"] - stages["compile"] - stages.get(LIMITS, 0.0)
     serial = host + stages.get(WRITER, 0.0)
     return {"wall_s": wall, "scenarios": n, "chunk_size": manifest["chunk_size"],
             "devices": len(manifest.get("devices") or []), "stages_s": stages,

@@ -8,6 +8,7 @@ import math
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pandas as pd
 import pytest
 
 from lipmjax.core import capture, limit
@@ -173,6 +174,57 @@ def test_search_converged():
     for col in ("limit_impulse", "limit_impulse_1step"):
         gain = (big[col] - small[col]) / big[col]
         assert gain.max() < LIMIT_SEARCH_RTOL, (col, gain)
+
+
+def test_cells_searched_in_blocks_give_the_same_limits(monkeypatch):
+    """A grid's cells searched in blocks (sweep.limits.LIMIT_CELLS_PER_CALL, the search's
+    device memory bounded by the block) give each cell the limit of one call over all of them,
+    bit for bit: every cell keeps its key of the whole grid's split."""
+    from lipmjax.sweep import limits as sweep_limits
+
+    params = Params()
+    trace = sweep_limits.recorded_cycle(params, "proposed", 300)
+    rng = np.random.default_rng(5)
+    n = 300  # 384 padded: three blocks of 128, the last padded
+    args = (params, trace, rng.uniform(2.0, 2.8, n), rng.choice([0.05, 0.1, 0.3], n),
+            ["toward_swing"] * n)
+    whole = sweep_limits.cell_limits(*args)
+    monkeypatch.setattr(sweep_limits, "LIMIT_CELLS_PER_CALL", 128)
+    blocks = sweep_limits.cell_limits(*args)
+    for col, v in whole.items():
+        np.testing.assert_array_equal(blocks[col], v, err_msg=col)
+
+
+def test_limits_attached_in_streamed_batches_equal_the_table_attached_whole(tmp_path):
+    """The cells table rewritten with the limit's columns in batches (attach_parquet, host
+    memory bounded by the batch) reads back as the whole table attached at once
+    (sweep.limits.attach): the same columns, dtypes and values, rows in order."""
+    from lipmjax.sweep import limits as sweep_limits
+
+    rng = np.random.default_rng(2)
+    n = 1000
+    table = pd.DataFrame({
+        "method": pd.Categorical(rng.choice(["previous", "proposed"], n)),
+        "duration": rng.choice([0.05, 0.1], n), "onset": rng.choice([2.0, 2.1, 2.2], n),
+        "direction": "toward_swing", "impulse": rng.uniform(0, 4, n),
+        "no_fall": rng.integers(0, 5, n)})
+    lim = (table[["method", "duration", "onset", "direction"]].drop_duplicates()
+           .reset_index(drop=True))
+    lim["method"] = lim["method"].astype(str)
+    lim["limit_impulse"] = rng.uniform(1, 5, len(lim))
+    lim.loc[0, "limit_impulse"] = 0.0  # a zero limit: NaN share
+    lim["limit_impulse_1step"] = lim["limit_impulse"] / 2
+    lim["limit_steps"] = rng.integers(1, 4, len(lim))
+    path = tmp_path / "cells.parquet"
+    table.to_parquet(path, index=False)
+    want = sweep_limits.attach(pd.read_parquet(path), lim)
+    sweep_limits.attach_parquet(path, lim, batch_rows=128)  # 8 batches
+    got = pd.read_parquet(path)
+    assert list(got.columns) == list(want.columns)
+    assert got["limit_share"].isna().any()
+    for c in want.columns:
+        assert got[c].dtype == want[c].dtype, c
+    pd.testing.assert_frame_equal(got, want)
 
 
 @pytest.mark.parametrize("target", ["icp", "regulator_zmp"])

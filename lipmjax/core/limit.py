@@ -281,6 +281,14 @@ def cell_limit(onset: OnsetState, profile: PushProfile, b: Bounds, key,
 def limits(onsets: OnsetState, profiles: PushProfile, b: Bounds, key,
            search: tuple[int, int, int] | None = None) -> dict:
     """:func:`cell_limit` of every cell (leaves of ``onsets`` and ``profiles`` carry a leading
-    cell axis; ``b`` is shared; ``search`` static). Pure: callers jit."""
+    cell axis; ``b`` is shared; ``search`` static), cell i searched with the i-th of
+    ``jax.random.split(key, cells)``. Pure: callers jit."""
     keys = jax.random.split(key, profiles.rate.shape[0])
+    return limits_of_keys(onsets, profiles, b, keys, search)
+
+
+def limits_of_keys(onsets: OnsetState, profiles: PushProfile, b: Bounds, keys,
+                   search: tuple[int, int, int] | None = None) -> dict:
+    """:func:`limits` with each cell's key given (``keys``: one per cell), so that a block of
+    a grid's cells is searched exactly as in one call over all of them. Pure: callers jit."""
     return jax.vmap(lambda o, p, k: cell_limit(o, p, b, k, search))(onsets, profiles, keys)

@@ -12,6 +12,8 @@ of a table, and :func:`attach` joins its columns onto that table (``limit_impuls
 from __future__ import annotations
 
 import math
+import os
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -75,10 +77,34 @@ def onset_arrays(trace: dict, k0: np.ndarray, dt: float) -> dict:
 # compiled program (and the persistent compilation cache serves the next run)
 CELL_BLOCK = 128
 TICK_BLOCK = 16
+# at most this many cells per call of the limit search (a multiple of CELL_BLOCK): its device
+# memory grows with the cells of a call (one call over the huge sweep's 16,384 cells took the
+# process to 2.3 GB; in blocks of 512 its peak stays at the chunks', 1.4 GB: BENCHMARKS.md), so
+# a grid's cells are searched in blocks, each cell with its key of the whole grid's split
+LIMIT_CELLS_PER_CALL = 512
 
 
 def _padded(n: int, block: int) -> int:
     return max(block, -(-n // block) * block)
+
+
+def _in_blocks(fn, args, n: int, block: int | None = None) -> dict:
+    """``fn(*args)`` (leaves with a leading cell axis of ``n``) over blocks of ``block`` cells
+    (the last padded by repeating its last cell), results concatenated and cut to ``n``: the
+    search's device memory is bounded by the block, not by the grid. ``n <= block``: one call,
+    the shapes as given."""
+    import jax
+
+    block = block or LIMIT_CELLS_PER_CALL
+    if n <= block:
+        return fn(*args)
+    parts = []
+    for start in range(0, n, block):
+        def cut(a, start=start):
+            a = np.asarray(a)[start:start + block]
+            return np.concatenate([a, np.repeat(a[-1:], block - len(a), axis=0)])
+        parts.append(fn(*jax.tree_util.tree_map(cut, args)))
+    return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs)[:n], *parts)
 
 
 def cell_limits(params, trace: dict, onset, duration, direction, n_ticks: int | None = None,
@@ -118,10 +144,12 @@ def cell_limits(params, trace: dict, onset, duration, direction, n_ticks: int | 
                                  dt=col(np.full(n, dt)))
     bounds = jax.tree_util.tree_map(lambda a: jnp.asarray(a, f), limit.Bounds.of(params))
     if "limits" not in _COMPILED:
-        _COMPILED["limits"] = export_cache.jit(limit.limits, static_argnums=(4,))
+        _COMPILED["limits"] = export_cache.jit(limit.limits_of_keys, static_argnums=(4,))
     searched = tuple(search or (limit.N_RANDOM, limit.N_ROUNDS, limit.N_OFFSPRING))
-    res = jax.device_get(_COMPILED["limits"](onsets, profiles, bounds, jax.random.PRNGKey(seed),
-                                             searched))
+    keys = np.asarray(jax.random.split(jax.random.PRNGKey(seed), n + pad))
+    res = _in_blocks(lambda o, p, k: jax.device_get(_COMPILED["limits"](o, p, bounds, k,
+                                                                       searched)),
+                     (onsets, profiles, keys), n + pad)
     return {"limit_impulse": np.asarray(res["impulse"], np.float64)[:n],
             "limit_impulse_1step": np.asarray(res["impulse_1step"], np.float64)[:n],
             "limit_steps": np.asarray(res["steps"], np.int64)[:n]}
@@ -157,7 +185,7 @@ def limits_frame(cfg, table: pd.DataFrame, cycles: dict | None = None) -> pd.Dat
     runner's) saves rerunning the base one."""
 
     params_cols = [c for c in cfg.param_axes() if c in table]
-    keys = ["method", *params_cols, "duration", "onset", "direction"]
+    keys = key_columns(cfg, table.columns)
     cells = table[keys].drop_duplicates().reset_index(drop=True)
     base = cfg.base_params()
     dt = float(base.dt)
@@ -194,6 +222,42 @@ def attach(table: pd.DataFrame, lim: pd.DataFrame) -> pd.DataFrame:
         out["limit_share"] = np.where(lim_j > 0, out["impulse"].to_numpy() / np.where(
             lim_j > 0, lim_j, 1.0), np.nan)
     return out
+
+
+def key_columns(cfg, columns) -> list[str]:
+    """The columns of a table (``columns``: its names) that :func:`limits_frame` reads."""
+    return ["method", *[c for c in cfg.param_axes() if c in columns], "duration", "onset",
+            "direction"]
+
+
+def attach_parquet(path: Path, lim: pd.DataFrame, batch_rows: int = 1 << 17) -> None:
+    """:func:`attach` on the parquet table ``path`` in place, streamed in batches of
+    ``batch_rows`` rows (host memory bounded by the batch, not by the table: a cells table of
+    10^6-10^7 cells), through a temporary file and an atomic rename."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    src = pq.ParquetFile(path)
+    tmp = path.with_suffix(f".tmp{os.getpid()}")
+    if src.metadata.num_rows == 0:  # no batch to stream: the (empty) table as a whole
+        attach(pd.read_parquet(path), lim).to_parquet(tmp, index=False)
+        os.replace(tmp, path)
+        return
+    writer = None
+    try:
+        for batch in src.iter_batches(batch_size=batch_rows):
+            t = pa.Table.from_pandas(attach(batch.to_pandas(), lim), preserve_index=False)
+            if writer is None:
+                writer = pq.ParquetWriter(tmp, t.schema)
+            writer.write_table(t.cast(writer.schema))
+        assert writer is not None
+        writer.close()
+        writer = None
+        os.replace(tmp, path)
+    finally:
+        if writer is not None:
+            writer.close()
+        tmp.unlink(missing_ok=True)
 
 
 def assumptions(params) -> dict:

@@ -242,11 +242,15 @@ def write_limits(cfg: SweepConfig, out: Path, traces: dict | None = None) -> dic
     ``traces``: the base setting's unpushed rollouts already run ({method: cycle}).
     Returns the manifest's ``limit`` entry (assumptions, seconds, range per method)."""
 
+    import pyarrow.parquet as pq
+
     t0 = time.perf_counter()
-    cells = pd.read_parquet(out / "cells.parquet")
-    lim = limits.limits_frame(cfg, cells, traces)
+    path = out / "cells.parquet"
+    # only the limit's keys are read whole; the cells table is rewritten in streamed batches
+    keys = limits.key_columns(cfg, pq.read_schema(path).names)
+    lim = limits.limits_frame(cfg, pd.read_parquet(path, columns=keys), traces)
     write_parquet_atomic(lim, out / "limits.parquet")
-    write_parquet_atomic(limits.attach(cells, lim), out / "cells.parquet")
+    limits.attach_parquet(path, lim)
     per_method = {m: {"impulse_min": float(g["limit_impulse"].min()),
                       "impulse_max": float(g["limit_impulse"].max()),
                       "impulse_1step_min": float(g["limit_impulse_1step"].min()),
