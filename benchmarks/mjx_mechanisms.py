@@ -118,6 +118,9 @@ def main(argv=None) -> int:
             if key == "leg_mass_scale":  # static: another model, another program
                 mp = mp.replace(leg_mass_scale=float(value[0]))
                 continue
+            if key == "push_estimate":  # static: another program
+                mp = mp.replace(push_estimate=bool(value[0]))
+                continue
             mp = mp.replace(**{key: np.asarray(value if len(value) > 1 else value[0], np.float64)})
         mparams = as_arrays(mp)
         t0 = time.time()

@@ -80,3 +80,28 @@ def test_diverging_physics_is_frozen_without_nan():
     o, _ = res
     assert np.all(o.fell) and np.all(o.criterion == Criterion.DIVERGED)
     assert all_finite(res)
+
+
+@pytest.mark.timeout(300)
+def test_push_estimate_sees_a_constant_push():
+    """MjxParams(push_estimate=True): the controller's estimate of the external force from its
+    sensors (observer.estimate_push: the momentum rate less the LIPM's ground force from the
+    measured ZMP). Unpushed it stays near zero; under a constant lateral 4 N push at the
+    torso's COM it reads about the LIPM-equivalent force, 4 N x (1 + h / z0) = 5.5 N with the
+    push 0.1 m above the whole-body COM (docs/results.md, "What decides the gap"), pointing
+    along the push; the robot stands."""
+    import jax
+
+    from lipmjax.backends import mjx as mb
+    from lipmjax.core.params import Params, as_arrays, stack
+
+    p0 = Params()
+    ps = [p0.replace(push=p0.push.replace(magnitude=m, duration=5.0, onset=1.5, direction=90.0,
+                                         toward_swing=False)) for m in (0.0, 4.0)]
+    mp = as_arrays(mb.MjxParams(push_estimate=True))
+    fn = jax.jit(lambda p: jax.vmap(lambda q: mb.rollout(q, Method.PREVIOUS, 220, False, mp)[:2])(p))
+    state, out = fn(stack(ps))
+    est = np.asarray(state.force_est)
+    assert not np.any(np.asarray(out.fell))
+    assert np.all(np.abs(est[0]) < 1.0), est[0]
+    assert abs(est[1, 0]) < 1.0 and 4.0 < est[1, 1] < 7.0, est[1]

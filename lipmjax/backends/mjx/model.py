@@ -72,6 +72,11 @@ class MjxParams(Struct):
         (:func:`_scale_leg_mass`), so the whole body's mass and standing COM stay and only the
         legs' own inertia as they swing changes: the rigid side of the swing-leg mechanism
         (docs/results.md, "What decides the gap"). None: the MJCF's masses.
+      push_estimate: static bool, the controller estimates the external horizontal force from
+        its sensors (:func:`~lipmjax.backends.mjx.observer.estimate_push`) and its COM-ZMP
+        reference model integrates it, so that the reference and the observer follow a push
+        as it acts instead of within ``obs_tau``. Off by default (the paper's reference model).
+      push_est_tau: () [s] time constant of the first-order filter of that estimate.
     """
 
     kp: Any = _vec(800.0, 800.0, 800.0, 800.0, 800.0)
@@ -93,6 +98,8 @@ class MjxParams(Struct):
     solver_iterations: int | None = static_field(default=None)
     ls_iterations: int | None = static_field(default=None)
     leg_mass_scale: float | None = static_field(default=None)
+    push_estimate: bool = static_field(default=False)
+    push_est_tau: Any = 0.01
 
     def with_limits(self) -> MjxParams:
         """These parameters with mighty's limits on (docs/mjx.md, "The robot's limits"): the

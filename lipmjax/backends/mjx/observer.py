@@ -98,7 +98,25 @@ def controller_input(params: Params, state: MjxState, mparams: MjxParams):
     return com_obs, vel_obs, com_in, vel_in
 
 
-def desired_com(com_obs, vel_obs, zmp, params: Params):
+def estimate_push(force_est, meas0: Measured, meas1: Measured, zmp_meas, params: Params,
+                  mparams: MjxParams):
+    """The external horizontal force [N] (2,) over a tick, from the sensors: the whole body's
+    momentum rate, m (v1 - v0) / dt from the measured COM velocities at the tick's start and
+    end, less what the ground gave, m zeta^2 (x - p) with the measured COM x (the tick's
+    mean) and the measured ZMP p (the LIPM's ground force, eqs. 1-2), through a first-order
+    filter of time constant ``push_est_tau`` from the last estimate ``force_est``. What the
+    LIPM's ground force misses (the swing leg's angular momentum, the COM's height changes)
+    enters the estimate as noise; the filter takes the fast part out."""
+    robot, dt = params.robot, params.dt
+    zeta0 = dynamics.zeta(robot.g, robot.z0)
+    acc = (meas1.com_vel[:2] - meas0.com_vel[:2]) / dt
+    x = 0.5 * (meas0.com_pos[:2] + meas1.com_pos[:2])
+    raw = robot.mass * (acc - zeta0 ** 2 * (x - zmp_meas))
+    k = 1.0 - jnp.exp(-dt / mparams.push_est_tau)
+    return force_est + k * (raw - force_est)
+
+
+def desired_com(com_obs, vel_obs, zmp, params: Params, force=None):
     """The desired COM at the end of the tick from the saturated desired ZMP ``zmp``.
 
     The COM-ZMP reference model (eqs. 1-2, exact step :func:`lipmjax.core.dynamics.lipm_step`, the
@@ -107,11 +125,14 @@ def desired_com(com_obs, vel_obs, zmp, params: Params):
     observer"; the correction of :func:`observe_com` plays that role: a persistent difference
     between the model and the robot (a push, servo sag, contact compliance) is absorbed into
     the reference within about tau, while within a tick the reference is the LIPM's own
-    motion, which the servos can only realise by putting the real ZMP at ``zmp``. Restarting
+    motion, which the servos can only realise by putting the real ZMP at ``zmp``. ``force``
+    (2,) [N]: an estimated external force the model integrates too (``MjxParams.push_estimate``,
+    :func:`estimate_push`); None: no force, the paper's model. Restarting
     the model from the measured COM every tick (tau -> 0) asks the servos for the motion the
     robot already has and does not move the ZMP at all (docs/mjx.md).
     """
     robot = params.robot
     zeta0 = dynamics.zeta(robot.g, robot.z0)
-    return dynamics.lipm_step(com_obs, vel_obs, zmp, jnp.zeros_like(zmp), robot.mass, zeta0,
+    force = jnp.zeros_like(zmp) if force is None else force
+    return dynamics.lipm_step(com_obs, vel_obs, zmp, force, robot.mass, zeta0,
                               params.dt)  # elementwise: (2,) arrays

@@ -19,6 +19,7 @@ from lipmjax.backends.mjx.model import MjxParams, c_model_for, geometry, model_f
 from lipmjax.backends.mjx.observer import (
     controller_input,
     desired_com,
+    estimate_push,
     measure,
     measure_c,
 )
@@ -149,7 +150,7 @@ def start_state(params: Params, data: mjx.Data, meas: Measured) -> MjxState:
         feet=nominal_feet(params, dtype), zmp=meas.com_pos[:2],
         push_dir=push.fixed_direction(params.push).array().astype(dtype),
         tick=jnp.array(0, jnp.int32),
-        outcome=outcome_lib.init_outcome(dtype))
+        outcome=outcome_lib.init_outcome(dtype), force_est=jnp.zeros(2, dtype))
 
 
 def plan(params: Params, state: MjxState, method: MethodLike, mparams: MjxParams = MjxParams()) -> Plan:
@@ -163,7 +164,8 @@ def plan(params: Params, state: MjxState, method: MethodLike, mparams: MjxParams
     # observe; the controller (on the observed COM); the desired COM
     com_obs, vel_obs, com_in, vel_in = controller_input(params, state, mparams)
     feet, cmd = control(params, method, Vec2.of(com_in), Vec2.of(vel_in), state.feet)
-    com_des, vel_des = desired_com(com_obs, vel_obs, cmd.zmp.array(), params)
+    com_des, vel_des = desired_com(com_obs, vel_obs, cmd.zmp.array(), params,
+                                   state.force_est if mparams.push_estimate else None)
 
     # pelvis target, leg IK to the controller's feet, servo inputs
     torso = torso_target(com_des, state.com_offset, robot.z0)
@@ -205,9 +207,11 @@ def complete_tick(params: Params, state: MjxState, pl: Plan, data, meas: Measure
         impulse=Vec2.of(pl.force * dt),
         params=params,
     )
+    force_est = (estimate_push(state.force_est, state.meas, meas, zmp_meas, params, mparams)
+                 if mparams.push_estimate else state.force_est)
     new = MjxState(data=data, meas=meas, com_des=pl.com_des, vel_des=pl.vel_des, ctrl=pl.ctrl,
                    com_offset=pl.com_offset, feet=feet, zmp=zmp_meas, push_dir=pl.push_dir,
-                   tick=state.tick + 1, outcome=out)
+                   tick=state.tick + 1, outcome=out, force_est=force_est)
     keep = state.outcome.fell | ~finite
     frozen = jax.tree_util.tree_map(lambda old, nw: jnp.where(keep, old, nw), state, new)
     outcome = jax.tree_util.tree_map(lambda old, nw: jnp.where(state.outcome.fell, old, nw),

@@ -54,6 +54,8 @@ class MjxState(Struct):
       push_dir: (2,) [-] world, unit direction of the push (fixed at its onset).
       tick: () int32, number of ticks done; time is tick * dt.
       outcome: the :class:`~lipmjax.core.outcome.Outcome` accumulated so far.
+      force_est: (2,) [N] world, the estimated external horizontal force over the last tick
+        (``MjxParams.push_estimate``; zeros without it).
     """
 
     data: mjx.Data
@@ -67,3 +69,4 @@ class MjxState(Struct):
     push_dir: jnp.ndarray
     tick: jnp.ndarray
     outcome: Outcome
+    force_est: jnp.ndarray
