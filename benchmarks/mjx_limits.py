@@ -292,6 +292,8 @@ def main(argv=None) -> int:
                     help="the parts of the limits that 'on' turns on (default: all)")
     ap.add_argument("--mjx-limits", nargs="+", choices=LIMIT_PARTS, default=None,
                     help="the parts on in the MJX runs only (default: --limits)")
+    ap.add_argument("--push-estimate", action="store_true",
+                    help="the controller's push estimate on (MjxParams.push_estimate), both engines")
     ap.add_argument("--x64", action="store_true",
                     help="MJX in float64 (jax_enable_x64), as MuJoCo C computes")
     ap.add_argument("--out", default=None)
@@ -325,7 +327,8 @@ def main(argv=None) -> int:
             x = {**x, "onset": x["onset_by_method"][method]}
         return params_of({k: x[k] for k in ("magnitude", "duration", "onset", "target")})
 
-    solver = {"solver_iterations": args.iterations, "ls_iterations": args.ls_iterations}
+    solver = {"solver_iterations": args.iterations, "ls_iterations": args.ls_iterations,
+              "push_estimate": args.push_estimate}
     off = mb.MjxParams(**solver)
     on = limits_on(off, args.limits)
     mjx_on = limits_on(off, args.mjx_limits or args.limits).replace(
@@ -341,7 +344,8 @@ def main(argv=None) -> int:
         with open(args.c_rows) as f:
             theirs = json.load(f)["args"]
         theirs.setdefault("limits", list(LIMIT_PARTS))
-        for key in ("iterations", "ls_iterations", "limits"):
+        theirs.setdefault("push_estimate", False)
+        for key in ("iterations", "ls_iterations", "limits", "push_estimate"):
             if theirs.get(key) != getattr(args, key):
                 raise SystemExit(f"--c-rows {args.c_rows}: its C runs had --{key.replace('_', '-')} "
                                  f"{theirs.get(key)}, this run {getattr(args, key)}")
