@@ -313,6 +313,8 @@ def test_solver_iterations_and_leg_mass_options():
                                c1.body_mass, rtol=1e-6)
     with pytest.raises(ValueError, match="leg_mass_scale = 0.0: must be in"):
         mb.c_model_for(p, base.replace(leg_mass_scale=0.0))
+    with pytest.raises(ValueError, match="solver_iterations = 0: must be an integer >= 1"):
+        mb.c_model_for(p, base.replace(solver_iterations=0))
 
 
 @pytest.mark.timeout(60)

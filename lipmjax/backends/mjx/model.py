@@ -188,6 +188,11 @@ def _configured(m: mujoco.MjModel, joint_limits: bool, iterations: int | None = 
     the ranges with ``limited="false"``, so the default model has no limit rows; and the
     solver's iterations where given (None: the MJCF's)."""
     m.jnt_limited[1:] = bool(joint_limits)  # joint 0 is the free joint (no limits)
+    for name, value in (("solver_iterations", iterations), ("ls_iterations", ls_iterations)):
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int)
+                                  or value < 1):
+            raise ValueError(f"MjxParams.{name} = {value!r}: must be an integer >= 1, or None "
+                             "for the MJCF's")
     if iterations is not None:
         m.opt.iterations = int(iterations)
     if ls_iterations is not None:
