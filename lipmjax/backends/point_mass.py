@@ -289,6 +289,11 @@ def _bits(leaf):
     return leaf
 
 
+def _vmapped_tick(in_axes, method: MethodLike):
+    """:func:`step` (no trace) vmapped over a batch of params (``in_axes``) and of states."""
+    return jax.vmap(lambda p, s: step(p, s, method)[0], in_axes=(in_axes, 0))
+
+
 def shared_prefix(params: Params, in_axes, method: MethodLike, n_steps: int) -> Prefix:
     """The unpushed ticks of a batch, run once for all of its scenarios.
 
@@ -298,10 +303,11 @@ def shared_prefix(params: Params, in_axes, method: MethodLike, n_steps: int) -> 
     therefore run the same ticks 0 .. k - 1, where k is the batch's earliest onset tick, and
     so reach the same state (the sweep's pushes, which differ only in the push, spend a
     settling time and a phase of the gait there: a third of the default sweep's ticks). This
-    runs those ticks once, on the batch's first scenario; :func:`_scan_vmapped` starts every
-    scenario from that state at tick k, each with its own push direction. The same operations
-    in the same order give the same bits (tests/test_point_mass.py). A batch whose scenarios
-    differ elsewhere (a jittered initial state, a swept gain) shares nothing: ``ticks`` 0."""
+    runs those ticks once, on the batch's first ``PREFIX_ROWS`` scenarios vmapped as the batch
+    is, and keeps the first one's state; :func:`_scan_vmapped` starts every scenario from that
+    state at tick k, each with its own push direction. The same operations in the same vector
+    code give the same bits (tests/test_kernel.py). A batch whose scenarios differ elsewhere (a
+    jittered initial state, a swept gain) shares nothing: ``ticks`` 0."""
     flat, treedef = jax.tree_util.tree_flatten_with_path(params)
     axes = treedef.flatten_up_to(in_axes)  # type: ignore[attr-defined]  # (not in jax's stubs)
     same = jnp.array(True)
@@ -317,7 +323,7 @@ def shared_prefix(params: Params, in_axes, method: MethodLike, n_steps: int) -> 
     onset_tick = jnp.floor(push.in_ticks(params.push.onset, params.dt))
     k = jnp.clip(jnp.min(onset_tick), 0, n_steps)
     k = jnp.where(same & jnp.isfinite(k), k, 0).astype(jnp.int32)
-    tick = jax.vmap(lambda p, s: step(p, s, method)[0], in_axes=(in_axes, 0))
+    tick = _vmapped_tick(in_axes, method)
     state = jax.lax.fori_loop(0, k, lambda _, s: tick(rows, s),
                               jax.vmap(init, in_axes=(in_axes,))(rows))
     return Prefix(state=jax.tree_util.tree_map(lambda x: x[0], state), ticks=k)
@@ -331,7 +337,7 @@ def _scan_vmapped(params: Params, in_axes, method: MethodLike, n_steps: int,
     at its tick, with its own push direction, and runs the remaining ticks. Returns (final
     State, Outcome), batched."""
     state = jax.vmap(init, in_axes=(in_axes,))(params)
-    tick = jax.vmap(lambda p, s: step(p, s, method)[0], in_axes=(in_axes, 0))
+    tick = _vmapped_tick(in_axes, method)
     if prefix is None:
         state, _ = jax.lax.scan(lambda s, _: (tick(params, s), None), state, None,
                                 length=n_steps)

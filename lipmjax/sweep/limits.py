@@ -92,7 +92,9 @@ def _in_blocks(fn, args, n: int, block: int | None = None) -> dict:
     """``fn(*args)`` (leaves with a leading cell axis of ``n``) over blocks of ``block`` cells
     (the last padded by repeating its last cell), results concatenated and cut to ``n``: the
     search's device memory is bounded by the block, not by the grid. ``n <= block``: one call,
-    the shapes as given."""
+    the shapes as given. A host loop rather than ``point_mass.map_blocks`` (a ``lax.map``
+    inside one program): every grid above a block runs the one program of the block's shape,
+    which the persistent cache keeps across grids."""
     import jax
 
     block = block or LIMIT_CELLS_PER_CALL
