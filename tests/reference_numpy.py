@@ -172,11 +172,13 @@ def reference_rollout(params, method: str, n_steps: int) -> dict:
     zeta = math.sqrt(g / z0)  # eq. (3)
     # the optional plant terms (model.md "Plant terms"); an absent section is all off
     pl = params.plant
-    obs_tau, track_omega, zmp_tau, push_height = (
-        (0.0, 0.0, 0.0, 0.0) if pl is None else
-        (_f(pl.obs_tau), _f(pl.track_omega), _f(pl.zmp_tau), _f(pl.push_height)))
+    obs_tau, track_omega, zmp_tau, push_height, swing_mass, swing_tau = (
+        (0.0,) * 6 if pl is None else
+        (_f(pl.obs_tau), _f(pl.track_omega), _f(pl.zmp_tau), _f(pl.push_height),
+         _f(pl.swing_mass), _f(pl.swing_tau)))
     k_obs = 1.0 - math.exp(-dt / obs_tau) if obs_tau > 0.0 else 1.0
     k_zmp = 1.0 - math.exp(-dt / zmp_tau) if zmp_tau > 0.0 else 1.0
+    k_swing = 1.0 - math.exp(-dt / swing_tau) if swing_tau > 0.0 else 1.0
     c_p, c_d = 1.0 + track_omega**2 / zeta**2, 2.0 * track_omega / zeta**2
 
     # state (model.md "State")
@@ -198,6 +200,7 @@ def reference_rollout(params, method: str, n_steps: int) -> dict:
     sat_time, peak_icp_out = 0.0, 0.0
 
     pred_com, pred_vel, real_zmp = list(com), list(vel), list(com)  # the plant terms' state
+    leg_acc = [0.0, 0.0]  # the swing leg's lagged acceleration (plant.swing_tau)
     rec_com, rec_vel, rec_feet = [tuple(com)], [tuple(vel)], [[list(f) for f in feet]]
     rec_zmp, rec_zdes, rec_pivot, rec_force = [], [], [], []
 
@@ -370,14 +373,21 @@ def reference_rollout(params, method: str, n_steps: int) -> dict:
         # 11. the realised ZMP (plant.track_omega, plant.zmp_tau: tracking of the observer's
         # model, a lag, then the nearest point of S), the push felt (plant.push_height), and
         # the exact integration of eqs. (1)-(2) of the true state with them held
+        # plant.swing_mass: the soles' horizontal acceleration over the tick (a grounded sole is
+        # at rest), lagged by plant.swing_tau, costs the ZMP swing_mass a / zeta^2: the ground's
+        # ZMP is the lagged one plus that, in S, and the COM's is the ground's less it
+        commanded = [sum(new_fvel[i][j] - fvel[i][j] for i in range(2)) / dt for j in range(2)]
+        new_leg_acc = [leg_acc[j] + k_swing * (commanded[j] - leg_acc[j]) for j in range(2)]
+        shift = [swing_mass * new_leg_acc[j] / zeta**2 for j in range(2)]
         realised = zmp
-        if track_omega > 0.0 or zmp_tau > 0.0:
+        if track_omega > 0.0 or zmp_tau > 0.0 or swing_mass > 0.0:
             wanted = list(zmp)
             if track_omega > 0.0:
                 wanted = [zmp[j] + c_p * (true_com[j] - com[j]) + c_d * (true_vel[j] - vel[j])
                           for j in range(2)]
             lagged = [real_zmp[j] + k_zmp * (wanted[j] - real_zmp[j]) for j in range(2)]
-            realised, _ = _project(lagged, region)
+            ground, _ = _project([lagged[j] + shift[j] for j in range(2)], region)
+            realised = [ground[j] - shift[j] for j in range(2)]
         felt = force if push_height == 0.0 else tuple(f * (1.0 + push_height / z0) for f in force)
         ncom, nvel = [0.0, 0.0], [0.0, 0.0]
         npred, npred_vel = [0.0, 0.0], [0.0, 0.0]
@@ -423,6 +433,7 @@ def reference_rollout(params, method: str, n_steps: int) -> dict:
             code = 1 if not reach_ok else 2 if overlap else 0
             com, vel, feet, fvel = ncom, nvel, new_feet, new_fvel
             pred_com, pred_vel, real_zmp = npred, npred_vel, list(realised)
+            leg_acc = new_leg_acc
             pivot, push_dir, air = new_pivot, new_dir, new_air
             if code:
                 fell, fall_time, criterion = True, t1, code

@@ -31,7 +31,8 @@ N_TICKS = 500
 COM_EPS = 1e-5
 # [-] float64 rounding of the lag's recursion over 50 ticks
 LAG_EPS = 1e-12
-PLANT = ("plant.obs_tau", "plant.track_omega", "plant.zmp_tau", "plant.push_height")
+PLANT = ("plant.obs_tau", "plant.track_omega", "plant.zmp_tau", "plant.push_height",
+         "plant.swing_mass", "plant.swing_tau")
 
 
 def _pushed(**plant_terms) -> Params:
@@ -59,6 +60,9 @@ def test_the_section_is_optional_and_its_leaves_are_parameters():
     ("plant.obs_tau", 11.0, "in [0, 10]"),
     ("plant.track_omega", -1.0, "in [0, 1000]"),
     ("plant.push_height", 2.0, "in [0, 1]"),
+    ("plant.swing_mass", 0.6, "in [0, 0.5]"),
+    ("plant.swing_mass", -0.1, "in [0, 0.5]"),
+    ("plant.swing_tau", -0.01, "in [0, 10]"),
 ])
 def test_out_of_range_values_are_refused_naming_field_value_and_range(name, value, allowed):
     with pytest.raises(ParameterError) as err:
@@ -137,6 +141,74 @@ def test_realised_zmp_stays_in_the_support_region(x64):
     z = plant.realised_zmp(terms, 0.01, centre, centre, region, Vec2(one * 0.0, one * 0.1),
                            Vec2(one * 0.0, one * 0.0), math.sqrt(9.8 / 0.26))
     assert float(z.y) == pytest.approx(0.04) and float(z.x) == 0.0
+
+
+def _region(one):
+    """One sole at the origin, half sizes 0.05 x 0.04 m."""
+    centre = Vec2(one * 0.0, one * 0.0)
+    return support.support_region(centre, centre, jnp.bool_(False), Vec2(one * 0.05, one * 0.04))
+
+
+def test_swing_shift_is_the_lagged_acceleration_times_the_mass(x64):
+    """The leg's acceleration follows the sole's commanded one through the exact first-order
+    lag, keeps its integral (the momentum the leg exchanges), and costs the ZMP mu a / zeta^2."""
+    tau, dt, mu, zeta = 0.02, 0.01, 0.1, math.sqrt(9.8 / 0.26)
+    p = set_by_name(set_by_name(Params(), "plant.swing_mass", mu), "plant.swing_tau", tau)
+    terms = as_arrays(p).plant
+    one = jnp.float64(1.0)
+    rest, moving = Vec2(one * 0.0, one * 0.0), Vec2(one * 0.0, one * 0.5)
+    acc, total = rest, 0.0
+    for k in range(200):  # the sole jumps to 0.5 m/s in the first tick, then holds it
+        acc, shift = plant.swing_shift(terms, dt, acc, rest if k == 0 else moving, moving, zeta)
+        commanded = 0.5 / dt  # the first tick's commanded acceleration
+        assert float(acc.y) == pytest.approx(commanded * math.exp(-k * dt / tau)
+                                             * (1.0 - math.exp(-dt / tau)), rel=1e-12)
+        assert float(shift.y) == pytest.approx(mu * float(acc.y) / zeta**2, rel=1e-12)
+        assert float(acc.x) == 0.0
+        total += float(acc.y) * dt
+    assert total == pytest.approx(0.5, rel=1e-9)  # the velocity change, kept by the lag
+
+
+def test_swing_leg_costs_only_what_the_sole_cannot_give(x64):
+    """Inside the support region the servos pay for the swing leg: the COM's ZMP is the
+    commanded one. At the region's edge the ground gives the edge and the COM's ZMP is the
+    edge less the leg's shift: the COM feels mu a where the sole cannot pay."""
+    terms = as_arrays(set_by_name(Params(), "plant.swing_mass", 0.1)).plant
+    one = jnp.float64(1.0)
+    region, zero = _region(one), Vec2(one * 0.0, one * 0.0)
+    zeta = math.sqrt(9.8 / 0.26)
+    cmd = Vec2(one * 0.01, one * 0.02)
+    small = Vec2(one * 0.0, one * 0.01)  # 0.03 m with the command: inside the sole
+    z = plant.realised_zmp(terms, 0.01, cmd, cmd, region, zero, zero, zeta, small)
+    assert float(z.x) == pytest.approx(0.01) and float(z.y) == pytest.approx(0.02)
+    large = Vec2(one * 0.0, one * 0.05)  # 0.07 m: beyond the sole's edge at 0.04 m
+    z = plant.realised_zmp(terms, 0.01, cmd, cmd, region, zero, zero, zeta, large)
+    assert float(z.x) == pytest.approx(0.01) and float(z.y) == pytest.approx(0.04 - 0.05)
+    # the term off: the shift of a sole with no mass is 0, and the command is returned as it is
+    off = as_arrays(set_by_name(Params(), "plant.swing_tau", 0.02)).plant
+    acc, shift = plant.swing_shift(off, 0.01, zero, zero, Vec2(one * 0.0, one * 1.0), zeta)
+    assert float(shift.y) == 0.0 and float(acc.y) > 0.0
+    z = plant.realised_zmp(off, 0.01, cmd, cmd, region, zero, zero, zeta, shift)
+    assert float(z.x) == 0.01 and float(z.y) == 0.02
+
+
+def test_swing_leg_reaction_weakens_the_point_mass():
+    """A heavy swing leg costs the point mass robustness wherever its ZMP is saturated: with
+    the leg's reaction on (mu = 0.2, lag 0.02 s) a 25 N x 0.1 s push drives the ICP further
+    outside the support region, and a 35 N one that the paper's model recovers fells it; the
+    unpushed gait stays a gait."""
+    base = set_by_name(Params(), "push.magnitude", 0.0)
+    _, out = _ROLLOUT(as_arrays(set_by_name(base, "plant.swing_mass", 0.2)))
+    assert not bool(out.fell) and int(out.steps) >= 4
+
+    def pushed(magnitude, **terms):
+        return _ROLLOUT(as_arrays(set_by_name(_pushed(**terms), "push.magnitude", magnitude)))[1]
+
+    light, heavy = pushed(25.0, obs_tau=0.0), pushed(25.0, swing_mass=0.2, swing_tau=0.02)
+    assert not bool(light.fell) and not bool(heavy.fell)
+    assert float(heavy.peak_icp_out) > float(light.peak_icp_out) + 0.01
+    assert not bool(pushed(35.0, obs_tau=0.0).fell)
+    assert bool(pushed(35.0, swing_mass=0.2, swing_tau=0.02).fell)
 
 
 def test_tracking_gains_place_a_double_pole():

@@ -122,9 +122,11 @@ def test_jax_matches_reference(jax_rollouts, scenario, method, name):
 
 
 # (e) a 15 N toward-swing push on a point mass with every plant term on (docs/model.md "Plant
-# terms"): the observer, the servos' tracking of its model, the ZMP lag and the lever arm
-PLANT = Params(push=PUSH_TOWARD_SWING.replace(magnitude=15.0), plant=Plant(obs_tau=0.2, track_omega=20.0, zmp_tau=0.02,
-                                                   push_height=0.05))
+# terms"): the observer, the servos' tracking of its model, the ZMP lag, the lever arm and the
+# swing leg's reaction
+PLANT = Params(push=PUSH_TOWARD_SWING.replace(magnitude=15.0), plant=Plant(
+    obs_tau=0.2, track_omega=20.0, zmp_tau=0.02, push_height=0.05, swing_mass=0.1,
+    swing_tau=0.02))
 
 
 @pytest.mark.parametrize("method,name", METHODS, ids=[n for _, n in METHODS])

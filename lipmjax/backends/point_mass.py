@@ -122,9 +122,13 @@ def step(params: Params, state: State, method: MethodLike, record: bool = False)
     zmp = cmd.zmp
     if terms is not None and pstate is not None:
         # the realised ZMP; the observer's prediction of the next tick
+        # the swing leg's reaction (its sole's acceleration over this tick, lagged)
+        swing_acc, shift = plant.swing_shift(terms, dt, pstate.swing_acc,
+                                             state.stance.swing_vel.xy, stance.swing_vel.xy,
+                                             zeta0)
         zmp = plant.realised_zmp(terms, dt, pstate.zmp, cmd.zmp, cmd.region,
-                                 state.com_pos - obs_pos, state.com_vel - obs_vel, zeta0)
-        pstate = plant.predict(obs_pos, obs_vel, cmd.zmp, zmp, robot.mass, zeta0, dt)
+                                 state.com_pos - obs_pos, state.com_vel - obs_vel, zeta0, shift)
+        pstate = plant.predict(obs_pos, obs_vel, cmd.zmp, zmp, swing_acc, robot.mass, zeta0, dt)
 
     # push (its direction rule sees the soles at the tick's start, labelled by this tick's
     # pivot), then the exact integration of eqs. (1)-(2) with the ZMP and force held

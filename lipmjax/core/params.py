@@ -263,12 +263,24 @@ class Plant(Struct):
       push_height: () [m] height of the push's point of application above the COM (the MJX
         backend pushes the torso's COM, about 0.1 m above the whole-body COM); the COM then feels
         the force times 1 + push_height / z0. 0: the push acts at the COM.
+      swing_mass: () [-] the swing leg's reaction: the fraction of the robot's mass that moves
+        with the swing sole, near the floor (mighty's legs carry 2.43 of its 5.53 kg, and a
+        leg's COM follows about half its sole's motion). The servos keep the whole body's COM
+        on its model, so the ZMP must also pay for the sole's acceleration a: the body's ZMP is
+        the realised one less swing_mass a / zeta^2, and where the support region cannot give
+        that the COM feels it (:func:`lipmjax.core.plant.swing_shift`). 0: massless feet.
+      swing_tau: () [s] time constant of the first-order lag through which the sole's
+        commanded acceleration reaches the leg (the rigid leg follows its references through
+        servos, not in one tick); the lag keeps the acceleration's integral, the momentum the
+        leg exchanges. 0: the commanded sole's own acceleration. Meaningful with swing_mass > 0.
     """
 
     obs_tau: Leaf = real(0.0, "s", low=0.0, high=10.0)
     track_omega: Leaf = real(0.0, "1/s", low=0.0, high=1000.0)
     zmp_tau: Leaf = real(0.0, "s", low=0.0, high=10.0)
     push_height: Leaf = real(0.0, "m", low=0.0, high=1.0)
+    swing_mass: Leaf = real(0.0, "-", low=0.0, high=0.5)
+    swing_tau: Leaf = real(0.0, "s", low=0.0, high=10.0)
 
 
 @jax.tree_util.register_pytree_node_class

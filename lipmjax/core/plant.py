@@ -9,6 +9,9 @@ point-mass tick, in its order:
   of the observer's model (``plant.track_omega``: the body is position-controlled to follow
   the model, so its ZMP moves to reject what the model does not know, a push), lagged by a
   first-order lag (``plant.zmp_tau``), always inside the support region;
+- :func:`swing_shift`: the swing leg's reaction (``plant.swing_mass``, lagged by
+  ``plant.swing_tau``): the ZMP the servos must add to pay for the swing sole's acceleration,
+  which :func:`realised_zmp` adds before the support region's bound and takes off after it;
 - :func:`push_lever`: a push applied ``plant.push_height`` above the COM to a body that does not
   rotate acts on the COM as the force scaled by 1 + h / z0;
 - :func:`predict`: the observer's prediction of the next tick (eqs. 1-2 driven by the commanded
@@ -36,16 +39,21 @@ class PlantState(Struct):
         before the first tick: standing, the ZMP is under the COM).
       pred_pos: Vec2 [m] world, the observer's prediction of the COM at this tick's start.
       pred_vel: Vec2 [m/s] world, the same for the COM velocity.
+      swing_acc: Vec2 [m/s^2] world, the swing leg's acceleration of the last tick (the state
+        of the ``swing_tau`` lag; 0 at the start: the feet at rest).
     """
 
     zmp: Vec2
     pred_pos: Vec2
     pred_vel: Vec2
+    swing_acc: Vec2
 
 
 def init(com_pos: Vec2, com_vel: Vec2) -> PlantState:
-    """Standing still at the start: the ZMP under the COM, the observer on the true state."""
-    return PlantState(zmp=com_pos, pred_pos=com_pos, pred_vel=com_vel)
+    """Standing still at the start: the ZMP under the COM, the observer on the true state, the
+    feet at rest."""
+    return PlantState(zmp=com_pos, pred_pos=com_pos, pred_vel=com_vel,
+                      swing_acc=com_vel * 0.0)
 
 
 def lag_gain(tau, dt):
@@ -76,9 +84,29 @@ def tracking_gains(omega, zeta0):
     return 1.0 + omega**2 / zeta0**2, 2.0 * omega / zeta0**2
 
 
+def swing_shift(terms, dt, last_acc: Vec2, vel_old: Vec2, vel_new: Vec2, zeta0):
+    """The swing leg's reaction on the ZMP (``swing_mass`` = mu, ``swing_tau``).
+
+    The sole's commanded acceleration over the tick, (vel_new - vel_old) / dt (horizontal;
+    the landing foot's stop and the lift of the other are in it: a grounded sole is at rest),
+    reaches the leg through a first-order lag, a_k = a_(k-1) + (1 - exp(-dt / tau))
+    (commanded - a_(k-1)), which keeps its integral. With a mass fraction mu moving with the
+    sole near the floor and the rest at z0, the moment balance about the ZMP p gives
+    p = x - xdd / zeta^2 + mu a / zeta^2 (docs/model.md, "Plant terms"): the servos, which keep
+    the whole body's COM on its model, must realise mu a / zeta^2 more than the COM-ZMP model
+    asks; the part the support region cannot give is felt by the COM.
+
+    Returns (a, shift): the leg's acceleration (the lag's next state) and mu a / zeta^2 [m],
+    both Vec2 (0 with ``swing_mass`` = 0).
+    """
+    k = lag_gain(terms.swing_tau, dt)
+    acc = last_acc + ((vel_new - vel_old) * (1.0 / dt) - last_acc) * k
+    return acc, acc * (terms.swing_mass / zeta0**2)
+
+
 def realised_zmp(terms, dt, last: Vec2, zmp_cmd: Vec2, region: support.SupportRegion,
-                 err_pos: Vec2, err_vel: Vec2, zeta0) -> Vec2:
-    """The ZMP the plant realises this tick.
+                 err_pos: Vec2, err_vel: Vec2, zeta0, shift: Vec2 | None = None) -> Vec2:
+    """The ZMP that drives the COM this tick (the COM-ZMP model's, eqs. 1-2).
 
     1. Tracking (``track_omega`` > 0): wanted = zmp_cmd + c_p e + c_d e' (:func:`tracking_gains`),
        e = err_pos, e' = err_vel the true COM state minus the observed one (the model the
@@ -86,10 +114,13 @@ def realised_zmp(terms, dt, last: Vec2, zmp_cmd: Vec2, region: support.SupportRe
     2. Lag (``zmp_tau`` > 0): z_k = z_(k-1) + (1 - exp(-dt / tau)) (wanted_k - z_(k-1)), the
        continuous first-order lag sampled at the tick's end with its input held: a step of the
        command is realised as 1 - exp(-(k + 1) dt / tau) after k ticks.
-    3. The nearest point of the support region of the tick (eq. 5: the ground can only push
-       inside it).
+    3. The swing leg (``shift`` of :func:`swing_shift`, ``swing_mass`` > 0): the ground's ZMP
+       is the lagged one plus ``shift``, the nearest point of the support region of the tick
+       (eq. 5: the ground can only push inside it), and the COM's is that less ``shift``:
+       the lagged ZMP itself wherever the region can pay for the leg.
 
-    With both terms at 0: the commanded ZMP itself (the paper's model).
+    With every term at 0: the commanded ZMP itself (the paper's model). ``last`` is the last
+    tick's result (the lag's state).
     """
     c_p, c_d = tracking_gains(terms.track_omega, zeta0)
     track = terms.track_omega > 0.0
@@ -97,7 +128,10 @@ def realised_zmp(terms, dt, last: Vec2, zmp_cmd: Vec2, region: support.SupportRe
     k = lag_gain(terms.zmp_tau, dt)
     lagged = last + (wanted - last) * k
     on = track | (terms.zmp_tau > 0.0)
-    return vec.where(on, support.project(region, lagged), zmp_cmd)
+    if shift is None:
+        return vec.where(on, support.project(region, lagged), zmp_cmd)
+    on = on | (terms.swing_mass > 0.0)
+    return vec.where(on, support.project(region, lagged + shift) - shift, zmp_cmd)
 
 
 def push_lever(terms, force: Vec2, z0) -> Vec2:
@@ -108,10 +142,10 @@ def push_lever(terms, force: Vec2, z0) -> Vec2:
     return vec.where(terms.push_height != 0.0, force * (1.0 + terms.push_height / z0), force)
 
 
-def predict(obs_pos: Vec2, obs_vel: Vec2, zmp_cmd: Vec2, zmp: Vec2, mass, zeta0,
-            dt) -> PlantState:
-    """The plant state of the next tick: the realised ``zmp``, and the observer's prediction,
-    eqs. (1)-(2) from the observed state with the commanded ZMP held and no push (the
-    controller knows neither the push nor the servos' correction)."""
+def predict(obs_pos: Vec2, obs_vel: Vec2, zmp_cmd: Vec2, zmp: Vec2, swing_acc: Vec2, mass,
+            zeta0, dt) -> PlantState:
+    """The plant state of the next tick: the realised ``zmp``, the swing leg's acceleration,
+    and the observer's prediction, eqs. (1)-(2) from the observed state with the commanded ZMP
+    held and no push (the controller knows neither the push nor the servos' correction)."""
     pos, vel = dynamics.lipm_step(obs_pos, obs_vel, zmp_cmd, zmp_cmd * 0.0, mass, zeta0, dt)
-    return PlantState(zmp=zmp, pred_pos=pos, pred_vel=vel)
+    return PlantState(zmp=zmp, pred_pos=pos, pred_vel=vel, swing_acc=swing_acc)
