@@ -423,6 +423,29 @@ def test_sweep_limits_key_is_for_the_rigid_body_only(tmp_path):
 
 
 @pytest.mark.timeout(60)
+def test_sweep_push_estimate_reaches_the_rigid_controller(tmp_path):
+    """``sweep.push_estimate`` turns on the rigid controller's push estimator (alone or with the
+    limits), changes the results' hash only when on, and is refused for the point mass."""
+    from lipmjax import backends
+    from lipmjax.scenarios.config import ConfigError, load_config
+
+    cfg = tmp_path / "one.toml"
+    cfg.write_text(ONE_PROGRAM_SWEEP)
+    spec = backends.get("mjx")
+    plain = load_config(cfg, {"sweep.backend": "mjx"})
+    est = load_config(cfg, {"sweep.backend": "mjx", "sweep.push_estimate": True})
+    both = load_config(cfg, {"sweep.backend": "mjx", "sweep.push_estimate": True,
+                             "sweep.limits": True})
+    assert spec.sweep_params(plain.sweep) is None
+    assert spec.sweep_params(est.sweep).push_estimate
+    assert not spec.sweep_params(est.sweep).joint_limits
+    assert spec.sweep_params(both.sweep).push_estimate and spec.sweep_params(both.sweep).joint_limits
+    assert plain.hash() != est.hash()
+    with pytest.raises(ConfigError, match="push_estimate = true: backend 'point_mass' has no push"):
+        load_config(cfg, {"sweep.push_estimate": True})
+
+
+@pytest.mark.timeout(60)
 def test_default_compilation_cache_respects_the_users_choice(tmp_path, monkeypatch):
     """Rigid-body sweeps turn the persistent compilation cache on in the default folder
     (``$XDG_CACHE_HOME/lipmjax/jax``) only where the user chose nothing: a folder set in

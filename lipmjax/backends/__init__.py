@@ -80,6 +80,8 @@ class Backend:
       limits: it models the robot's joint and actuator limits, switched on by ``sweep.limits``
         (its module's ``sweep_params(sweep)`` returns its own parameters for the rollout's last
         argument, or None for its defaults).
+      push_estimate: its controller can estimate the external force from its sensors,
+        switched on by ``sweep.push_estimate`` (through the same ``sweep_params``).
       setup: called by the command line before JAX starts, for XLA flags the backend needs
         (e.g. :func:`lipmjax.runtime.xla_flags.avoid_mjx_cpu_deadlock`), or None.
       persistent_cache: its sweeps use the persistent compilation cache by default (programs
@@ -100,6 +102,7 @@ class Backend:
     label: str = ""
     fidelity: int = 0
     limits: bool = False
+    push_estimate: bool = False
     setup: Callable[[], object] | None = None
     persistent_cache: bool = False
     ignores: tuple[str, ...] = ()
@@ -125,9 +128,10 @@ class Backend:
         return self.load().finish
 
     def sweep_params(self, sweep) -> Any:
-        """The backend's own parameters for a sweep section (``sweep.limits``), passed as the
-        rollout's last argument; None: the rollout's defaults."""
-        return self.load().sweep_params(sweep) if self.limits else None
+        """The backend's own parameters for a sweep section (``sweep.limits``,
+        ``sweep.push_estimate``), passed as the rollout's last argument; None: the rollout's
+        defaults."""
+        return self.load().sweep_params(sweep) if self.limits or self.push_estimate else None
 
     @property
     def batched_rollout(self) -> Callable | None:
@@ -147,7 +151,7 @@ BACKENDS: dict[str, Backend] = {
     # can deadlock.
     "mjx": Backend(name="mjx", module="lipmjax.backends.mjx", bytes_per_scenario=256 * 1024,
                    cpu_chunk_size=256, one_program=True, label="rigid-body model (MJX)",
-                   fidelity=1, limits=True, setup=avoid_mjx_cpu_deadlock, persistent_cache=True,
+                   fidelity=1, limits=True, push_estimate=True, setup=avoid_mjx_cpu_deadlock, persistent_cache=True,
                    ignores=("plant",)),
 }
 

@@ -103,6 +103,10 @@ class SweepSection(_Strict):
         False, description="backends that model them only (mjx): the robot's limits on (joint "
         "ranges, effort limits and the LEG_COLLISION criterion, "
         "lipmjax.backends.mjx.MjxParams.with_limits(); docs/mjx.md)")
+    push_estimate: bool = Field(
+        False, description="backends that have one only (mjx): the controller estimates the "
+        "external force from its sensors and its COM-ZMP reference model integrates it "
+        "(lipmjax.backends.mjx.MjxParams.push_estimate; docs/mjx.md)")
 
     @field_validator("methods")
     @classmethod
@@ -135,6 +139,10 @@ class SweepSection(_Strict):
         if self.limits and not spec.limits:
             raise ValueError(f"limits = true: backend '{self.backend}' models no robot limits "
                              "(set sweep.limits = false)")
+        if self.push_estimate and not spec.push_estimate:
+            raise ValueError(f"push_estimate = true: backend '{self.backend}' has no push "
+                             "estimator (its controller sees the true state; set "
+                             "sweep.push_estimate = false)")
         if self.engine == "triton" and self.x64:
             raise ValueError("engine 'triton' runs float32 only, and x64 = true (use engine "
                              "'auto' or 'xla'; 'auto' runs float64 sweeps with xla)")
@@ -235,6 +243,8 @@ class SweepConfig(_Strict):
         # execution details that do not change the results' labels
         ignored = ("output", "chunk_size", "engine", "table", "memory_check")
         d["sweep"] = {k: v for k, v in d["sweep"].items() if k not in ignored}
+        if not d["sweep"]["push_estimate"]:  # added later: off, the hash earlier results have
+            del d["sweep"]["push_estimate"]
         d.pop("plot")
         blob = json.dumps(d, sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:16]

@@ -425,5 +425,10 @@ def rollout_c(params: Params, method: MethodLike, n_steps: int, mparams: MjxPara
 def sweep_params(sweep) -> MjxParams | None:
     """The rigid body's own parameters for a sweep section (the registry's hook,
     :meth:`lipmjax.backends.Backend.sweep_params`): the robot's limits on with ``sweep.limits``
-    (:meth:`MjxParams.with_limits`), else None (the defaults, :class:`MjxParams`)."""
-    return MjxParams().with_limits() if sweep.limits else None
+    (:meth:`MjxParams.with_limits`), the push estimator with ``sweep.push_estimate``
+    (``MjxParams.push_estimate``); None (the defaults, :class:`MjxParams`) with neither."""
+    estimate = sweep.push_estimate
+    if not (sweep.limits or estimate):
+        return None
+    own = MjxParams().with_limits() if sweep.limits else MjxParams()
+    return own.replace(push_estimate=True) if estimate else own
