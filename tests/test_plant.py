@@ -242,3 +242,39 @@ def test_rigid_push_at_the_com_adds_the_lever_torque():
     torque = _lever_torque(np.array([0.0, 0.0, 0.26]), np.array([0.0, 0.0, 0.36]),
                            np.array([0.0, 20.0]), np)
     np.testing.assert_allclose(torque, [2.0, 0.0, 0.0], atol=1e-12)
+
+
+def _calibration_script():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "docs/scripts/calibrate_point_mass.py"
+    spec = importlib.util.spec_from_file_location("calibrate_point_mass", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_neighbour_reference_interpolates_the_robots_own_labels():
+    """The calibration's reference (docs/scripts/calibrate_point_mass.py): a boundary that does
+    not move with the onset phase is interpolated exactly on the phase split; one that moves by
+    an impulse step every phase gives ties on the boundary rows (half a point each) and right
+    labels elsewhere."""
+    import pandas as pd
+
+    cal = _calibration_script()
+    imp, ph = np.linspace(0.0, 3.75, 16), np.arange(8) / 8
+    rows = [dict(method="previous", **{"landing.target": "icp"}, impulse=i, duration=0.1,
+                 onset_phase=p, pi=k) for k, p in enumerate(ph) for i in imp]
+    frame = pd.DataFrame(rows)
+    held = cal.split_mask(frame, "phase", 0)
+    assert held.sum() == len(frame) // 2
+    flat = frame.assign(fell=frame["impulse"] > 2.0)
+    assert cal.neighbour_reference(flat, held)["held_out"] == 1.0
+    # the threshold one impulse step higher at every odd phase: both neighbours (even phases)
+    # agree with each other and miss the odd phase's boundary row
+    step = imp[1] - imp[0]
+    moving = frame.assign(fell=frame["impulse"] > 2.0 + step * (frame["pi"] % 2) + 1e-9)
+    ref = cal.neighbour_reference(moving, held)
+    assert ref["held_out"] == pytest.approx(15 / 16)
+    assert ref["held_out_ties"] == 0.0

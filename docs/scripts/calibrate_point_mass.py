@@ -14,10 +14,14 @@ phase).
 
 Split (``--split``): ``phase`` (default) trains on the even onset phases (16 of 32) and holds
 out the odd ones; ``random`` holds out a random half of the pushes (``--seed``; the same
-half for both methods and rules). The search maximises the training agreement by coordinate
-search over each term's grid (:data:`GRID`), ``--rounds`` passes from ``--start``; it reports
-the agreement of the default point mass, of each term alone at its measured value
-(:data:`MEASURED`), and of the calibrated one, on the training and the held-out pushes.
+half for both methods and rules). ``--swing`` adds the swing leg's reaction
+(``plant.swing_mass``, ``plant.swing_tau``) to the searched terms. The search maximises the
+training agreement: coordinate search over each term's grid (:data:`GRID`), ``--rounds``
+passes from ``--start``, then ``--cmaes N`` candidates of CMA-ES (``lipmjax.tune``'s) over
+every term of :data:`BOUNDS` at once. It reports the agreement of the default point mass, of
+each term alone at its measured value (:data:`MEASURED`), and of the calibrated one, on the
+training and the held-out pushes; and, as a reference, how well the robot's own training labels
+predict its held-out ones by interpolation on the grid (:func:`neighbour_reference`).
 """
 
 from __future__ import annotations
@@ -70,6 +74,24 @@ FINE = {
     "swing.v_max": [0.8, 1.0, 1.2, 1.6],
     "swing.t_min": [0.1, 0.15, 0.2],
 }
+# ``--swing``: the swing leg's reaction (plant.swing_mass: mighty's legs are 2.43 of its 5.53 kg
+# and a leg's COM follows about half of its sole's motion, so about 0.1 of the mass moves with
+# the sole; plant.swing_tau: how fast the rigid leg follows its sole's reference), searched
+# first, before the grid's other terms
+SWING = {
+    "plant.swing_mass": [0.0, 0.025, 0.05, 0.075, 0.1, 0.15, 0.2],
+    "plant.swing_tau": [0.0, 0.01, 0.02, 0.04, 0.08],
+}
+# ``--cmaes N``: CMA-ES (lipmjax.tune's, on the unit box of these bounds) over every term at
+# once, N candidates from ``--start``: the terms trade off against each other, which a
+# coordinate search cannot follow
+BOUNDS = {
+    "plant.obs_tau": (0.0, 0.8), "plant.track_omega": (0.0, 60.0),
+    "plant.push_height": (0.0, 0.15), "plant.zmp_tau": (0.0, 0.05),
+    "plant.swing_mass": (0.0, 0.25), "plant.swing_tau": (0.0, 0.1),
+    "reach.width_max": (0.1, 0.242), "robot.com_reach": (0.11, 0.169),
+    "swing.v_max": (0.5, 1.6), "swing.t_min": (0.1, 0.25),
+}
 DEFAULTS = {"reach.width_max": 0.242, "robot.com_reach": 0.169, "swing.v_max": 1.6,
             "swing.t_min": 0.1}  # (the point mass's own defaults: left out of a setting)
 
@@ -78,11 +100,16 @@ class PointMass:
     """The point mass on the pushes of ``config``, one compiled rollout per method (the plant
     terms are traced leaves, so every candidate reuses it)."""
 
-    def __init__(self, config: Path, horizon: float | None = None):
+    def __init__(self, config: Path, horizon: float | None = None,
+                 group: tuple[str, str] | None = None):
         import tomllib
 
         self.raw = tomllib.loads(config.read_text())
         self.raw["sweep"]["backend"] = "point_mass"
+        if group is not None:  # one method under one landing rule
+            self.raw["sweep"]["methods"] = [group[0]]
+            self.raw["axes"]["landing.target"] = [group[1]]
+            self.raw.pop("plot", None)  # its maps name both rules; none are drawn here
         if horizon is not None:
             self.raw["sweep"]["horizon"] = horizon
         self.raw["sweep"]["output"] = "-"
@@ -132,6 +159,35 @@ def split_mask(rigid: pd.DataFrame, split: str, seed: int) -> np.ndarray:
     return rigid.merge(push, on=["impulse", "duration", "onset_phase"], how="left")["held"].to_numpy()
 
 
+def neighbour_reference(rigid: pd.DataFrame, held: np.ndarray) -> dict:
+    """How well the robot's own training labels predict its held-out ones, by interpolation on
+    the grid: a held-out push gets the majority label of its training neighbours of the same
+    method, rule and duration one grid step away in onset phase (cyclic) or impulse, a tie (or
+    no neighbour) half a point. A reference for any model fitted on the training pushes, not a
+    bound (a model with the right physics can beat interpolation): what the grid's resolution
+    allows a smooth boundary to be right about."""
+    d = rigid.assign(held=held).reset_index(drop=True)
+    ph = np.sort(d["onset_phase"].unique())
+    imp = np.sort(d["impulse"].unique())
+    d["pi"] = np.searchsorted(ph, d["onset_phase"])
+    d["ii"] = np.searchsorted(imp, d["impulse"])
+    group = ["method", "landing.target", "duration"]
+    train = d[~d["held"]].set_index(group + ["pi", "ii"])["fell"]
+    score = np.zeros(len(d))
+    for step in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+        key = d[group].assign(pi=(d["pi"] + step[0]) % len(ph), ii=d["ii"] + step[1])
+        idx = pd.MultiIndex.from_frame(key)
+        lab = train.reindex(idx).to_numpy(dtype=float)  # NaN: no training neighbour
+        score += np.where(np.isnan(lab), 0.0, np.where(lab == 1.0, 1.0, -1.0))
+    vote = np.where(score > 0, 1.0, np.where(score < 0, 0.0, 0.5))
+    right = np.where(vote == 0.5, 0.5, (vote == d["fell"].to_numpy(float)).astype(float))
+    out = {"held_out": float(right[held].mean()), "held_out_ties": float((vote[held] == 0.5).mean()),
+           "held_out_by_group": {}}
+    for (method, rule), g in d[held].groupby(["method", "landing.target"]):
+        out["held_out_by_group"][f"{method} / {rule}"] = float(right[g.index].mean())
+    return out
+
+
 def agreement(rigid: pd.DataFrame, pm: pd.DataFrame, held: np.ndarray) -> dict:
     both = rigid[KEYS + ["fell"]].merge(pm, on=KEYS, suffixes=("_rigid", "_pm"), how="left",
                                         validate="one_to_one")
@@ -149,6 +205,39 @@ def agreement(rigid: pd.DataFrame, pm: pd.DataFrame, held: np.ndarray) -> dict:
     return res
 
 
+def search_cmaes(score, start: dict, budget: int, sigma0: float, seed: int, t_start: float,
+                 n_cached) -> tuple[dict, float]:
+    """CMA-ES of ``lipmjax.tune`` on the training agreement over every term of :data:`BOUNDS`,
+    ``budget`` candidates from ``start`` (a term it leaves out at its default or 0). Values are
+    rounded to 4 significant digits (the candidates' cache key). Returns (best, its score)."""
+    from lipmjax.tune.optimizers import Space, run_cmaes
+
+    space = Space.from_bounds({k: list(v) for k, v in BOUNDS.items()})
+    x0 = [start.get(n, DEFAULTS.get(n, 0.0)) for n in space.names]
+    found = {"best": dict(start), "score": score(start)["train"]}
+
+    def setting(u) -> dict:
+        x = space.from_unit(np.asarray(u, np.float64))
+        cand = {n: float(f"{v:.4g}") for n, v in zip(space.names, x)}
+        return {k: v for k, v in cand.items() if v != DEFAULTS.get(k, 0.0)}
+
+    def evaluate(us, used):
+        out = []
+        for u in us:
+            cand = setting(u)
+            s = score(cand)["train"]
+            if s > found["score"] + 1e-12:
+                found["best"], found["score"] = cand, s
+            out.append(s)
+        print(f"cmaes {used} of {budget}: best {json.dumps(found['best'])} train "
+              f"{found['score']:.4f} ({n_cached()} candidates, {time.time() - t_start:.0f} s)",
+              flush=True)
+        return out
+
+    run_cmaes(space, space.to_unit(x0), budget, 1, 0, sigma0, seed, evaluate)
+    return found["best"], found["score"]
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--labels", type=Path, default=LABELS)
@@ -162,11 +251,21 @@ def main(argv=None) -> int:
     ap.add_argument("--labels-out", type=Path,
                     help="folder for the point-mass labels of each reported row (parquet)")
     ap.add_argument("--fine", action="store_true", help="search the finer grid FINE")
+    ap.add_argument("--swing", action="store_true",
+                    help="search the swing leg's reaction (SWING) too, first")
+    ap.add_argument("--cmaes", type=int, default=0, metavar="N",
+                    help="after the coordinate search (--rounds), N candidates of CMA-ES over "
+                    "every term of BOUNDS at once")
+    ap.add_argument("--sigma0", type=float, default=0.15,
+                    help="CMA-ES's initial step on the unit box (default 0.15)")
     ap.add_argument("--horizon", type=float,
                     help="[s] the point mass's horizon (default: the config's, 4.5 s)")
     ap.add_argument("--settled", type=Path,
                     help="labels of a longer rigid run of some rows (benchmarks/mjx_mechanisms.py "
                     "--unsettled --horizon H): they replace those rows' fell")
+    ap.add_argument("--group", metavar="METHOD/RULE",
+                    help="calibrate on one method under one landing rule only (e.g. "
+                    "proposed/icp): its own plant terms, its own rows of the split")
     ap.add_argument("--measured-only", action="store_true",
                     help="no search: the default and the measured rows only")
     args = ap.parse_args(argv)
@@ -186,8 +285,20 @@ def main(argv=None) -> int:
         print(f"settled: {int(longer['fell'].sum())} of {len(longer)} unsettled rigid rows fall "
               "within the longer horizon", flush=True)
         rigid["fell"] = rigid["fell_longer"].fillna(rigid["fell"]).astype(bool)
+    group = None
+    if args.group:
+        group = tuple(args.group.split("/"))
+        mine = ((rigid["method"] == group[0]) & (rigid["landing.target"] == group[-1])
+                if len(group) == 2 else rigid["method"] != rigid["method"])
+        if not mine.any():
+            raise SystemExit(f"--group {args.group!r}: no rigid rows; give METHOD/RULE, one of "
+                             + ", ".join(sorted({f"{m}/{r}" for m, r in zip(
+                                 rigid["method"], rigid["landing.target"])})))
     held = split_mask(rigid, args.split, args.seed)
-    pm = PointMass(args.config, args.horizon)
+    if group is not None:  # the same split as for all groups, restricted to this one
+        held = held[mine.to_numpy()]
+        rigid = rigid[mine].reset_index(drop=True)
+    pm = PointMass(args.config, args.horizon, group)
     cache: dict = {}
     tables: dict = {}
 
@@ -206,7 +317,12 @@ def main(argv=None) -> int:
         return cache[key]
 
     rows = {"default point mass": ({}, score({}))}
-    for name, setting in MEASURED.items():
+    if rows["default point mass"][1]["train"] < 0:  # the config itself, not a candidate
+        raise SystemExit("calibration: the default point mass was refused (above); fix the config")
+    measured = dict(MEASURED)
+    if args.swing:  # the leg's reaction alone, at the mass fraction estimated from mighty's legs
+        measured["swing leg"] = {"plant.swing_mass": 0.1, "plant.swing_tau": 0.02}
+    for name, setting in measured.items():
         rows[name] = (setting, score(setting))
         print(f"{name}: {json.dumps(setting)} train {rows[name][1]['train']:.3f} "
               f"held-out {rows[name][1]['held_out']:.3f}", flush=True)
@@ -214,7 +330,8 @@ def main(argv=None) -> int:
     best = {k: float(v) for k, v in (item.split("=") for item in args.start.split(",") if item)}
     best_score = score(best)["train"]
     for rnd in range(0 if args.measured_only else args.rounds):
-        for name, values in (FINE if args.fine else GRID).items():
+        grid = {**(SWING if args.swing else {}), **(FINE if args.fine else GRID)}
+        for name, values in grid.items():
             for value in values:
                 cand = {**best, name: value}
                 cand = {k: v for k, v in cand.items() if v != DEFAULTS.get(k, 0.0)}
@@ -223,7 +340,11 @@ def main(argv=None) -> int:
                     best, best_score = cand, s
             print(f"round {rnd + 1}, {name}: best {json.dumps(best)} train {best_score:.4f} "
                   f"({len(cache)} candidates, {time.time() - t_start:.0f} s)", flush=True)
+    if args.cmaes:
+        best, best_score = search_cmaes(score, best, args.cmaes, args.sigma0, args.seed,
+                                        t_start, lambda: len(cache))
     rows["calibrated"] = (best, score(best))
+    reference = neighbour_reference(rigid, held)
 
     print(f"\nsplit: {args.split}; held-out pushes {int(held.sum())} of {len(held)}")
     print("| point mass | plant terms | train agreement | held-out agreement |")
@@ -236,6 +357,10 @@ def main(argv=None) -> int:
         f"{k} {100 * v:.1f} %" for k, v in s["held_out_by_group"].items()))
     print(f"held-out disagreements: point mass stands and rigid falls "
           f"{s['held_out_pm_stands_rigid_falls']}, the reverse {s['held_out_pm_falls_rigid_stands']}")
+    print(f"reference, the robot's own training labels interpolated (neighbour_reference): "
+          f"{100 * reference['held_out']:.1f} % of the held-out pushes ("
+          f"{100 * reference['held_out_ties']:.1f} % ties); by method / rule: " + ", ".join(
+              f"{k} {100 * v:.1f} %" for k, v in reference["held_out_by_group"].items()))
     if args.labels_out:
         args.labels_out.mkdir(parents=True, exist_ok=True)
         for name, (setting, _) in rows.items():
@@ -246,9 +371,9 @@ def main(argv=None) -> int:
     print(f"{len(cache)} candidates in {wall:.0f} s")
     if args.out:
         args.out.write_text(json.dumps({
-            "argv": sys.argv, "split": args.split, "seed": args.seed,
+            "argv": sys.argv, "split": args.split, "seed": args.seed, "group": args.group,
             "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "wall_s": wall,
-            "candidates": len(cache),
+            "candidates": len(cache), "neighbour_reference": reference,
             "rows": {k: {"setting": v[0], **v[1]} for k, v in rows.items()}}, indent=1))
     return 0
 
