@@ -4,7 +4,9 @@ or default and tuned gains (mjx_paper's rows of a rule against sweeps/mjx_tuned.
 matched on (method, landing.target, impulse or magnitude, duration, onset_phase or onset); the
 AFTER sweep may hold a subset of BEFORE's rules (a one-rule run). Prints a markdown table and
 writes JSON (counts, the criteria of the falls in AFTER, how far the matched pushes' absolute
-onsets differ, and the changed rows) to --out.
+onsets differ, and the changed rows) to --out. Either side may also be a labels table (a
+``.parquet`` file with those columns, e.g. docs/maps/mjx_paper/rigid_labels.parquet, the
+committed labels of sweeps/mjx_paper.toml), so that a committed run compares without rerunning it.
 
     PYTHONPATH=. python docs/scripts/label_changes.py results/mjx_paper results/mjx_paper_limits \
         --out docs/maps/mjx_paper_limits/label_changes.json
@@ -21,7 +23,12 @@ import numpy as np
 import pandas as pd
 
 
-def load(folder: Path) -> tuple[pd.DataFrame, dict]:
+def load(folder: Path) -> tuple[pd.DataFrame, dict | None]:
+    if folder.is_file():  # a labels table: one replica, no manifest
+        df = pd.read_parquet(folder)
+        for c in ("method", "landing.target"):
+            df[c] = df[c].astype(str)
+        return df.assign(replica=df["replica"] if "replica" in df else 0), None
     df = pd.read_parquet(folder / "results.parquet")
     if "landing.target" not in df:  # a sweep without the axis ran the default rule
         cfg = json.loads((folder / "manifest.json").read_text())["config"]
@@ -35,12 +42,15 @@ def main(argv=None) -> int:
     ap.add_argument("after", type=Path)
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
-    (a, ma), (b, _) = load(args.before), load(args.after)
+    (a, ma), (b, mb) = load(args.before), load(args.after)
+    ma = ma or mb
+    if ma is None:
+        sys.exit("label_changes: one of the two must be a sweep's folder (its manifest names the axes)")
     strength = "impulse" if "impulse" in ma["config"]["axes"] else "magnitude"
     timing = "onset_phase" if "onset_phase" in ma["config"]["axes"] else "onset"
     key = ["method", "landing.target", strength, "duration", timing, "replica"]
     onset = "onset_applied" if "onset_applied" in a else "onset"
-    cols = key + ["fell", "criterion", "steps", onset]
+    cols = key + ["fell", "criterion", onset] + (["steps"] if "steps" in a and "steps" in b else [])
     a = a[a["landing.target"].isin(b["landing.target"].unique())]
     df = a[cols].merge(b[cols], on=key, suffixes=("_before", "_after"), validate="one_to_one")
     if len(df) != len(b):
@@ -65,8 +75,9 @@ def main(argv=None) -> int:
                "criterion_changed_in_common_falls": int(
                    (g["fell_before"] & g["fell_after"]
                     & (g["criterion_before"] != g["criterion_after"])).sum()),
-               "steps_changed_in_common_recoveries": int(
-                   (both & (g["steps_before"] != g["steps_after"])).sum())}
+               "steps_changed_in_common_recoveries": (
+                   int((both & (g["steps_before"] != g["steps_after"])).sum())
+                   if "steps_before" in g else None)}
         out["groups"].append(row)
         print(f"| {method} | {rule} | {len(g)} | {ok_b.sum()} ({100 * ok_b.mean():.1f} %) | "
               f"{ok_a.sum()} ({100 * ok_a.mean():.1f} %) | {row['stand_to_fall']} | "
