@@ -441,8 +441,9 @@ def test_sweep_push_estimate_reaches_the_rigid_controller(tmp_path):
     assert not spec.sweep_params(est.sweep).joint_limits
     assert spec.sweep_params(both.sweep).push_estimate and spec.sweep_params(both.sweep).joint_limits
     assert plain.hash() != est.hash()
-    with pytest.raises(ConfigError, match="push_estimate = true: backend 'point_mass' has no push"):
+    with pytest.raises(ConfigError, match="sweep: push_estimate = true: backend 'point_mass' has no push") as err:
         load_config(cfg, {"sweep.push_estimate": True})
+    assert "{'name'" not in str(err.value)  # a section's check names its keys, no dump of the table
 
 
 @pytest.mark.timeout(60)

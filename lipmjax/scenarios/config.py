@@ -498,8 +498,13 @@ def format_validation(err: ValidationError, root: type[BaseModel] | None = None)
         else:
             value = e.get("input")
             msg = e["msg"].removeprefix("Value error, ")
-            # a whole-config check (no location) names its keys itself: no dump of the config
-            lines.append(f"{loc} = {value!r}: {msg}" if loc else msg)
+            # a whole-config or whole-section check names its keys itself: no dump of the table
+            if not loc:
+                lines.append(msg)
+            elif isinstance(value, dict) and kind == "value_error":
+                lines.append(f"{loc}: {msg}")
+            else:
+                lines.append(f"{loc} = {value!r}: {msg}")
     return "; ".join(dict.fromkeys(lines))
 
 
