@@ -108,6 +108,12 @@ class SweepSection(_Strict):
         "external force from its sensors and its COM-ZMP reference model integrates it "
         "(lipmjax.backends.mjx.MjxParams.push_estimate; docs/mjx.md)")
 
+    @property
+    def backend_switches(self) -> tuple[bool, ...]:
+        """The backend's own static switches (``limits``, ``push_estimate``): each setting is a
+        program of its own, so compiled-program keys take this tuple whole."""
+        return (self.limits, self.push_estimate)
+
     @field_validator("methods")
     @classmethod
     def _unique(cls, v):

@@ -231,8 +231,8 @@ class ChunkRunner:
 
         one_program = backends.get(self.cfg.sweep.backend).one_program
         if self.compiled is None:
-            key = (self.cfg.sweep.backend, tuple(self.cfg.sweep.methods), self.cfg.sweep.limits,
-                   self.cfg.sweep.push_estimate,
+            key = (self.cfg.sweep.backend, tuple(self.cfg.sweep.methods),
+                   self.cfg.sweep.backend_switches,
                    self.n_steps, repr(in_axes), self.plan.engine, tuple(d.id for d in self.plan.devices),
                    export_cache.avals(jax.tree_util.tree_leaves(params)),
                    str(jax.tree_util.tree_structure(params)))
@@ -350,8 +350,8 @@ def compile_chunk_fn(cfg, method, n_steps, in_axes, plan, params, info):
         if backends.get(cfg.sweep.backend).one_program:  # every method, its index an argument
             from jax.sharding import NamedSharding, PartitionSpec
 
-            static = (cfg.sweep.backend, tuple(cfg.sweep.methods), cfg.sweep.limits,
-                      cfg.sweep.push_estimate, n_steps,
+            static = (cfg.sweep.backend, tuple(cfg.sweep.methods), cfg.sweep.backend_switches,
+                      n_steps,
                       plan.engine, repr(in_axes))
             index = NamedSharding(row_sharding(plan.devices).mesh, PartitionSpec())
             return export_cache.compile(fn, (params, np.int32(0)), name="chunk", static=static,

@@ -427,8 +427,7 @@ def sweep_params(sweep) -> MjxParams | None:
     :meth:`lipmjax.backends.Backend.sweep_params`): the robot's limits on with ``sweep.limits``
     (:meth:`MjxParams.with_limits`), the push estimator with ``sweep.push_estimate``
     (``MjxParams.push_estimate``); None (the defaults, :class:`MjxParams`) with neither."""
-    estimate = sweep.push_estimate
-    if not (sweep.limits or estimate):
+    if not any(sweep.backend_switches):
         return None
     own = MjxParams().with_limits() if sweep.limits else MjxParams()
-    return own.replace(push_estimate=True) if estimate else own
+    return own.replace(push_estimate=sweep.push_estimate)
