@@ -441,6 +441,11 @@ def test_sweep_push_estimate_reaches_the_rigid_controller(tmp_path):
     assert not spec.sweep_params(est.sweep).joint_limits
     assert spec.sweep_params(both.sweep).push_estimate and spec.sweep_params(both.sweep).joint_limits
     assert plain.hash() != est.hash()
+    from lipmjax.sweep.report import map_columns, map_title
+
+    assert map_title(plain).endswith("(sweep 'one_program', rigid-body model (MJX))")
+    assert map_title(both).endswith("rigid-body model (MJX), robot's limits on, push estimator on)")
+    assert "landing.target" in map_columns(plain, [])  # a one-valued rule is named in captions
     with pytest.raises(ConfigError, match="sweep: push_estimate = true: backend 'point_mass' has no push") as err:
         load_config(cfg, {"sweep.push_estimate": True})
     assert "{'name'" not in str(err.value)  # a section's check names its keys, no dump of the table

@@ -139,10 +139,24 @@ def map_bounds(manifest: dict, df: pd.DataFrame) -> dict | None:
     return capture.capture_bounds(capture.lateral_bound(params), by_onset or None)
 
 
+def map_columns(cfg: SweepConfig, maps: list[dict]) -> list[str] | None:
+    """What the maps and the summary read of the cells table (None: all of it, for the
+    sensitivity): the push axes, the limits, every axis of the sweep (a caption names the
+    one-valued ones, e.g. a landing rule swept alone) and the maps' own keys."""
+    if cfg.sensitivity.gains:
+        return None
+    return (["method", "n", "no_fall", "impulse", "magnitude", "duration", "onset",
+             "onset_phase", "direction", "limit_impulse", "limit_impulse_1step"]
+            + list(cfg.axes) + [k for m in maps for k in (m["x"], m["y"], *m["where"])])
+
+
 def map_title(cfg: SweepConfig) -> str:
     """A map's short plain title (the details are in its caption and notes)."""
     backend = backends.get(cfg.sweep.backend).label or cfg.sweep.backend
-    return f"Which pushes does each controller survive? (sweep '{cfg.sweep.name}', {backend})"
+    switches = [text for on, text in zip(cfg.sweep.backend_switches,
+                                         ("robot's limits on", "push estimator on")) if on]
+    return (f"Which pushes does each controller survive? (sweep '{cfg.sweep.name}', "
+            + ", ".join([backend, *switches]) + ")")
 
 
 def _fixed_duration(where: dict, sub: pd.DataFrame) -> float | None:
@@ -221,10 +235,7 @@ def write_report(out: Path, log=print, formats: list[str] | None = None,
                if cfg.boundary.enabled else "") + "; run the same sweep command to finish it")
     formats = list(cfg.plot.formats if formats is None else formats)
     maps = [m.model_dump() for m in cfg.plot.maps] or default_maps(cfg)
-    # what the maps and the summary read of the cells table (all of it for the sensitivity)
-    needed = None if cfg.sensitivity.gains else (
-        ["method", "n", "no_fall", "impulse", "magnitude", "duration", "onset", "onset_phase",
-         "direction", "limit_impulse", "limit_impulse_1step"] + [k for m in maps for k in (m["x"], m["y"], *m["where"])])
+    needed = map_columns(cfg, maps)
     if cfg.sweep.table == "scenarios" and (out / "cells.parquet").exists():
         check_table(out, "results.parquet", manifest)  # the users' table: say if it is broken
     if (out / "cells.parquet").exists() or cfg.sweep.table == "cells":
