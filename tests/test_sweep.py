@@ -403,6 +403,14 @@ def test_gap_table_categories_and_agreement(small_run, tmp_path):
                         draw=figure_pool.draw)
     assert summary["all"]["agree"] == pytest.approx(1 - flip.mean())
     assert (tmp_path / "gap" / "gap_duration_magnitude.png").exists()
+    # the rigid sweep's own switches (sweep.limits, sweep.push_estimate) are named on its maps
+    (rdir / "manifest.json").write_text(json.dumps(
+        {"config": {"sweep": {"limits": False, "push_estimate": True}}}))
+    jobs: list = []
+    write_gap(out, rdir, tmp_path / "gap2", log=lambda *_: None,
+              draw=lambda js, folder, formats: jobs.extend(js) or [])
+    wheres = [j.kwargs["where"] for j in jobs if j.plot == "plot_gap"]
+    assert wheres and all(w.endswith("rigid body: push estimator on") for w in wheres), wheres
 
 
 def test_runner_kernel_engine_chunk_equals_xla_chunk(tmp_path, monkeypatch):

@@ -218,6 +218,13 @@ def write_gap(point_mass_dir: Path, rigid_dir: Path, out: Path, log=print,
     manifest_file = Path(point_mass_dir) / "manifest.json"
     manifest = json.loads(manifest_file.read_text()) if manifest_file.exists() else {}
     groups = group_axes(manifest, pm)
+    rigid_file = Path(rigid_dir) / "manifest.json"
+    rigid_sweep = (json.loads(rigid_file.read_text()).get("config", {}).get("sweep", {})
+                   if rigid_file.exists() else {})
+    switches = [text for key, text in (("limits", "robot's limits on"),
+                                       ("push_estimate", "push estimator on"))
+                if rigid_sweep.get(key)]
+    rigid_note = "rigid body: " + ", ".join(switches) if switches else ""
     df = gap_table(pm, rb, groups)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -245,7 +252,8 @@ def write_gap(point_mass_dir: Path, rigid_dir: Path, out: Path, log=print,
         tag = "".join(f"_{k}{v}" for k, v in where.items())
         for x in xs or ["duration"]:
             jobs.append(Figure("plot_gap", (rows, x, strength, methods, CATEGORIES),
-                               {"where": where_text(where)}, f"gap_{x}_{strength}{tag}"))
+                               {"where": "; ".join(t for t in (where_text(where), rigid_note) if t)},
+                               f"gap_{x}_{strength}{tag}"))
     agree_xs = [x for x in ("duration", onset, strength) if df[x].nunique() > 1]
     if agree_xs:  # one figure: a line per method and group value, to compare them
         label = "gap_group" if groups else None
