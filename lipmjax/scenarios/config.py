@@ -74,6 +74,18 @@ class Range(_Strict):
 AxisValues = Range | list[bool | float | str]
 
 
+# the [sweep] keys that switch a backend's own physics or controller (its sweep_params), and how
+# a map's title names them when on
+SWITCHES = {"limits": "robot's limits on", "push_estimate": "push estimator on"}
+
+
+def switches_text(sweep: Any) -> list[str]:
+    """The titles' words for the switches that are on in ``sweep`` (a :class:`SweepSection`
+    or a manifest's ``config["sweep"]`` dict)."""
+    get = sweep.get if isinstance(sweep, dict) else (lambda k: getattr(sweep, k, False))
+    return [text for key, text in SWITCHES.items() if get(key)]
+
+
 class SweepSection(_Strict):
     name: str = Field(min_length=1)
     methods: list[str] = Field(min_length=1, description="stepping methods by registered name "
@@ -110,9 +122,9 @@ class SweepSection(_Strict):
 
     @property
     def backend_switches(self) -> tuple[bool, ...]:
-        """The backend's own static switches (``limits``, ``push_estimate``): each setting is a
-        program of its own, so compiled-program keys take this tuple whole."""
-        return (self.limits, self.push_estimate)
+        """The backend's own static switches (:data:`SWITCHES`: ``limits``, ``push_estimate``):
+        each setting is a program of its own, so compiled-program keys take this tuple whole."""
+        return tuple(bool(getattr(self, key)) for key in SWITCHES)
 
     @field_validator("methods")
     @classmethod

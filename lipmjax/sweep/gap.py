@@ -23,6 +23,7 @@ from lipmjax import backends
 from lipmjax.io.jobs import Drawer, Figure
 from lipmjax.io.saved import read_table
 from lipmjax.scenarios import axes as axes_table
+from lipmjax.scenarios.config import switches_text
 from lipmjax.sweep.report import cells_as_rows
 
 IDENTITY = ["method", "scenario", "replica"]
@@ -221,9 +222,7 @@ def write_gap(point_mass_dir: Path, rigid_dir: Path, out: Path, log=print,
     rigid_file = Path(rigid_dir) / "manifest.json"
     rigid_sweep = (json.loads(rigid_file.read_text()).get("config", {}).get("sweep", {})
                    if rigid_file.exists() else {})
-    switches = [text for key, text in (("limits", "robot's limits on"),
-                                       ("push_estimate", "push estimator on"))
-                if rigid_sweep.get(key)]
+    switches = switches_text(rigid_sweep)
     rigid_note = "rigid body: " + ", ".join(switches) if switches else ""
     df = gap_table(pm, rb, groups)
     out = Path(out)

@@ -23,7 +23,7 @@ from lipmjax.io.saved import TableError, check_table, read_table, rebuild_hint
 from lipmjax.scenarios import axes as axes_table
 from lipmjax.scenarios import mapinfo
 from lipmjax.scenarios.axes import default_maps
-from lipmjax.scenarios.config import SweepConfig, parse_config
+from lipmjax.scenarios.config import SweepConfig, parse_config, switches_text
 from lipmjax.scenarios.slices import select
 
 
@@ -153,10 +153,8 @@ def map_columns(cfg: SweepConfig, maps: list[dict]) -> list[str] | None:
 def map_title(cfg: SweepConfig) -> str:
     """A map's short plain title (the details are in its caption and notes)."""
     backend = backends.get(cfg.sweep.backend).label or cfg.sweep.backend
-    switches = [text for on, text in zip(cfg.sweep.backend_switches,
-                                         ("robot's limits on", "push estimator on")) if on]
     return (f"Which pushes does each controller survive? (sweep '{cfg.sweep.name}', "
-            + ", ".join([backend, *switches]) + ")")
+            + ", ".join([backend, *switches_text(cfg.sweep)]) + ")")
 
 
 def _fixed_duration(where: dict, sub: pd.DataFrame) -> float | None:
