@@ -96,7 +96,7 @@ def test_maps_explain_themselves():
     limit = [ln for ln in ax.get_lines() if ln.get_label().startswith(mapinfo.LIMIT_LABEL)]
     assert len(limit) == 1
     np.testing.assert_array_equal(limit[0].get_ydata(), [3.0, 4.0])
-    legend = [t.get_text() for t in fig.legends[0].get_texts()]
+    legend = [t.get_text().replace("\n", " ") for t in fig.legends[0].get_texts()]  # wrapped
     assert legend[0] == plotting.BOUNDARY_LABEL
     assert mapinfo.LIMIT_LABEL in legend
     off = [t for t in legend if "any steps" in t]
@@ -120,6 +120,32 @@ def test_maps_explain_themselves():
     cbar = fig.axes[len(methods) + 1]
     assert [t.get_text() for t in cbar.get_yticklabels()] == ["falls", "recovers"]
     plotting.plt.close(fig)
+
+
+def test_map_legend_fits_the_figure_and_merges_a_line_off_every_panel():
+    """A physical limit above the map on both panels, at a different value per method, is one
+    legend entry with the range over both; every legend label (the long reference lines
+    wrapped), the caption and the notes lie inside the figure, two panels wide or one."""
+    from lipmjax.viz import plotting
+
+    df = _synthetic()
+    df["limit_impulse"] = np.where(df["method"] == "previous", 9.0, 11.0) + df["onset_phase"]
+    bound = {"r_max": 0.036, "l_max": 0.242, "t_min": 0.1, "icp_offset": 0.02,
+             "impulse_inf": 40.0, "impulse_1step": 41.0}
+    fig = plotting.plot_fall_maps(df, "onset_phase", "impulse", ["previous", "proposed"],
+                                  "title", bound)
+    legend = [t.get_text().replace("\n", " ") for t in fig.legends[0].get_texts()]  # wrapped
+    limit = [t for t in legend if t.startswith(mapinfo.LIMIT_LABEL)]
+    assert limit == [f"{mapinfo.LIMIT_LABEL} [off the plot: 9 .. 11.5]"], legend
+    plotting.plt.close(fig)
+    for methods in (["previous", "proposed"], ["previous"]):  # one panel: a narrow figure
+        fig = plotting.plot_fall_maps(df, "onset_phase", "impulse", methods, "title", bound)
+        fig.canvas.draw()
+        box = fig.bbox
+        for text in [*fig.legends[0].get_texts(), *fig.texts]:  # and the caption, the notes
+            extent = text.get_window_extent()
+            assert extent.x0 >= box.x0 - 1 and extent.x1 <= box.x1 + 1, text.get_text()
+        plotting.plt.close(fig)
 
 
 @pytest.fixture(scope="module")

@@ -205,6 +205,30 @@ def _limit_overlay(ax, line: dict | None) -> None:
             ax.fill_betweenx(t, lo, hi, color=LIMIT_STYLE["color"], alpha=0.2, lw=0)
 
 
+OFF_PLOT = " [off the plot"
+
+
+def _merged_label(base: str, vals: list[str]) -> str:
+    """One legend entry for a line drawn on several panels, from each panel's value: '' (on
+    the plot, no value), 'a N s...' (its J value, Koolen limits) or ' [off the plot: a .. b]'
+    (a line with no point on the panel): the value's range over the panels, 'off the plot'
+    only where it is off every panel."""
+    all_off = bool(vals) and all("[off the plot" in v for v in vals)
+    if any(v.startswith(OFF_PLOT) for v in vals):  # no J value: the off-plot range
+        if not all_off:
+            return base
+        nums = [float(x) for v in vals for x in v.split(":", 1)[1].rstrip("]").split("..")]
+        lo, hi = min(nums), max(nums)
+        return f"{base}{OFF_PLOT}: {lo:.3g}" + (f" .. {hi:.3g}]" if hi > lo else "]")
+    nums = sorted({float(v.split()[0]) for v in vals if v})
+    off = " [off the plot]" if all_off else ""
+    if not nums:
+        return base
+    if len(nums) == 1:
+        return f"{base}: J = {nums[0]:.2f} N s{off}"
+    return f"{base}: J = {nums[0]:.2f} .. {nums[-1]:.2f} N s (by panel){off}"
+
+
 def _off_plot_labels(ax) -> dict[str, str]:
     """{label: the label noted 'off the plot' with its values} for each labelled line of ``ax``
     with no point inside the axes' limits, so that no legend entry names a line the reader
@@ -226,7 +250,7 @@ def _off_plot_labels(ax) -> dict[str, str]:
         values = values[np.isfinite(values)]
         if not inside and len(values):
             lo, hi = values.min(), values.max()
-            notes[lab] = f"{lab} [off the plot: {lo:.3g}" + (f" .. {hi:.3g}]" if hi > lo else "]")
+            notes[lab] = f"{lab}{OFF_PLOT}: {lo:.3g}" + (f" .. {hi:.3g}]" if hi > lo else "]")
     return notes
 
 
@@ -341,21 +365,20 @@ def plot_fall_grids(grids: dict, x: str, y: str, methods: list[str], title: str 
         ax.set_title(f"difference: {methods[1]} - {methods[0]}\n(+: only {methods[1]} "
                      "recovers)", fontsize=10)
     # the same line on several panels is one entry; where its value differs per method (the
-    # Koolen limits of each method's cycle), the entry gives the range
+    # Koolen limits of each method's cycle, the physical limit's range off the plot), the entry
+    # gives the range over the panels
     values: dict[str, list[str]] = {}
     for ax in axes:
         notes = _off_plot_labels(ax)
         for h, lab in zip(*ax.get_legend_handles_labels()):
             base, _, value = notes.get(lab, lab).partition(": J = ")
+            if not value:  # a line without a J value: only its off-plot note may differ
+                base, off, rest = base.partition(OFF_PLOT)
+                value = f"{OFF_PLOT}{rest}" if off else ""
             if base not in legend:
                 legend[base] = h
             values.setdefault(base, []).append(value)
-    labels = []
-    for base, vals in values.items():
-        nums = sorted({float(v.split()[0]) for v in vals if v})
-        off = " [off the plot]" if vals and all("[off the plot" in v for v in vals) else ""
-        labels.append(base if not nums else f"{base}: J = {nums[0]:.2f} N s{off}" if len(nums) == 1
-                      else f"{base}: J = {nums[0]:.2f} .. {nums[-1]:.2f} N s (by panel){off}")
+    labels = [_merged_label(base, vals) for base, vals in values.items()]
     handles = list(legend.values())
     if boundary:
         from matplotlib.lines import Line2D
@@ -378,6 +401,8 @@ PANEL_W, AX_LEFT, AX_W, CB_GAP, CB_W = 5.3, 0.85, 3.3, 0.12, 0.16
 AX_BOTTOM, AX_H, MAP_HEIGHT = 0.78, 3.12, 4.4
 TOP = 0.55  # [in] the title and the caption under it
 LEGEND_ROW = 0.17  # [in] one legend row at fontsize 7.5
+LEGEND_LINE = 0.12  # [in] each further line of a wrapped legend label
+LEGEND_CHARS, LEGEND_HANDLE = 16, 0.8  # characters per inch at fontsize 7.5; [in] the handle
 NOTE_LINE = 0.13  # [in] one line of the notes at fontsize 7
 
 
@@ -386,10 +411,17 @@ def _frame(fig, panels, title: str, caption: str, handles, labels, notes: list[s
     under it, the legend of every line and the notes (reference details, what could not be
     drawn and why) at the bottom; the figure grows to fit them, the maps keep their size."""
     width = fig.get_figwidth()
-    chars = int(width * 19)  # characters per line at fontsize 7
+    chars = int(width * 16)  # characters per line at fontsize 7 (DejaVu Sans: 17-19 per inch)
     text = "\n".join(textwrap.fill(t, chars) for t in notes)
     ncol = 2 if len(labels) > 3 and width > 8 else 1
-    legend_h = LEGEND_ROW * -(-len(labels) // ncol) + (0.08 if labels else 0)
+    # a label wider than its column is wrapped (the legend would run off the figure); the
+    # legend fills its columns first, so it is as tall as its tallest column
+    labels = [textwrap.fill(t, int((width / ncol - LEGEND_HANDLE) * LEGEND_CHARS))
+              for t in labels]
+    per_col = -(-len(labels) // ncol)
+    legend_h = max((sum(LEGEND_ROW + LEGEND_LINE * t.count("\n")
+                        for t in labels[c * per_col:(c + 1) * per_col]) for c in range(ncol)),
+                   default=0.0) + (0.08 if labels else 0)
     text_h = NOTE_LINE * (text.count("\n") + 1) + 0.06 if text else 0.0
     bottom = legend_h + text_h
     height = MAP_HEIGHT + TOP + bottom
