@@ -406,6 +406,12 @@ LEGEND_CHARS, LEGEND_HANDLE = 16, 0.8  # characters per inch at fontsize 7.5; [i
 NOTE_LINE = 0.13  # [in] one line of the notes at fontsize 7
 
 
+def _fill_unbroken(text: str, width: int) -> str:
+    """``textwrap.fill`` that keeps a value with its unit and 'J = value' on one line."""
+    keep = text.replace(" N s", "\u00a0N\u00a0s").replace("J = ", "J\u00a0=\u00a0")
+    return textwrap.fill(keep, width).replace("\u00a0", " ")
+
+
 def _frame(fig, panels, title: str, caption: str, handles, labels, notes: list[str]) -> None:
     """Place the panels (map, colour bar) and draw the title, the caption (what a cell holds)
     under it, the legend of every line and the notes (reference details, what could not be
@@ -416,7 +422,7 @@ def _frame(fig, panels, title: str, caption: str, handles, labels, notes: list[s
     ncol = 2 if len(labels) > 3 and width > 8 else 1
     # a label wider than its column is wrapped (the legend would run off the figure); the
     # legend fills its columns first, so it is as tall as its tallest column
-    labels = [textwrap.fill(t, int((width / ncol - LEGEND_HANDLE) * LEGEND_CHARS))
+    labels = [_fill_unbroken(t, int((width / ncol - LEGEND_HANDLE) * LEGEND_CHARS))
               for t in labels]
     per_col = -(-len(labels) // ncol)
     legend_h = max((sum(LEGEND_ROW + LEGEND_LINE * t.count("\n")
