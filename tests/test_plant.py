@@ -260,21 +260,86 @@ def test_neighbour_reference_interpolates_the_robots_own_labels():
     not move with the onset phase is interpolated exactly on the phase split; one that moves by
     an impulse step every phase gives ties on the boundary rows (half a point each) and right
     labels elsewhere."""
-    import pandas as pd
-
     cal = _calibration_script()
-    imp, ph = np.linspace(0.0, 3.75, 16), np.arange(8) / 8
-    rows = [dict(method="previous", **{"landing.target": "icp"}, impulse=i, duration=0.1,
-                 onset_phase=p, pi=k) for k, p in enumerate(ph) for i in imp]
-    frame = pd.DataFrame(rows)
+    frame, step = _boundary_frame()
     held = cal.split_mask(frame, "phase", 0)
     assert held.sum() == len(frame) // 2
     flat = frame.assign(fell=frame["impulse"] > 2.0)
     assert cal.neighbour_reference(flat, held)["held_out"] == 1.0
     # the threshold one impulse step higher at every odd phase: both neighbours (even phases)
     # agree with each other and miss the odd phase's boundary row
-    step = imp[1] - imp[0]
     moving = frame.assign(fell=frame["impulse"] > 2.0 + step * (frame["pi"] % 2) + 1e-9)
     ref = cal.neighbour_reference(moving, held)
     assert ref["held_out"] == pytest.approx(15 / 16)
     assert ref["held_out_ties"] == 0.0
+
+
+def _boundary_frame(n_phase=8):
+    import pandas as pd
+
+    imp, ph = np.linspace(0.0, 3.75, 16), np.arange(n_phase) / n_phase
+    rows = [dict(method=m, **{"landing.target": "icp"}, impulse=i, duration=0.1,
+                 onset_phase=p, pi=k) for m in ("previous", "proposed")
+            for k, p in enumerate(ph) for i in imp]
+    return pd.DataFrame(rows), imp[1] - imp[0]
+
+
+def test_flat_reference_fits_one_threshold_per_method_rule_and_duration():
+    """The lookup-table reference: a boundary that does not move with the onset phase is
+    predicted exactly, at its own impulse for each method; one that is a step higher at every
+    odd phase (the held-out ones) is missed on one row of 16 there."""
+    cal = _calibration_script()
+    frame, step = _boundary_frame()
+    held = cal.split_mask(frame, "phase", 0)
+    level = np.where(frame["method"] == "previous", 2.0, 2.6)
+    flat = frame.assign(fell=frame["impulse"] > level)
+    ref = cal.flat_reference(flat, held)
+    assert ref["held_out"] == 1.0 and ref["train"] == 1.0
+    assert ref["thresholds"]["previous / icp / 0.1"] == pytest.approx(2.125)
+    assert ref["thresholds"]["proposed / icp / 0.1"] == pytest.approx(2.625)
+    moving = frame.assign(fell=frame["impulse"] > level + step * (frame["pi"] % 2) + 1e-9)
+    ref = cal.flat_reference(moving, held)
+    assert ref["train"] == 1.0
+    assert ref["held_out"] == pytest.approx(15 / 16)
+    assert ref["held_out_by_group"] == {"previous / icp": pytest.approx(15 / 16),
+                                        "proposed / icp": pytest.approx(15 / 16)}
+
+
+def test_phase_information_measures_whether_the_point_mass_follows_the_robot_over_phase():
+    """Correlation 1 and no level error for a point mass that reproduces the robot's boundary
+    moving over the phase; -1 for one moving the opposite way, a step higher on average;
+    none for a point mass whose boundary does not move at all."""
+    cal = _calibration_script()
+    frame, step = _boundary_frame()
+    keys = cal.KEYS
+    wave = step * (frame["pi"] % 2)
+    rigid = frame.assign(fell=frame["impulse"] > 2.0 + wave + 1e-9)
+    info = cal.phase_information(rigid, rigid[keys + ["fell"]])
+    assert info["mean_correlation"] == pytest.approx(1.0)
+    assert info["mean_abs_level_error"] == 0.0
+    assert info["mean_rigid_std"] == pytest.approx(0.5)
+    against = frame.assign(fell=frame["impulse"] > 2.0 + 2 * step - wave + 1e-9)
+    info = cal.phase_information(rigid, against[keys + ["fell"]])
+    assert info["mean_correlation"] == pytest.approx(-1.0)
+    assert info["mean_abs_level_error"] == pytest.approx(1.0)
+    still = frame.assign(fell=frame["impulse"] > 2.0)
+    info = cal.phase_information(rigid, still[keys + ["fell"]])
+    assert info["mean_correlation"] is None and info["mean_pm_std"] == 0.0
+
+
+def test_phase_smoothing_votes_over_neighbouring_onsets():
+    """A point mass that falls at one isolated onset phase below the robot's boundary: the
+    majority over three onsets removes that dip; the robot's own curve, a step higher at
+    every odd phase, correlates with itself shifted by one phase at -1."""
+    cal = _calibration_script()
+    frame, step = _boundary_frame()
+    held = np.ones(len(frame), bool)
+    rigid = frame.assign(fell=frame["impulse"] > 2.0)
+    dip = frame.assign(fell=(frame["impulse"] > 2.0) | ((frame["pi"] == 3) & (frame["impulse"] > 1.0)))
+    keys = cal.KEYS
+    raw = (dip["fell"] == rigid["fell"]).mean()
+    assert raw < 1.0
+    assert cal.phase_smoothed(rigid, dip[keys + ["fell"]], held, widths=(1,)) == {"3": 1.0}
+    moving = frame.assign(fell=frame["impulse"] > 2.0 + step * (frame["pi"] % 2) + 1e-9)
+    auto = cal.phase_information(moving, rigid[keys + ["fell"]])["rigid_autocorrelation"]
+    assert auto["1"] == pytest.approx(-1.0) and auto["2"] == pytest.approx(1.0)

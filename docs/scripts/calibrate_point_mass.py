@@ -21,7 +21,10 @@ passes from ``--start``, then ``--cmaes N`` candidates of CMA-ES (``lipmjax.tune
 every term of :data:`BOUNDS` at once. It reports the agreement of the default point mass, of
 each term alone at its measured value (:data:`MEASURED`), and of the calibrated one, on the
 training and the held-out pushes; and, as a reference, how well the robot's own training labels
-predict its held-out ones by interpolation on the grid (:func:`neighbour_reference`).
+predict its held-out ones by interpolation on the grid (:func:`neighbour_reference`), and how
+well a lookup table of one impulse threshold per method, rule and duration does
+(:func:`flat_reference`); and whether the calibrated point mass's boundary follows the robot's
+over the onset phase (:func:`phase_information`).
 """
 
 from __future__ import annotations
@@ -39,6 +42,7 @@ ROOT = Path(__file__).resolve().parents[2]
 LABELS = ROOT / "docs/maps/mjx_paper/rigid_labels.parquet"
 CONFIG = ROOT / "sweeps/mjx_paper.toml"
 KEYS = ["method", "landing.target", "impulse", "duration", "onset_phase"]
+GROUP = ["method", "landing.target", "duration"]  # one boundary curve over phase each
 
 # The values of each term measured on (or set in) the rigid body, docs/results.md ("What
 # decides the gap"): the MJX observer's time constant (MjxParams.obs_tau_pos = obs_tau_vel);
@@ -171,20 +175,109 @@ def neighbour_reference(rigid: pd.DataFrame, held: np.ndarray) -> dict:
     imp = np.sort(d["impulse"].unique())
     d["pi"] = np.searchsorted(ph, d["onset_phase"])
     d["ii"] = np.searchsorted(imp, d["impulse"])
-    group = ["method", "landing.target", "duration"]
-    train = d[~d["held"]].set_index(group + ["pi", "ii"])["fell"]
+    train = d[~d["held"]].set_index(GROUP + ["pi", "ii"])["fell"]
     score = np.zeros(len(d))
     for step in ((1, 0), (-1, 0), (0, 1), (0, -1)):
-        key = d[group].assign(pi=(d["pi"] + step[0]) % len(ph), ii=d["ii"] + step[1])
+        key = d[GROUP].assign(pi=(d["pi"] + step[0]) % len(ph), ii=d["ii"] + step[1])
         idx = pd.MultiIndex.from_frame(key)
         lab = train.reindex(idx).to_numpy(dtype=float)  # NaN: no training neighbour
         score += np.where(np.isnan(lab), 0.0, np.where(lab == 1.0, 1.0, -1.0))
     vote = np.where(score > 0, 1.0, np.where(score < 0, 0.0, 0.5))
     right = np.where(vote == 0.5, 0.5, (vote == d["fell"].to_numpy(float)).astype(float))
-    out = {"held_out": float(right[held].mean()), "held_out_ties": float((vote[held] == 0.5).mean()),
-           "held_out_by_group": {}}
-    for (method, rule), g in d[held].groupby(["method", "landing.target"]):
-        out["held_out_by_group"][f"{method} / {rule}"] = float(right[g.index].mean())
+    return {"held_out": float(right[held].mean()),
+            "held_out_ties": float((vote[held] == 0.5).mean()),
+            "held_out_by_group": by_method_rule(d, held, right)}
+
+
+def by_method_rule(d: pd.DataFrame, held: np.ndarray, right: np.ndarray) -> dict:
+    """The held-out mean of ``right`` (per row of ``d``, positional) per method and rule."""
+    return {f"{method} / {rule}": float(right[g.index].mean())
+            for (method, rule), g in d[held].groupby(["method", "landing.target"])}
+
+
+def flat_reference(rigid: pd.DataFrame, held: np.ndarray) -> dict:
+    """A lookup table as a second reference: one fall threshold in impulse per method, rule and
+    duration (16 numbers for mjx_paper's grid), fitted on the training pushes and applied to
+    every onset phase: a held-out push falls when its impulse is at or above its group's
+    threshold. The threshold is the one that fits most training rows among the midpoints of the
+    impulse grid and its two ends (ties: the median of the tied ones). No physics and no onset
+    phase: what any stand-in must beat to say something about where in the gait a push
+    lands."""
+    d = rigid.assign(held=held).reset_index(drop=True)
+    imp = np.sort(d["impulse"].unique())
+    cuts = np.concatenate([[imp[0] - 1.0], (imp[1:] + imp[:-1]) / 2, [imp[-1] + 1.0]])
+    pred = np.zeros(len(d), bool)
+    thresholds = {}
+    for key, g in d.groupby(GROUP):
+        train = g[~g["held"]]
+        fits = np.array([((train["impulse"].to_numpy() >= c) == train["fell"].to_numpy()).sum()
+                         for c in cuts])
+        cut = float(np.median(cuts[fits == fits.max()]))
+        thresholds[" / ".join(str(k) for k in key)] = cut
+        pred[g.index] = g["impulse"].to_numpy() >= cut
+    right = pred == d["fell"].to_numpy(bool)
+    return {"held_out": float(right[held].mean()), "train": float(right[~held].mean()),
+            "thresholds": thresholds, "held_out_by_group": by_method_rule(d, held, right)}
+
+
+def phase_information(rigid: pd.DataFrame, pm: pd.DataFrame) -> dict:
+    """Whether the point mass knows where in the gait a push hurts the robot: per method, rule
+    and duration, the fall threshold over onset phase of each (the number of impulses of the
+    grid that it survives at that phase; 1 step = the impulse grid's step), its spread over
+    the phases, and the correlation of the two curves over the phases (all rows, train and
+    held out). A correlation near 0: the point mass's onset-phase dependence says nothing
+    about the robot's, whatever its level."""
+    both = rigid[KEYS + ["fell"]].merge(pm, on=KEYS, suffixes=("_rigid", "_pm"),
+                                        validate="one_to_one")
+    keys = GROUP + ["onset_phase"]
+    curves = both.groupby(keys)[["fell_rigid", "fell_pm"]].apply(
+        lambda g: pd.Series({"rigid": float((~g["fell_rigid"].astype(bool)).sum()),
+                             "pm": float((~g["fell_pm"].astype(bool)).sum())}))
+    out, lagged = {}, {}
+    for key, c in curves.groupby(level=[0, 1, 2]):
+        r, p = c["rigid"].to_numpy(), c["pm"].to_numpy()
+        out[" / ".join(str(k) for k in key)] = {
+            "rigid_mean": float(r.mean()), "rigid_std": float(r.std()),
+            "pm_mean": float(p.mean()), "pm_std": float(p.std()), "correlation": _corr(r, p)}
+        for lag in (1, 2, len(r) // 2):  # the robot's curve against itself, cyclic
+            lagged.setdefault(lag, []).append(_corr(r, np.roll(r, lag)))
+    corrs = [v["correlation"] for v in out.values() if v["correlation"] is not None]
+    return {"mean_correlation": float(np.mean(corrs)) if corrs else None,
+            "mean_rigid_std": float(np.mean([v["rigid_std"] for v in out.values()])),
+            "mean_pm_std": float(np.mean([v["pm_std"] for v in out.values()])),
+            "mean_abs_level_error": float(np.mean([abs(v["pm_mean"] - v["rigid_mean"])
+                                                   for v in out.values()])),
+            "rigid_autocorrelation": {str(lag): (float(np.mean([c for c in v if c is not None]))
+                                                 if any(c is not None for c in v) else None)
+                                      for lag, v in lagged.items()},
+            "by_group": out}
+
+
+def _corr(a: np.ndarray, b: np.ndarray) -> float | None:
+    """Pearson's correlation of two curves, None where either is constant."""
+    return float(np.corrcoef(a, b)[0, 1]) if a.std() > 0 and b.std() > 0 else None
+
+
+def phase_smoothed(rigid: pd.DataFrame, pm: pd.DataFrame, held: np.ndarray,
+                   widths=(1, 2, 3, 6)) -> dict:
+    """The point mass's held-out agreement when each of its labels is the majority of its own
+    labels over 2 w + 1 neighbouring onset phases (cyclic; same method, rule, duration and
+    impulse), for each w of ``widths``: what a point mass that blurs its onset-phase
+    dependence would score."""
+    d = rigid[KEYS + ["fell"]].assign(held=held).merge(
+        pm, on=KEYS, suffixes=("_rigid", "_pm"), validate="one_to_one")
+    ph = np.sort(d["onset_phase"].unique())
+    d["pi"] = np.searchsorted(ph, d["onset_phase"])
+    keys = ["method", "landing.target", "duration", "impulse"]
+    table = d.set_index(keys + ["pi"])["fell_pm"].astype(float)
+    out = {}
+    for w in widths:
+        votes = np.zeros(len(d))
+        for s in range(-w, w + 1):
+            idx = pd.MultiIndex.from_frame(d[keys].assign(pi=(d["pi"] + s) % len(ph)))
+            votes += table.reindex(idx).to_numpy()
+        same = (votes / (2 * w + 1) > 0.5) == d["fell_rigid"].to_numpy(bool)
+        out[str(2 * w + 1)] = float(same[d["held"].to_numpy()].mean())
     return out
 
 
@@ -195,14 +288,10 @@ def agreement(rigid: pd.DataFrame, pm: pd.DataFrame, held: np.ndarray) -> dict:
         raise SystemExit("calibration: some rigid pushes have no point-mass twin")
     same = (both["fell_rigid"] == both["fell_pm"].astype(bool)).to_numpy()
     pm_only = (~both["fell_pm"].astype(bool) & both["fell_rigid"]).to_numpy()
-    res = {"train": float(same[~held].mean()), "held_out": float(same[held].mean()),
-           "held_out_pm_stands_rigid_falls": int(pm_only[held].sum()),
-           "held_out_pm_falls_rigid_stands": int((~same & ~pm_only)[held].sum()),
-           "held_out_by_group": {}}
-    for (method, rule), g in both[held].groupby(["method", "landing.target"]):
-        res["held_out_by_group"][f"{method} / {rule}"] = float(
-            (g["fell_rigid"] == g["fell_pm"].astype(bool)).mean())
-    return res
+    return {"train": float(same[~held].mean()), "held_out": float(same[held].mean()),
+            "held_out_pm_stands_rigid_falls": int(pm_only[held].sum()),
+            "held_out_pm_falls_rigid_stands": int((~same & ~pm_only)[held].sum()),
+            "held_out_by_group": by_method_rule(both, held, same)}
 
 
 def search_cmaes(score, start: dict, budget: int, sigma0: float, seed: int, t_start: float,
@@ -345,6 +434,11 @@ def main(argv=None) -> int:
                                         t_start, lambda: len(cache))
     rows["calibrated"] = (best, score(best))
     reference = neighbour_reference(rigid, held)
+    flat = flat_reference(rigid, held)
+    best_key = tuple(sorted(best.items()))
+    phase_info = phase_information(rigid, tables[best_key]) if best_key in tables else None
+    if phase_info is not None:
+        phase_info["smoothed_held_out"] = phase_smoothed(rigid, tables[best_key], held)
 
     print(f"\nsplit: {args.split}; held-out pushes {int(held.sum())} of {len(held)}")
     print("| point mass | plant terms | train agreement | held-out agreement |")
@@ -361,6 +455,20 @@ def main(argv=None) -> int:
           f"{100 * reference['held_out']:.1f} % of the held-out pushes ("
           f"{100 * reference['held_out_ties']:.1f} % ties); by method / rule: " + ", ".join(
               f"{k} {100 * v:.1f} %" for k, v in reference["held_out_by_group"].items()))
+    print(f"reference, one impulse threshold per method, rule and duration fitted on the "
+          f"training pushes (flat_reference, no onset phase): {100 * flat['held_out']:.1f} % of "
+          f"the held-out pushes; by method / rule: " + ", ".join(
+              f"{k} {100 * v:.1f} %" for k, v in flat["held_out_by_group"].items()))
+    if phase_info is not None:
+        print(f"the calibrated point mass's threshold over onset phase against the robot's "
+              f"(phase_information): mean correlation {phase_info['mean_correlation']:.2f}, "
+              f"spread over the phases {phase_info['mean_pm_std']:.2f} impulse steps (robot "
+              f"{phase_info['mean_rigid_std']:.2f}), level error "
+              f"{phase_info['mean_abs_level_error']:.2f} steps; the robot's own curve against "
+              "itself shifted by 1, 2 and half the phases: " + ", ".join(
+                  f"{v:.2f}" for v in phase_info["rigid_autocorrelation"].values() if v is not None))
+        print("held-out agreement with the point mass's labels a majority over n onsets: " + ", ".join(
+            f"n = {n} {100 * v:.1f} %" for n, v in phase_info["smoothed_held_out"].items()))
     if args.labels_out:
         args.labels_out.mkdir(parents=True, exist_ok=True)
         for name, (setting, _) in rows.items():
@@ -374,6 +482,7 @@ def main(argv=None) -> int:
             "argv": sys.argv, "split": args.split, "seed": args.seed, "group": args.group,
             "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "wall_s": wall,
             "candidates": len(cache), "neighbour_reference": reference,
+            "flat_reference": flat, "phase_information": phase_info,
             "rows": {k: {"setting": v[0], **v[1]} for k, v in rows.items()}}, indent=1))
     return 0
 
