@@ -125,7 +125,8 @@ def test_maps_explain_themselves():
 def test_map_legend_fits_the_figure_and_merges_a_line_off_every_panel():
     """A physical limit above the map on both panels, at a different value per method, is one
     legend entry with the range over both; every legend label (the long reference lines
-    wrapped), the caption and the notes lie inside the figure, two panels wide or one."""
+    wrapped), the caption, the notes and the colour bars' labels lie inside the figure, two
+    panels wide or one, a push per cell or more."""
     from lipmjax.viz import plotting
 
     df = _synthetic()
@@ -138,11 +139,14 @@ def test_map_legend_fits_the_figure_and_merges_a_line_off_every_panel():
     limit = [t for t in legend if t.startswith(mapinfo.LIMIT_LABEL)]
     assert limit == [f"{mapinfo.LIMIT_LABEL} [off the plot: 9 .. 11.5]"], legend
     plotting.plt.close(fig)
-    for methods in (["previous", "proposed"], ["previous"]):  # one panel: a narrow figure
-        fig = plotting.plot_fall_maps(df, "onset_phase", "impulse", methods, "title", bound)
+    one = df[df["duration"] == 0.1]  # one push per cell: named colours on the bars
+    for methods, table in ((["previous", "proposed"], df), (["previous"], df),
+                           (["previous", "proposed"], one)):
+        fig = plotting.plot_fall_maps(table, "onset_phase", "impulse", methods, "title", bound)
         fig.canvas.draw()
         box = fig.bbox
-        for text in [*fig.legends[0].get_texts(), *fig.texts]:  # and the caption, the notes
+        bars = [t for ax in fig.axes for t in (ax.yaxis.label, *ax.get_yticklabels())]
+        for text in [*fig.legends[0].get_texts(), *fig.texts, *bars]:  # caption, notes, bars
             extent = text.get_window_extent()
             assert extent.x0 >= box.x0 - 1 and extent.x1 <= box.x1 + 1, text.get_text()
         plotting.plt.close(fig)

@@ -294,7 +294,10 @@ def _draw_mesh(fig, ax, cax, xs, ys, values, kind, count, methods, cbar_label):
     cmap, norm, ticks, labels = _map_colors(kind, count, methods)
     mesh = ax.pcolormesh(_edges(xs), _edges(ys), values, cmap=cmap, norm=norm, shading="flat",
                          rasterized=values.size > RASTER_CELLS)
-    cbar = fig.colorbar(mesh, cax=cax, label=cbar_label, ticks=ticks)
+    # one push per cell: the difference's tick labels say what each colour is, and the bar's
+    # label would run off the figure's right edge past them
+    named = count == 1 and kind == "difference"
+    cbar = fig.colorbar(mesh, cax=cax, label="" if named else cbar_label, ticks=ticks)
     if labels is not None:
         cbar.ax.set_yticklabels(labels, fontsize=7 if count == 1 and kind != "fraction" else 8)
         cbar.ax.minorticks_off()
