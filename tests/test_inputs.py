@@ -238,6 +238,24 @@ def test_ratios_and_largest_recovered_print_undefined_with_a_reason():
     assert "inf" not in text and "nan" not in text
 
 
+def test_a_gait_that_falls_unpushed_is_said_so():
+    """Unpushed rollouts (impulse 0) that fall: counted per method from result rows and from a
+    cells table alike, and said in words; none said where every unpushed rollout stands or the
+    grid has none."""
+    from lipmjax.sweep.report import as_cells, unpushed_falls, unpushed_text
+
+    rows = pd.DataFrame({"method": ["previous"] * 3 + ["proposed"] * 3,
+                         "fell": [True, True, True, False, False, True],
+                         "impulse": [0.0, 0.0, 2.0] * 2})
+    assert unpushed_falls(rows, ["previous", "proposed"]) == {"previous": (2, 2)}
+    cells = as_cells(rows).groupby(["method", "impulse"], as_index=False)[["n", "no_fall"]].sum()
+    assert unpushed_falls(cells, ["previous", "proposed"]) == {"previous": (2, 2)}
+    text = unpushed_text(unpushed_falls(rows, ["previous", "proposed"]))
+    assert text.startswith("previous falls unpushed in 2 of 2 rollouts (impulse 0)"), text
+    assert unpushed_text(unpushed_falls(rows[rows["method"] == "proposed"], ["proposed"])) == ""
+    assert unpushed_falls(rows[rows["impulse"] > 0], ["previous", "proposed"]) == {}
+
+
 # ------------------------------------------------------------ folders that are not sweeps
 
 def test_a_folder_that_is_not_a_finished_sweep_says_what_it_is(tmp_path, capsys):

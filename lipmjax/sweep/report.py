@@ -90,6 +90,29 @@ def summary_table(df: pd.DataFrame, methods: list[str]) -> pd.DataFrame:
     return pd.concat(parts, ignore_index=True)
 
 
+def unpushed_falls(df: pd.DataFrame, methods: list[str]) -> dict[str, tuple[int, int]]:
+    """{method: (falls, rollouts)} among the sweep's unpushed rollouts (impulse 0), for each
+    method that has any and falls in some: a gait that falls without a push within the
+    horizon, whose map measures the gait, not the pushes. ``df``: a cells table or result rows
+    (:func:`as_cells`)."""
+    df = as_cells(df)
+    out = {}
+    for m in methods:
+        d = df[(df["method"] == m) & (df["impulse"] == 0.0)]
+        n = int(d["n"].sum())
+        fell = n - int(d["no_fall"].sum())
+        if fell:
+            out[m] = (fell, n)
+    return out
+
+
+def unpushed_text(falls: dict[str, tuple[int, int]]) -> str:
+    """The warning of :func:`unpushed_falls` ('' where no unpushed rollout falls)."""
+    return "; ".join(f"{m} falls unpushed in {f} of {n} rollouts (impulse 0): its gait falls "
+                     "within the horizon without a push, so its map measures the gait, not "
+                     "the pushes" for m, (f, n) in falls.items())
+
+
 def overall_text(summary: pd.DataFrame, methods: list[str]) -> str:
     o = summary[summary["scope"] == "overall"].set_index("method")
     lines = ["method      no-fall   largest recovered impulse [N s]"]
@@ -242,6 +265,7 @@ def write_report(out: Path, log=print, formats: list[str] | None = None,
         df = as_cells(read_table(out, "results.parquet", manifest))
     methods = cfg.sweep.methods
     bound = map_bounds(manifest, df)
+    unpushed = unpushed_text(unpushed_falls(df, methods))  # said on every map and at the end
     written, figures = [], []  # figures: drawn at the end, beside this process if it can
     for spec in maps if formats else []:
         sub = select(df, spec["where"])
@@ -259,7 +283,8 @@ def write_report(out: Path, log=print, formats: list[str] | None = None,
         figures.append(Figure(
             "plot_fall_grids", (grids, x, y, methods, map_title(cfg), bound),
             {"duration": _fixed_duration(spec["where"], sub),
-             "caption": mapinfo.averaged_text(sub, x, y, spec["where"], list(cfg.axes)),
+             "caption": mapinfo.averaged_text(sub, x, y, spec["where"], list(cfg.axes))
+             + (f". WARNING: {unpushed}" if unpushed else ""),
              "limit": limit}, stem))
     summary = summary_table(df, methods)
     summary.to_csv(out / "summary.csv", index=False)
@@ -302,8 +327,8 @@ def write_report(out: Path, log=print, formats: list[str] | None = None,
     elif figures:
         log(f"{len(figures)} figures not drawn: no drawer passed (the command line passes "
             "lipmjax.viz.figure_pool.draw); the result's 'figures' lists them")
-    log(overall_text(summary, methods))
-    return {"written": written, "summary": summary, "stage": stage,
+    log(overall_text(summary, methods) + (f"\nwarning: {unpushed}" if unpushed else ""))
+    return {"written": written, "summary": summary, "stage": stage, "unpushed": unpushed,
             "figures": [] if draw is not None else figures}
 
 
