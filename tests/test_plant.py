@@ -333,13 +333,18 @@ def test_phase_smoothing_votes_over_neighbouring_onsets():
     every odd phase, correlates with itself shifted by one phase at -1."""
     cal = _calibration_script()
     frame, step = _boundary_frame()
-    held = np.ones(len(frame), bool)
+    held = cal.split_mask(frame, "phase", 0)  # the dip's phase (3) is held out
     rigid = frame.assign(fell=frame["impulse"] > 2.0)
     dip = frame.assign(fell=(frame["impulse"] > 2.0) | ((frame["pi"] == 3) & (frame["impulse"] > 1.0)))
     keys = cal.KEYS
     raw = (dip["fell"] == rigid["fell"]).mean()
     assert raw < 1.0
     assert cal.phase_smoothed(rigid, dip[keys + ["fell"]], held, widths=(1,)) == {"3": 1.0}
+    # over every onset: the phase-averaged map at 50 %, a tie (4 of 8) falling
+    assert cal.phase_smoothed(rigid, dip[keys + ["fell"]], held, widths=(4,)) == {"all": 1.0}
+    half = frame.assign(fell=(frame["impulse"] > 2.0) | ((frame["pi"] < 4) & (frame["impulse"] > 1.0)))
+    smooth = cal.smooth_labels(half[keys + ["fell"]], 16)
+    np.testing.assert_array_equal(smooth["fell"], frame["impulse"] > 1.0)
     moving = frame.assign(fell=frame["impulse"] > 2.0 + step * (frame["pi"] % 2) + 1e-9)
     auto = cal.phase_information(moving, rigid[keys + ["fell"]])["rigid_autocorrelation"]
     assert auto["1"] == pytest.approx(-1.0) and auto["2"] == pytest.approx(1.0)

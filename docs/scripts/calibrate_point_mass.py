@@ -258,27 +258,35 @@ def _corr(a: np.ndarray, b: np.ndarray) -> float | None:
     return float(np.corrcoef(a, b)[0, 1]) if a.std() > 0 and b.std() > 0 else None
 
 
-def phase_smoothed(rigid: pd.DataFrame, pm: pd.DataFrame, held: np.ndarray,
-                   widths=(1, 2, 3, 6)) -> dict:
-    """The point mass's held-out agreement when each of its labels is the majority of its own
-    labels over 2 w + 1 neighbouring onset phases (cyclic; same method, rule, duration and
-    impulse), for each w of ``widths``: what a point mass that blurs its onset-phase
-    dependence would score."""
-    d = rigid[KEYS + ["fell"]].assign(held=held).merge(
-        pm, on=KEYS, suffixes=("_rigid", "_pm"), validate="one_to_one")
+def smooth_labels(pm: pd.DataFrame, w: int) -> pd.DataFrame:
+    """The point mass's labels, each the majority of its own labels over the 2 w + 1
+    neighbouring onset phases (cyclic; same method, rule, duration and impulse; a tie falls);
+    w at or above half the phases: over every onset phase (the phase-averaged map at 50 %).
+    A stand-in that takes the robot's onset timing as known to about w onsets only."""
+    d = pm.reset_index(drop=True)
     ph = np.sort(d["onset_phase"].unique())
-    d["pi"] = np.searchsorted(ph, d["onset_phase"])
+    pi = np.searchsorted(ph, d["onset_phase"])
     keys = ["method", "landing.target", "duration", "impulse"]
-    table = d.set_index(keys + ["pi"])["fell_pm"].astype(float)
-    out = {}
-    for w in widths:
+    fell = d["fell"].astype(float)
+    if 2 * w + 1 >= len(ph):
+        share = fell.groupby([d[k] for k in keys]).transform("mean").to_numpy()
+    else:
+        table = pd.Series(fell.to_numpy(), index=pd.MultiIndex.from_frame(d[keys].assign(pi=pi)))
         votes = np.zeros(len(d))
         for s in range(-w, w + 1):
-            idx = pd.MultiIndex.from_frame(d[keys].assign(pi=(d["pi"] + s) % len(ph)))
+            idx = pd.MultiIndex.from_frame(d[keys].assign(pi=(pi + s) % len(ph)))
             votes += table.reindex(idx).to_numpy()
-        same = (votes / (2 * w + 1) > 0.5) == d["fell_rigid"].to_numpy(bool)
-        out[str(2 * w + 1)] = float(same[d["held"].to_numpy()].mean())
-    return out
+        share = votes / (2 * w + 1)
+    return d.assign(fell=share >= 0.5)
+
+
+def phase_smoothed(rigid: pd.DataFrame, pm: pd.DataFrame, held: np.ndarray,
+                   widths=(1, 2, 3, 6, 16)) -> dict:
+    """The held-out agreement of :func:`smooth_labels` of the point mass's labels, for each
+    half-width w of ``widths``, keyed by the window's onsets (2 w + 1, or 'all')."""
+    n = rigid["onset_phase"].nunique()
+    return {("all" if 2 * w + 1 >= n else str(2 * w + 1)):
+            agreement(rigid, smooth_labels(pm, w), held)["held_out"] for w in widths}
 
 
 def agreement(rigid: pd.DataFrame, pm: pd.DataFrame, held: np.ndarray) -> dict:
@@ -355,6 +363,11 @@ def main(argv=None) -> int:
     ap.add_argument("--group", metavar="METHOD/RULE",
                     help="calibrate on one method under one landing rule only (e.g. "
                     "proposed/icp): its own plant terms, its own rows of the split")
+    ap.add_argument("--smooth", type=int, metavar="W",
+                    help="every point-mass label the majority of its labels over 2 W + 1 "
+                    "neighbouring onset phases (smooth_labels; W >= 16: all of them), in the "
+                    "search and the report: a stand-in that knows the robot's onset timing to "
+                    "about W onsets only")
     ap.add_argument("--measured-only", action="store_true",
                     help="no search: the default and the measured rows only")
     args = ap.parse_args(argv)
@@ -398,6 +411,8 @@ def main(argv=None) -> int:
         if key not in cache:
             try:
                 tables[key] = pm.labels(setting)
+                if args.smooth is not None:  # the stand-in's labels: over neighbouring onsets
+                    tables[key] = smooth_labels(tables[key], args.smooth)
             except ConfigError as err:  # e.g. no steady unpushed gait: not a candidate
                 print(f"refused {json.dumps(setting)}: {err}", flush=True)
                 cache[key] = {"train": -1.0, "held_out": -1.0}
@@ -437,7 +452,7 @@ def main(argv=None) -> int:
     flat = flat_reference(rigid, held)
     best_key = tuple(sorted(best.items()))
     phase_info = phase_information(rigid, tables[best_key]) if best_key in tables else None
-    if phase_info is not None:
+    if phase_info is not None and args.smooth is None:
         phase_info["smoothed_held_out"] = phase_smoothed(rigid, tables[best_key], held)
 
     print(f"\nsplit: {args.split}; held-out pushes {int(held.sum())} of {len(held)}")
@@ -460,15 +475,19 @@ def main(argv=None) -> int:
           f"the held-out pushes; by method / rule: " + ", ".join(
               f"{k} {100 * v:.1f} %" for k, v in flat["held_out_by_group"].items()))
     if phase_info is not None:
+        corr = phase_info["mean_correlation"]
         print(f"the calibrated point mass's threshold over onset phase against the robot's "
-              f"(phase_information): mean correlation {phase_info['mean_correlation']:.2f}, "
+              f"(phase_information): mean correlation "
+              f"{'undefined (it does not move)' if corr is None else f'{corr:.2f}'}, "
               f"spread over the phases {phase_info['mean_pm_std']:.2f} impulse steps (robot "
               f"{phase_info['mean_rigid_std']:.2f}), level error "
               f"{phase_info['mean_abs_level_error']:.2f} steps; the robot's own curve against "
               "itself shifted by 1, 2 and half the phases: " + ", ".join(
                   f"{v:.2f}" for v in phase_info["rigid_autocorrelation"].values() if v is not None))
-        print("held-out agreement with the point mass's labels a majority over n onsets: " + ", ".join(
-            f"n = {n} {100 * v:.1f} %" for n, v in phase_info["smoothed_held_out"].items()))
+        if "smoothed_held_out" in phase_info:
+            print("held-out agreement with the point mass's labels a majority over n onsets: "
+                  + ", ".join(f"n = {n} {100 * v:.1f} %"
+                              for n, v in phase_info["smoothed_held_out"].items()))
     if args.labels_out:
         args.labels_out.mkdir(parents=True, exist_ok=True)
         for name, (setting, _) in rows.items():
@@ -480,6 +499,7 @@ def main(argv=None) -> int:
     if args.out:
         args.out.write_text(json.dumps({
             "argv": sys.argv, "split": args.split, "seed": args.seed, "group": args.group,
+            "smooth": args.smooth,
             "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "wall_s": wall,
             "candidates": len(cache), "neighbour_reference": reference,
             "flat_reference": flat, "phase_information": phase_info,
