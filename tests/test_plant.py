@@ -301,6 +301,7 @@ def test_flat_reference_fits_one_threshold_per_method_rule_and_duration():
     ref = cal.flat_reference(moving, held)
     assert ref["train"] == 1.0
     assert ref["held_out"] == pytest.approx(15 / 16)
+    assert ref["held_out_ceiling"] == 1.0  # the held-out boundary, chosen on itself, is flat
     assert ref["held_out_by_group"] == {"previous / icp": pytest.approx(15 / 16),
                                         "proposed / icp": pytest.approx(15 / 16)}
 
@@ -348,3 +349,46 @@ def test_phase_smoothing_votes_over_neighbouring_onsets():
     moving = frame.assign(fell=frame["impulse"] > 2.0 + step * (frame["pi"] % 2) + 1e-9)
     auto = cal.phase_information(moving, rigid[keys + ["fell"]])["rigid_autocorrelation"]
     assert auto["1"] == pytest.approx(-1.0) and auto["2"] == pytest.approx(1.0)
+
+
+def test_calibrated_setting_is_a_params_file_for_the_sweep(tmp_path):
+    """--params-out writes the calibrated setting so that `lipmjax sweep --params` reads it
+    back exactly, and the sweep's config takes it (a point-mass backend with its plant)."""
+    from lipmjax.scenarios.config import load_config, read_params_file
+
+    cal = _calibration_script()
+    setting = {"plant.obs_tau": 0.4863, "plant.swing_mass": 0.08891, "reach.width_max": 0.1003}
+    path = tmp_path / "calibrated.toml"
+    cal.write_params(path, setting, "a test")
+    assert read_params_file(path) == setting
+    cfg = load_config(cal.CONFIG, {"sweep.backend": "point_mass"}, params_file=path)
+    params = cfg.base_params()
+    assert float(params.plant.obs_tau) == pytest.approx(0.4863)
+    assert float(params.reach.width_max) == pytest.approx(0.1003)
+
+
+def test_stand_in_agreement_reads_the_point_mass_cell_at_fifty_percent():
+    """docs/scripts/stand_in_boundaries.py: a point-mass cell that falls in half of its onsets
+    or more predicts a fall at every onset; the share is counted on all pushes and on the odd
+    (held-out) onsets."""
+    import importlib.util
+    from pathlib import Path
+
+    import pandas as pd
+
+    path = Path(__file__).resolve().parents[1] / "docs/scripts/stand_in_boundaries.py"
+    spec = importlib.util.spec_from_file_location("stand_in_boundaries", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    frame, _ = _boundary_frame(4)
+    rigid = frame.assign(fell=frame["impulse"] > 2.0)
+    # the point mass falls from 2.25 N s at phases 0 and 1 and from 1.75 at phases 2 and 3:
+    # its cells at 1.75 and 2.0 N s fall at half of their onsets, so the stand-in says falls
+    # there at every onset, where the robot stands: 2 of 16 wrong
+    pm = frame.assign(fell=frame["impulse"] > np.where(frame["pi"] < 2, 2.0, 1.5))
+    table = mod.stand_in_agreement(rigid, mod.cell_fall_shares(pm))
+    assert list(table["all"]) == [pytest.approx(14 / 16)] * 2
+    assert list(table["held_out"]) == [pytest.approx(14 / 16)] * 2
+    # a point mass a step weaker at one onset only (a quarter of the cell): no change at all
+    one = frame.assign(fell=frame["impulse"] > np.where(frame["pi"] == 3, 1.75, 2.0))
+    assert list(mod.stand_in_agreement(rigid, mod.cell_fall_shares(one))["all"]) == [1.0] * 2

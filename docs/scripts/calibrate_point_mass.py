@@ -202,21 +202,26 @@ def flat_reference(rigid: pd.DataFrame, held: np.ndarray) -> dict:
     threshold. The threshold is the one that fits most training rows among the midpoints of the
     impulse grid and its two ends (ties: the median of the tied ones). No physics and no onset
     phase: what any stand-in must beat to say something about where in the gait a push
-    lands."""
+    lands. ``held_out_ceiling``: the same with each threshold chosen on the held-out rows
+    themselves, the most that any prediction which ignores the onset phase (one label per
+    method, rule, duration and impulse, monotone in impulse) can score on them."""
     d = rigid.assign(held=held).reset_index(drop=True)
     imp = np.sort(d["impulse"].unique())
     cuts = np.concatenate([[imp[0] - 1.0], (imp[1:] + imp[:-1]) / 2, [imp[-1] + 1.0]])
     pred = np.zeros(len(d), bool)
-    thresholds = {}
+    thresholds, best_held = {}, 0
     for key, g in d.groupby(GROUP):
-        train = g[~g["held"]]
+        train, test = g[~g["held"]], g[g["held"]]
         fits = np.array([((train["impulse"].to_numpy() >= c) == train["fell"].to_numpy()).sum()
                          for c in cuts])
         cut = float(np.median(cuts[fits == fits.max()]))
         thresholds[" / ".join(str(k) for k in key)] = cut
         pred[g.index] = g["impulse"].to_numpy() >= cut
+        best_held += max(((test["impulse"].to_numpy() >= c) == test["fell"].to_numpy()).sum()
+                         for c in cuts)
     right = pred == d["fell"].to_numpy(bool)
     return {"held_out": float(right[held].mean()), "train": float(right[~held].mean()),
+            "held_out_ceiling": best_held / max(int(held.sum()), 1),
             "thresholds": thresholds, "held_out_by_group": by_method_rule(d, held, right)}
 
 
@@ -287,6 +292,17 @@ def phase_smoothed(rigid: pd.DataFrame, pm: pd.DataFrame, held: np.ndarray,
     n = rigid["onset_phase"].nunique()
     return {("all" if 2 * w + 1 >= n else str(2 * w + 1)):
             agreement(rigid, smooth_labels(pm, w), held)["held_out"] for w in widths}
+
+
+def write_params(path: Path, setting: dict[str, float], note: str) -> None:
+    """The calibrated ``setting`` as a ``--params`` file: ``lipmjax sweep CONFIG --set
+    sweep.backend=point_mass --params PATH`` runs that point mass (``note``: a comment line
+    saying what it was fitted on)."""
+    lines = ["# docs/scripts/calibrate_point_mass.py: a point mass calibrated against the rigid "
+             "body's labels,", f"# {note}", "[params]"]
+    lines += [f'"{name}" = {value!r}' for name, value in sorted(setting.items())]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(lines) + "\n")
 
 
 def agreement(rigid: pd.DataFrame, pm: pd.DataFrame, held: np.ndarray) -> dict:
@@ -368,6 +384,8 @@ def main(argv=None) -> int:
                     "neighbouring onset phases (smooth_labels; W >= 16: all of them), in the "
                     "search and the report: a stand-in that knows the robot's onset timing to "
                     "about W onsets only")
+    ap.add_argument("--params-out", type=Path, metavar="FILE",
+                    help="write the calibrated setting as a --params file for lipmjax sweep")
     ap.add_argument("--measured-only", action="store_true",
                     help="no search: the default and the measured rows only")
     args = ap.parse_args(argv)
@@ -472,7 +490,8 @@ def main(argv=None) -> int:
               f"{k} {100 * v:.1f} %" for k, v in reference["held_out_by_group"].items()))
     print(f"reference, one impulse threshold per method, rule and duration fitted on the "
           f"training pushes (flat_reference, no onset phase): {100 * flat['held_out']:.1f} % of "
-          f"the held-out pushes; by method / rule: " + ", ".join(
+          f"the held-out pushes (at most {100 * flat['held_out_ceiling']:.2f} % for any "
+          "prediction that ignores the onset phase); by method / rule: " + ", ".join(
               f"{k} {100 * v:.1f} %" for k, v in flat["held_out_by_group"].items()))
     if phase_info is not None:
         corr = phase_info["mean_correlation"]
@@ -494,6 +513,13 @@ def main(argv=None) -> int:
             tables[tuple(sorted(setting.items()))].to_parquet(
                 args.labels_out / (name.replace(" ", "_").replace("+", "and") + ".parquet"),
                 index=False)
+    if args.params_out:
+        s = rows["calibrated"][1]
+        write_params(args.params_out, rows["calibrated"][0],
+                     f"{args.group or 'both methods, both rules'}, {args.split} split"
+                     + (f", labels a majority over onsets (--smooth {args.smooth})"
+                        if args.smooth is not None else "")
+                     + f": train {100 * s['train']:.1f} %, held out {100 * s['held_out']:.1f} %")
     wall = time.time() - t_start
     print(f"{len(cache)} candidates in {wall:.0f} s")
     if args.out:
