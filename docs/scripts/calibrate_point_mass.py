@@ -24,7 +24,10 @@ training and the held-out pushes; and, as a reference, how well the robot's own 
 predict its held-out ones by interpolation on the grid (:func:`neighbour_reference`), and how
 well a lookup table of one impulse threshold per method, rule and duration does
 (:func:`flat_reference`); and whether the calibrated point mass's boundary follows the robot's
-over the onset phase (:func:`phase_information`).
+over the onset phase (:func:`phase_information`). ``--smooth W`` calibrates a stand-in whose
+label is the point mass's majority over 2 W + 1 neighbouring onsets (W >= 16: every onset, the
+50 % boundary of its impulse x duration map: :func:`smooth_labels`); ``--params-out`` writes
+the calibrated setting as a ``--params`` file for ``lipmjax sweep``.
 """
 
 from __future__ import annotations
