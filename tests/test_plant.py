@@ -374,8 +374,6 @@ def test_stand_in_agreement_reads_the_point_mass_cell_at_fifty_percent():
     import importlib.util
     from pathlib import Path
 
-    import pandas as pd
-
     path = Path(__file__).resolve().parents[1] / "docs/scripts/stand_in_boundaries.py"
     spec = importlib.util.spec_from_file_location("stand_in_boundaries", path)
     mod = importlib.util.module_from_spec(spec)

@@ -53,6 +53,12 @@ def stand_in_agreement(rigid: pd.DataFrame, pm_cells: pd.DataFrame) -> pd.DataFr
         include_groups=False).reset_index()
 
 
+def _grid(cells: pd.DataFrame, method: str, rule: str) -> pd.DataFrame:
+    """One method and rule's fall shares as an impulse x duration table."""
+    one = cells[(cells["method"] == method) & (cells["landing.target"] == rule)]
+    return one.pivot(index="impulse", columns="duration", values="fall_share")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("point_mass", type=Path, nargs="+",
@@ -75,9 +81,8 @@ def main(argv=None) -> int:
     groups = list(table[["method", "landing.target"]].itertuples(index=False, name=None))
     fig, axes = plt.subplots(1, len(groups), figsize=(4.2 * len(groups), 4.4), squeeze=False)
     for ax, (method, rule), row in zip(axes[0], groups, table.itertuples()):
-        sel = lambda d: d[(d["method"] == method) & (d["landing.target"] == rule)]  # noqa: E731
-        r = sel(robot).pivot(index="impulse", columns="duration", values="fall_share")
-        p = sel(pm).pivot(index="impulse", columns="duration", values="fall_share").loc[r.index, r.columns]
+        r = _grid(robot, method, rule)
+        p = _grid(pm, method, rule).loc[r.index, r.columns]
         x, y = np.arange(len(r.columns)), r.index.to_numpy()
         mesh = ax.pcolormesh(x, y, 1.0 - r.to_numpy(), cmap="RdYlGn", vmin=0, vmax=1,
                              shading="nearest")
