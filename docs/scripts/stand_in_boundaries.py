@@ -94,16 +94,19 @@ def main(argv=None) -> int:
         ax.set_ylabel("push impulse [N s]")
         ax.set_title(f"{method}, {RULES.get(rule, rule)}\npredicts {row.all:.1%} of the robot's labels "
                      f"({row.held_out:.1%} held out)", fontsize=9)
-    fig.subplots_adjust(bottom=0.22, top=0.8, left=0.05, right=0.9, wspace=0.35)
-    fig.colorbar(mesh, cax=fig.add_axes((0.92, 0.22, 0.01, 0.58)),
+    fig.subplots_adjust(bottom=0.22, top=0.74, left=0.05, right=0.9, wspace=0.35)
+    fig.colorbar(mesh, cax=fig.add_axes((0.92, 0.22, 0.01, 0.52)),
                  label="robot's no-fall fraction\n(over onset phases)")
     from matplotlib.lines import Line2D
 
     fig.legend([Line2D([], [], color="k", lw=1.8), Line2D([], [], color="tab:blue", lw=1.8, ls="--")],
                ["robot (MJX): 50 % no-fall boundary", "calibrated point mass: 50 % boundary"],
                loc="lower center", ncol=2, frameon=False, fontsize=9)
-    fig.suptitle("The robot's boundary and the calibrated point mass's, averaged over onset phase",
-                 fontsize=11)
+    labels = args.labels.resolve()
+    shown = labels.relative_to(ROOT) if labels.is_relative_to(ROOT) else labels
+    fig.suptitle("The robot's boundary and the calibrated point mass's, averaged over onset "
+                 f"phase\n(robot: {shown}; point mass: "
+                 f"{', '.join(p.name for p in args.point_mass)})", fontsize=10)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.out, dpi=110)
     print(table.to_string(index=False, float_format=lambda v: f"{100 * v:.1f} %"))
