@@ -441,6 +441,13 @@ def test_sweep_push_estimate_reaches_the_rigid_controller(tmp_path):
     assert not spec.sweep_params(est.sweep).joint_limits
     assert spec.sweep_params(both.sweep).push_estimate and spec.sweep_params(both.sweep).joint_limits
     assert plain.hash() != est.hash()
+    # the sweep's chunks and a replay's recorded rollout pass the same robot to the rollout
+    from lipmjax.sweep.program import rollout_extra
+
+    assert rollout_extra(plain, True) == (True,)
+    record, own = rollout_extra(both, True)
+    assert record is True and own.push_estimate and own.joint_limits
+    assert rollout_extra(est)[0] is False and rollout_extra(est)[1].push_estimate
     from lipmjax.sweep.report import map_columns, map_title
 
     assert map_title(plain).endswith("(sweep 'one_program', rigid-body model (MJX))")

@@ -142,6 +142,16 @@ def backend_rollout(backend: str) -> Callable:
     return backends.get(backend).rollout
 
 
+def rollout_extra(cfg: SweepConfig, record: bool = False) -> tuple:
+    """The arguments of the backend's ``rollout`` after (params, method, n_steps): ``record``
+    and, where the backend has its own parameters for this sweep (``sweep.limits``,
+    ``sweep.push_estimate``: :meth:`lipmjax.backends.Backend.sweep_params`), those. The sweep's
+    chunks and every replay of one of its rows (a recorded rollout drawn or sent to the
+    explorer) pass the same ones, so that they run the same robot."""
+    own = backends.get(cfg.sweep.backend).sweep_params(cfg.sweep)
+    return (record,) if own is None else (record, as_arrays(own))
+
+
 def row_sharding(devices):
     """The scenario axis split over ``devices`` (a 1-D mesh named ``scenarios``)."""
     from jax.sharding import Mesh, NamedSharding, PartitionSpec
@@ -167,8 +177,7 @@ def make_chunk_fn(cfg: SweepConfig, method_name: str, n_steps: int, in_axes, pla
     def impulse(params):
         return push_lib.delivered_impulse(params.push, n_steps * params.dt)
 
-    own = spec.sweep_params(cfg.sweep)  # the backend's own parameters (sweep.limits, sweep.push_estimate), if any
-    extra = () if own is None else (False, as_arrays(own))
+    extra = rollout_extra(cfg)  # with the backend's own parameters (sweep.limits, ...), if any
 
     def one(params, index=None):
         method = (Method[method_name.upper()] if index is None

@@ -233,8 +233,9 @@ def replay_row(cfg, manifest: dict, stored: pd.Series, record: bool = False,
         one = jax.tree_util.tree_unflatten(tree, [leaf if ax is None else leaf[at]
                                                   for leaf, ax in zip(leaves, axes)])
         rollout = program.backend_rollout(cfg.sweep.backend)
+        # the sweep's own robot: its switches (sweep.limits, sweep.push_estimate) as its chunks
         _, rec_out, trace = jax.jit(rollout, static_argnums=(1, 2, 3))(
-            one, Method[method.upper()], n_steps, True)
+            one, Method[method.upper()], n_steps, *program.rollout_extra(cfg, record=True))
         result["frame"] = trace_frame(trace)
         result["recorded_fell"] = bool(np.asarray(rec_out.fell))
         if hasattr(trace, "qpos"):  # the rigid body's physics state of each tick (MjxTrace)
