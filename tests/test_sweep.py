@@ -305,6 +305,29 @@ def test_float32_and_float64_labels_agree_next_to_the_boundary_only(tmp_path):
         assert neighbours.min() != neighbours.max()
 
 
+def test_float64_sweep_over_onset_phases_computes_its_limits(tmp_path):
+    """``sweep.x64`` with onsets given as phases of the unpushed cycle: the per-cell limit's
+    schedule search (float64) starts from the onset states (the cycle's, float32) and runs to
+    the end, its limits within float32 rounding of a float32 sweep's."""
+    import subprocess
+    import sys
+
+    body = SMALL.replace("onset = [2.0, 2.3]", "onset_phase = [0.0, 0.5]")
+    cfg = _config(tmp_path, body=body)
+    a, b = tmp_path / "f32", tmp_path / "f64"
+    assert _sweep(cfg, a, *NO_FIGURES, *ONE_METHOD) == 0
+    # in a process of its own, as a user runs it (in this process, after the float32 sweep,
+    # the float32 / float64 mismatch of the limit's scan did not show)
+    run = subprocess.run([sys.executable, "-m", "lipmjax", "sweep", str(cfg), "--out", str(b),
+                          "--no-progress", "--set", "sweep.x64=true", *NO_FIGURES, *ONE_METHOD],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr[-2000:]
+    la = pd.read_parquet(a / "cells.parquet")["limit_impulse"].to_numpy()
+    lb = pd.read_parquet(b / "cells.parquet")["limit_impulse"].to_numpy()
+    assert np.all(np.isfinite(lb)) and np.all(lb > 0)
+    np.testing.assert_allclose(lb, la, rtol=1e-3)
+
+
 def test_boundary_mode_matches_the_dense_grid(tmp_path):
     """Bisection's boundary lies within one dense-grid step of the dense map's last no-fall."""
     body = SMALL.replace("num = 7", "num = 121").replace("stop = 60.0", "stop = 120.0") + textwrap.dedent("""

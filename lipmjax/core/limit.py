@@ -181,10 +181,13 @@ def schedule_limit(onset: OnsetState, profile: PushProfile, b: Bounds, start, wa
         u = sign * pos
         return _edge(u[0], u[1], r, on[0], on[1])
 
+    # the scan's carry in the dtype its steps produce: the onset state may be float32 (the
+    # sweep's rollout dtype) while the schedule is float64 (x64 sweeps' random search)
+    ft = jnp.result_type(onset.left.x, wait, lateral, fore)
     pos0 = jnp.stack([jnp.stack([onset.left.x, onset.left.y]),
-                      jnp.stack([onset.right.x, onset.right.y])])
+                      jnp.stack([onset.right.x, onset.right.y])]).astype(ft)
     on0 = jnp.stack([onset.left_grounded, onset.right_grounded])
-    first = capture(edges(pos0, on0), jnp.zeros(2), jnp.zeros(()))
+    first = capture(edges(pos0, on0), jnp.zeros(2, ft), jnp.zeros((), ft))
 
     def one_step(carry, xs):
         pos, on, p_acc, t_now, ok = carry
@@ -209,7 +212,7 @@ def schedule_limit(onset: OnsetState, profile: PushProfile, b: Bounds, start, wa
         value = jnp.where(ok, capture(edges(pos, on), p_acc, land), -jnp.inf)
         return (pos, on, p_acc, land, ok), value
 
-    carry = (pos0, on0, jnp.zeros(2), jnp.zeros(()), jnp.ones((), bool))
+    carry = (pos0, on0, jnp.zeros(2, ft), jnp.zeros((), ft), jnp.ones((), bool))
     _, values = jax.lax.scan(one_step, carry, (jnp.arange(wait.shape[0]), wait, lateral, fore))
     return jnp.concatenate([first[None], values])
 
