@@ -125,8 +125,10 @@ def cmd_replay(args) -> int:
         fig.savefig(args.plot, dpi=130)
         if res["recorded_fell"] != bool(res["outcome"]["fell"]):
             print(f"lipmjax: warning: the recorded rollout drawn in {args.plot} has fell = "
-                  f"{res['recorded_fell']}, the replayed row {res['outcome']['fell']}",
-                  file=sys.stderr)
+                  f"{res['recorded_fell']}, the replayed row {res['outcome']['fell']}: the "
+                  "drawing is the method's own rollout, another compiled program than the "
+                  "sweep's, and their float rounding decides this row (a push on the boundary "
+                  "or a gait on the edge of falling)", file=sys.stderr)
         if not args.json:
             print(f"wrote {args.plot}")
     return 0 if ok else 1
