@@ -392,6 +392,9 @@ def main(argv=None) -> int:
     ap.add_argument("--measured-only", action="store_true",
                     help="no search: the default and the measured rows only")
     args = ap.parse_args(argv)
+    if args.smooth is not None and args.smooth < 0:
+        ap.error(f"--smooth W = {args.smooth}: W must be >= 0 (0: each onset alone; 16 or more: "
+                 "every onset)")
 
     from lipmjax.runtime import export_cache
 

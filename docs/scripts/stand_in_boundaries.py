@@ -67,6 +67,12 @@ def main(argv=None) -> int:
     ap.add_argument("--labels", type=Path, default=LABELS)
     ap.add_argument("--out", type=Path, required=True, help="the figure (PNG, PDF or SVG)")
     args = ap.parse_args(argv)
+    for folder in args.point_mass:
+        if not (folder / "results.parquet").exists():
+            ap.error(f"point_mass {str(folder)!r}: no results.parquet there (a finished "
+                     "'lipmjax sweep ... --set sweep.backend=point_mass' output folder)")
+    if not args.labels.exists():
+        ap.error(f"--labels {str(args.labels)!r}: no such file")
 
     import matplotlib
 
