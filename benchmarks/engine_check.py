@@ -28,7 +28,6 @@ import numpy as np
 def row_params(out: Path, row: int, dtype):
     """(cfg, method name, the row's Params unbatched, control ticks of the horizon, the row's
     table row) of row ``row`` of the sweep in ``out``."""
-    import jax
     import pandas as pd
 
     from lipmjax.scenarios.config import parse_config
@@ -44,10 +43,7 @@ def row_params(out: Path, row: int, dtype):
                            cfg.sweep.horizon)
     hit = table[(table["scenario"] == stored["scenario"]) & (table["replica"] == stored["replica"])]
     params, in_axes = program.batched_params(cfg, program.swept_leaf_columns(hit, cfg), dtype)
-    leaves, tree = jax.tree_util.tree_flatten(params)
-    axes = jax.tree_util.tree_leaves(in_axes, is_leaf=lambda x: x is None)
-    one = jax.tree_util.tree_unflatten(tree, [leaf if ax is None else leaf[0]
-                                              for leaf, ax in zip(leaves, axes)])
+    one = program.one_row(params, in_axes, 0)
     n = int(round(cfg.sweep.horizon / float(cfg.base_params().dt)))
     return cfg, method, one, n, hit, params, in_axes
 

@@ -152,6 +152,18 @@ def rollout_extra(cfg: SweepConfig, record: bool = False) -> tuple:
     return (record,) if own is None else (record, as_arrays(own))
 
 
+def one_row(params, in_axes, at: int):
+    """Row ``at`` of the batched ``params`` (:func:`batched_params`): every leaf batched in
+    ``in_axes`` indexed, the shared ones as they are: one scenario's Params for a plain
+    rollout."""
+    import jax
+
+    leaves, tree = jax.tree_util.tree_flatten(params)
+    axes = jax.tree_util.tree_leaves(in_axes, is_leaf=lambda x: x is None)
+    return jax.tree_util.tree_unflatten(tree, [leaf if ax is None else leaf[at]
+                                               for leaf, ax in zip(leaves, axes)])
+
+
 def row_sharding(devices):
     """The scenario axis split over ``devices`` (a 1-D mesh named ``scenarios``)."""
     from jax.sharding import Mesh, NamedSharding, PartitionSpec

@@ -228,10 +228,7 @@ def replay_row(cfg, manifest: dict, stored: pd.Series, record: bool = False,
               "batch": chunk, "devices": len(devices)}
     if record:
 
-        leaves, tree = jax.tree_util.tree_flatten(params)
-        axes = jax.tree_util.tree_leaves(in_axes, is_leaf=lambda x: x is None)
-        one = jax.tree_util.tree_unflatten(tree, [leaf if ax is None else leaf[at]
-                                                  for leaf, ax in zip(leaves, axes)])
+        one = program.one_row(params, in_axes, at)
         rollout = program.backend_rollout(cfg.sweep.backend)
         # the sweep's own robot: its switches (sweep.limits, sweep.push_estimate) as its chunks
         _, rec_out, trace = jax.jit(rollout, static_argnums=(1, 2, 3))(
